@@ -1,0 +1,47 @@
+"""Checks shared by the parameter dataclasses: each failure names the key and the offending value."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+
+class ParameterError(ValueError):
+    """A parameter with a value the model cannot accept.
+
+    ``key`` is the parameter's name (the configuration layer prefixes its section, e.g.
+    ``vehicle.m``), ``value`` the rejected value and ``reason`` a short explanation.
+    """
+
+    def __init__(self, key: str, value: Any, reason: str) -> None:
+        self.key = key
+        self.value = value
+        self.reason = reason
+        super().__init__(f"{key} = {value!r}: {reason}")
+
+    def with_prefix(self, prefix: str) -> "ParameterError":
+        """The same error with ``prefix.`` in front of the key."""
+        return ParameterError(f"{prefix}.{self.key}" if prefix else self.key, self.value, self.reason)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def require_finite(key: str, value: Any) -> None:
+    if not _is_number(value):
+        raise ParameterError(key, value, "must be a number")
+    if not math.isfinite(value):
+        raise ParameterError(key, value, "must be finite")
+
+
+def require_positive(key: str, value: Any) -> None:
+    require_finite(key, value)
+    if value <= 0:
+        raise ParameterError(key, value, "must be > 0")
+
+
+def require_nonnegative(key: str, value: Any) -> None:
+    require_finite(key, value)
+    if value < 0:
+        raise ParameterError(key, value, "must be >= 0")
