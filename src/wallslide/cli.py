@@ -1,0 +1,173 @@
+"""The ``wallslide`` command line.
+
+Every bad input ends with one line ``wallslide: error: ...`` naming the key and the value, exit
+status 2, no traceback, and no output directory created or changed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from .config import BUILTIN, ConfigError
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seed = {text!r}: must be a non-negative integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--seed = {text!r}: must be a non-negative integer")
+    return value
+
+
+def _positive_int(name: str) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text, 10)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a positive integer") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a positive integer")
+        return value
+    return parse
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--controller", choices=("adaptive", "known"), help="override controller.type")
+    p.add_argument("--gains", choices=("certified", "paper"),
+                   help="use this gain preset (all gains and the projection; overrides the file)")
+    p.add_argument("--mode", choices=("continuous", "digital"), help="override engine.mode")
+    p.add_argument("--seed", type=_seed, help="seed of the initial-state draw (overrides initial.seed)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="wallslide", description="Wall-contact sliding control of a 2D caged quadrotor "
+                     "(Bai et al.): simulate the paper's scenarios, check its claims, explore.")
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"wallslide {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("run", help="simulate one scenario and write its outputs")
+    p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(BUILTIN)}) or a TOML file")
+    _add_common(p)
+    p.add_argument("--out", type=Path, help="output directory (default: a new out/NAME[-k])")
+    p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+
+    sub.add_parser("scenarios", help="list the built-in scenarios")
+    p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
+    p.add_argument("name", metavar="NAME", help=", ".join(BUILTIN))
+    return parser
+
+
+def _fail(message: str) -> NoReturn:
+    sys.stderr.write(f"wallslide: error: {message}\n")
+    raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _warn(message: str) -> None:
+    sys.stderr.write(f"wallslide: warning: {message}\n")
+
+
+def _resolve_out(args: argparse.Namespace, default_name: str) -> Path:
+    from .outputs import check_output_dir, fresh_default_dir
+
+    if args.out is None:
+        return fresh_default_dir(Path("out") / default_name)
+    check_output_dir(args.out, args.force)
+    return args.out
+
+
+def _load(args: argparse.Namespace) -> Any:
+    from . import config
+
+    scenario = config.load(args.scenario)
+    return config.with_overrides(scenario, controller=args.controller, gains=args.gains, mode=args.mode,
+                                 seed=args.seed)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .engine import simulate
+    from .metrics import format_value
+    from .outputs import write_run
+
+    scenario = _load(args)
+    out = _resolve_out(args, scenario.name)
+    failures = scenario.gain_warnings
+    if failures:
+        _warn("these gains fail the stability certificate of NOTES.md item 5 (the run goes ahead): "
+              + "; ".join(failures))
+    result = simulate(scenario)
+    summary = write_run(out, result, figures=not args.no_figures)
+    m = summary["metrics"]
+    rows = [
+        ("scenario", f"{scenario.name} ({scenario.controller.type.value} controller, gains '{scenario.controller.preset}',"
+                     f" {scenario.engine.mode.value} mode, seed {scenario.initial.seed})"),
+        ("status", summary["message"]),
+        (f"max |y - y_d| after {m['transient']:g} s", format_value(m["max_abs_y_error"], "m")),
+        (f"max |theta - theta_d| after {m['transient']:g} s", format_value(m["max_abs_theta_error"], "rad")),
+        (f"mu1_hat within {m['tolerance']:g} of mu0 from", format_value(m["mu1_settle_time"], "s")),
+        (f"mu2_hat within {m['tolerance']:g} of mu0 from", format_value(m["mu2_settle_time"], "s")),
+        ("final mu_hat - mu0", f"{format_value(m['final_mu1_error'])}, {format_value(m['final_mu2_error'])}"),
+        ("max |mu_hat|", format_value(m["max_abs_mu_hat"])),
+        ("simulation time", f"{result.compute_seconds * 1e3:.1f} ms, kernel loading included ({summary['engine']['backend']})"),
+        ("written to", str(out)),
+    ]
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"{k:<{width}}  {v}")
+    return 0
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from .config import builtin_summary
+
+    for name in BUILTIN:
+        print(f"{name:<10} {builtin_summary(name)}")
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    from .config import builtin_text
+
+    sys.stdout.write(builtin_text(args.name))
+    return 0
+
+
+COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "run": cmd_run, "scenarios": cmd_scenarios, "show": cmd_show,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    try:
+        return COMMANDS[args.command](args)
+    except ConfigError as err:
+        _fail(str(err))
+    except KeyboardInterrupt:
+        sys.stderr.write("wallslide: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,133 @@
+"""Figures in the spirit of the paper's Figs. 3-8. Functions draw on axes they are given (or new
+ones), return what they drew, and never show or save anything.
+
+A run that did not complete is never plotted silently: its status is written on the figure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from .result import SimulationResult
+
+COLORS = {"actual": "#1f77b4", "desired": "#d62728", "mu1": "#1f77b4", "mu2": "#ff7f0e", "mu0": "#2ca02c",
+          "bound": "#7f7f7f"}
+
+
+def _axes(n: int, axes: Sequence[Axes] | None, figsize: tuple[float, float]) -> tuple[Figure, list[Axes]]:
+    if axes is not None:
+        axs = list(axes)
+        return axs[0].figure, axs  # type: ignore[return-value]
+    fig = Figure(figsize=figsize)
+    axs = list(np.atleast_1d(fig.subplots(n, 1, sharex=True)))
+    # fixed margins: constrained layout would double the cost of saving
+    fig.subplots_adjust(left=0.12, right=0.97, top=1.0 - 0.45 / figsize[1], bottom=0.5 / figsize[1], hspace=0.15)
+    return fig, axs
+
+
+def _breakpoints(ax: Axes, result: SimulationResult) -> None:
+    s = result.scenario
+    times = sorted(set(s.trajectory.breakpoints()) | set(s.plant.mu0.switch_times))
+    for tb in times:
+        if 0 < tb < s.duration:
+            ax.axvline(tb, color="0.85", lw=0.8, zorder=0)
+
+
+def annotate_status(fig: Figure, result: SimulationResult) -> None:
+    """Write the run's status on the figure when it is not ``completed``."""
+    st = result.status
+    if not st.ok:
+        fig.suptitle(f"WARNING: {st.message}", color="#b00000", fontsize=10)
+
+
+def plot_states(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
+    """Height, vertical velocity, tilt and angular velocity against their references (cf. Figs. 3, 5, 7)."""
+    fig, axs = _axes(4, axes, (7.0, 7.5))
+    t = result.t
+    rows = [("y", "y_d", "height y [m]"), ("vy", "vy_d", "velocity $v_y$ [m/s]"),
+            ("theta", "theta_d", r"tilt $\theta$ [rad]"), ("omega", None, r"$\omega$ [rad/s]")]
+    for ax, (name, ref, label) in zip(axs, rows):
+        if ref is not None:
+            ax.plot(t, result.channel(ref), color=COLORS["desired"], lw=1.2, ls="--", label="desired")
+        else:
+            ax.axhline(0.0, color=COLORS["desired"], lw=1.2, ls="--", label="desired")
+        ax.plot(t, result.channel(name), color=COLORS["actual"], lw=1.2, label="actual")
+        ax.set_ylabel(label)
+        ax.grid(True, lw=0.4, alpha=0.6)
+        _breakpoints(ax, result)
+    axs[0].legend(loc="best", fontsize=8)
+    axs[-1].set_xlabel("time t [s]")
+    axs[0].set_title(_title(result), fontsize=10)
+    if axes is None:
+        annotate_status(fig, result)
+    return fig, axs
+
+
+def plot_estimates(result: SimulationResult, ax: Axes | None = None, *, which: Sequence[str] = ("mu1_hat", "mu2_hat"),
+                   labels: Sequence[str] | None = None, show_bounds: bool = True) -> tuple[Figure, Axes]:
+    """Friction estimates against the true mu0(t), with the projection's bounds (cf. Figs. 4, 6, 8)."""
+    created = ax is None
+    if ax is None:
+        fig = Figure(figsize=(7.0, 3.6))
+        ax = fig.subplots()
+        fig.subplots_adjust(left=0.1, right=0.97, top=0.88, bottom=0.14)
+    else:
+        fig = ax.figure  # type: ignore[assignment]
+    t = result.t
+    names = {"mu1_hat": r"$\hat\mu_1$ (position channel)", "mu2_hat": r"$\hat\mu_2$ (attitude channel)"}
+    for k, name in enumerate(which):
+        color = COLORS["mu1"] if name == "mu1_hat" else COLORS["mu2"]
+        ax.plot(t, result.channel(name), color=color, lw=1.2, label=(labels[k] if labels else names[name]))
+    ax.step(t, result.mu0, where="post", color=COLORS["mu0"], lw=1.5, ls="--", label=r"true $\mu_0$")
+    if show_bounds:
+        pr = result.scenario.controller.projection
+        ax.axhline(pr.bound, color=COLORS["bound"], lw=1.0, ls=":", label=r"bound $B+\varsigma$")
+        ax.axhline(-pr.bound, color=COLORS["bound"], lw=1.0, ls=":")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("friction coefficient")
+    ax.grid(True, lw=0.4, alpha=0.6)
+    ax.legend(loc="best", fontsize=8)
+    _breakpoints(ax, result)
+    ax.set_title(_title(result), fontsize=10)
+    if created:
+        annotate_status(fig, result)
+    return fig, ax  # type: ignore[return-value]
+
+
+def plot_tracking_errors(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
+    """Tracking errors y - y_d and theta - theta_d."""
+    fig, axs = _axes(2, axes, (7.0, 4.2))
+    t = result.t
+    axs[0].plot(t, result.y - result.y_d, color=COLORS["actual"], lw=1.1)
+    axs[0].set_ylabel(r"$y - y_d$ [m]")
+    axs[1].plot(t, result.theta - result.theta_d, color=COLORS["actual"], lw=1.1)
+    axs[1].set_ylabel(r"$\theta - \theta_d$ [rad]")
+    for ax in axs:
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        ax.grid(True, lw=0.4, alpha=0.6)
+        _breakpoints(ax, result)
+    axs[-1].set_xlabel("time t [s]")
+    axs[0].set_title(_title(result), fontsize=10)
+    if axes is None:
+        annotate_status(fig, result)
+    return fig, axs
+
+
+def _title(result: SimulationResult) -> str:
+    s = result.scenario
+    ctl = s.controller
+    kind = "adaptive" if ctl.type.value == "adaptive" else "known friction"
+    return f"{s.name}: {kind} controller, gains '{ctl.preset}', {s.engine.mode.value} mode"
+
+
+def standard_figures(result: SimulationResult) -> dict[str, Any]:
+    """The figures ``wallslide run`` writes: name -> Figure."""
+    figs: dict[str, Any] = {"states": plot_states(result)[0], "errors": plot_tracking_errors(result)[0]}
+    if result.scenario.controller.type.value == "adaptive":
+        figs["estimates"] = plot_estimates(result)[0]
+    return figs
