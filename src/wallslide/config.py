@@ -97,13 +97,19 @@ def all_keys() -> list[str]:
 
 
 def _unknown(dotted: str) -> ConfigError:
-    keys = all_keys()
-    leaf = dotted.rsplit(".", 1)[-1]
-    near = difflib.get_close_matches(dotted, keys, n=1, cutoff=0.6)
-    if not near:
-        near = [k for k in keys if k.rsplit(".", 1)[-1] == leaf] or difflib.get_close_matches(
-            leaf, [k.rsplit(".", 1)[-1] for k in keys], n=1, cutoff=0.6)
-        near = [k for k in keys if k.rsplit(".", 1)[-1] in near][:1]
+    """An unknown key, with the nearest valid one: the same name in another section first
+    (``vehicle.kp`` -> ``gains.kp``), else the closest spelling (``gains.kpp`` -> ``gains.kp``)."""
+    if "." not in dotted:
+        near = difflib.get_close_matches(dotted, list(SCHEMA), n=1, cutoff=0.5)
+    else:
+        keys = all_keys()
+        leaf = dotted.rsplit(".", 1)[-1]
+        near = [k for k in keys if k.rsplit(".", 1)[-1] == leaf]
+        if not near:
+            section = dotted.rsplit(".", 1)[0]
+            same_section = [k for k in keys if k.rsplit(".", 1)[0] == section]
+            near = difflib.get_close_matches(dotted, same_section, n=1, cutoff=0.6) or difflib.get_close_matches(
+                dotted, keys, n=1, cutoff=0.6)
     hint = f" (did you mean '{near[0]}'?)" if near else ""
     return ConfigError(f"unknown key '{dotted}'{hint}")
 
@@ -253,11 +259,6 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "") -> Scenario:
                   controller=controller, initial=initial, engine=engine)
 
 
-def _fix_prefix(err: ConfigError) -> ConfigError:
-    text = str(err)
-    return ConfigError(text[1:]) if text.startswith(".") else err
-
-
 def loads(text: str, *, source: str = "") -> Scenario:
     """Parse TOML text into a :class:`Scenario`; raises :class:`ConfigError` with one clear line."""
     try:
@@ -265,10 +266,7 @@ def loads(text: str, *, source: str = "") -> Scenario:
     except tomllib.TOMLDecodeError as err:
         where = f"{source}: " if source else ""
         raise ConfigError(f"{where}malformed TOML: {err}") from None
-    try:
-        return scenario_from_dict(doc, source=source)
-    except ConfigError as err:
-        raise _fix_prefix(err) from None
+    return scenario_from_dict(doc, source=source)
 
 
 BUILTIN = ("sine", "piecewise", "texture")

@@ -197,7 +197,7 @@ class AdaptiveController:
     >>> ctrl = AdaptiveController()
     >>> out = ctrl.evaluate([1.0, 0.0, 0.3, 0.0], [0.3, 0.3], Reference(1.0, 0.0, 0.0, 0.3))
     >>> round(float(out.u1), 4)  # hovering on target: f(0) = 0, so u1 = m g / cos(theta)
-    10.2683
+    10.2686
     """
 
     gains: Gains = Gains()

@@ -131,7 +131,7 @@ class WallContactPlant:
     >>> plant = WallContactPlant()
     >>> d = plant.derivative(t=0.0, state=[1.0, 0.5, 0.3, 0.0], u1=10.0, u2=0.0)
     >>> round(float(d.v_y), 4)
-    -0.9557
+    -1.1072
     """
 
     vehicle: Vehicle = Vehicle()

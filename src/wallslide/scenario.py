@@ -104,6 +104,9 @@ class EngineSettings:
         of a tight reference on the paper's scenarios (the target is 1e-4 m).
     plant_substep : float
         Digital mode: longest RK4 sub-step of the plant between samples, s.
+    fixed_step : float or None
+        Continuous mode, for verification only (e.g. measuring the integrator's order): take
+        constant steps of this size with the error control off. Not available from files.
     """
 
     mode: Mode = Mode.CONTINUOUS
@@ -112,11 +115,14 @@ class EngineSettings:
     rtol: float = 1e-6
     atol: float = 1e-8
     plant_substep: float = 5e-4
+    fixed_step: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", Mode(self.mode))
         for key in ("rate", "output_interval", "rtol", "atol", "plant_substep"):
             require_positive(key, getattr(self, key))
+        if self.fixed_step is not None:
+            require_positive("fixed_step", self.fixed_step)
         if self.mode is Mode.DIGITAL:
             ratio = self.output_interval * self.rate
             if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio) or round(ratio) < 1:

@@ -30,7 +30,7 @@ import numpy as np
 
 from .._jit import compile_kernel, jitable, prange
 from .closed_loop import closed_loop_derivative, next_breakpoint, record_events, schedule_value, segment_index
-from .layout import ATOL, CNT_JAC, CNT_REJECTED, CNT_RHS, CNT_STEPS, EV_DIVERGED, N_STATE, RTOL
+from .layout import ATOL, CNT_JAC, CNT_REJECTED, CNT_RHS, CNT_STEPS, EV_DIVERGED, FIXED_STEP, N_STATE, RTOL
 
 S6 = math.sqrt(6.0)
 # Radau IIA, 3 stages, order 5 (Hairer and Wanner, Solving ODEs II, Sect. IV.8): nodes, error weights,
@@ -225,6 +225,7 @@ def integrate_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, t_out, t_final, z
     n = N_STATE
     rtol = p[RTOL]
     atol = p[ATOL]
+    fixed = p[FIXED_STEP]  # > 0: verification mode, constant steps and no error control
     newton_tol = max(10.0 * EPS / rtol, min(0.03, math.sqrt(rtol)))
     z = z0.copy()
     z_new = np.empty(n)
@@ -265,7 +266,7 @@ def integrate_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, t_out, t_final, z
     if record_events(t, z, aux[0], aux[1], events):
         return
 
-    h = H_INITIAL
+    h = fixed if fixed > 0.0 else H_INITIAL
     steps = 0
     while t < t_final:
         # a new interval between breakpoints: the right-hand side may have jumped at t
@@ -284,14 +285,14 @@ def integrate_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, t_out, t_final, z
         h_prev = 1.0
         h_old = -1.0
         err_old = -1.0
-        if t > 0.0:
+        if t > 0.0 and fixed <= 0.0:
             h = min(h, 1e-3)
         while t < t_b:
             steps += 1
             if steps > MAX_STEPS:
                 events[EV_DIVERGED] = t
                 return
-            h = min(h, H_MAX)
+            h = fixed if fixed > 0.0 else min(h, H_MAX)
             rejected = False
             accepted = False
             n_iter = 0
@@ -336,6 +337,9 @@ def integrate_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, t_out, t_final, z
                         current_jac = True
                         lu_h = -1.0
                 if not converged:
+                    if fixed > 0.0:
+                        events[EV_DIVERGED] = t
+                        return
                     h *= 0.5
                     counters[CNT_REJECTED] += 1
                     continue
@@ -358,7 +362,7 @@ def integrate_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, t_out, t_final, z
                         err[i] = fs[i] + ze[i]
                     _lu_solve(lu_r, piv_r, err)
                     en = _rms(err.reshape((1, n)), scale)
-                if not (en <= 1.0):
+                if not (en <= 1.0) and fixed <= 0.0:
                     counters[CNT_REJECTED] += 1
                     if en < math.inf:
                         factor = _predict_factor(h, h_old, en, err_old)
@@ -403,7 +407,7 @@ def integrate_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, t_out, t_final, z
                 lu_h = -1.0
             else:
                 current_jac = False
-            h = h * factor
+            h = fixed if fixed > 0.0 else h * factor
             if record_events(t, z, aux[0], aux[1], events):
                 return
 

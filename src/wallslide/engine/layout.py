@@ -36,7 +36,9 @@ PB, PVS, PEPS, PN = range(22, 26)
 ADAPTIVE, PRINTED = 26, 27
 # continuous-mode tolerances; digital-mode sample rate (Hz) and plant sub-step bound (s)
 RTOL, ATOL, RATE, SUBSTEP_MAX = 28, 29, 30, 31
-N_PARAM = 32
+# continuous mode, verification only: a fixed step (s) with error control off (0 = adaptive)
+FIXED_STEP = 32
+N_PARAM = 33
 
 # event codes: index into the per-run event-time array
 EV_DIVERGED, EV_TILT, EV_CONTACT, EV_DIVISOR = range(4)
@@ -87,6 +89,7 @@ def pack_params(scenario: "Scenario") -> NDArray[np.float64]:  # noqa: F821 - fo
     p[RTOL], p[ATOL] = eng.rtol, eng.atol
     p[RATE] = eng.rate
     p[SUBSTEP_MAX] = eng.plant_substep
+    p[FIXED_STEP] = eng.fixed_step if eng.fixed_step is not None else 0.0
     return p
 
 

@@ -1,0 +1,60 @@
+"""Eq. (1): the sliding dynamics, the normal and friction forces."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from wallslide import (MagicFormula, Mu0Schedule, Vehicle, WallContactPlant, friction_force, normal_force,
+                       relative_velocity, sliding_dynamics)
+from wallslide._validate import ParameterError
+
+
+def test_hand_computed_derivative() -> None:
+    m, J, r, g = 1.0, 0.02, 0.25, 9.81
+    u1, u2, theta, mu = 10.0, 0.01, 0.3, 0.25
+    dy, dvy, dth, dom = sliding_dynamics(0.5, theta, 0.2, u1, u2, mu, m, J, r, g)
+    assert dy == 0.5 and dth == 0.2
+    assert dvy == pytest.approx(-g + u1 * math.cos(theta) / m - u1 * mu * math.sin(theta) / m, rel=1e-15)
+    assert dom == pytest.approx((u2 + u1 * mu * math.sin(theta) * r) / J, rel=1e-15)
+
+
+def test_plant_uses_eq2_with_contact_point_velocity() -> None:
+    plant = WallContactPlant(mu0=Mu0Schedule((0.4,)))
+    state = np.array([1.0, 0.5, 0.3, 0.8])
+    d = plant.derivative(0.0, state, 10.0, 0.0)
+    v_rel = 0.5 - 0.25 * 0.8  # e2^T v - r omega
+    assert d.v_rel == pytest.approx(v_rel)
+    assert d.mu == pytest.approx(0.4 * MagicFormula()(v_rel))
+    assert d.normal_force == pytest.approx(10.0 * math.sin(0.3))
+
+
+@given(u1=st.floats(0.0, 50.0), theta=st.floats(0.0, math.pi / 4), mu=st.floats(0.0, 1.0))
+def test_friction_opposes_sliding_and_scales_with_normal_force(u1: float, theta: float, mu: float) -> None:
+    """friction = -mu N e2: against upward slip (mu > 0 for v_rel > 0), magnitude mu N."""
+    N = normal_force(u1, theta)
+    assert N >= 0.0
+    assert friction_force(mu, u1, theta) == pytest.approx(-mu * N)
+
+
+def test_hover_is_an_equilibrium_without_slip() -> None:
+    """f(0) = 0: with u1 = m g / cos(theta), u2 = 0 and no motion, all derivatives vanish."""
+    veh = Vehicle()
+    plant = WallContactPlant(vehicle=veh)
+    theta = 0.3
+    d = plant.derivative(0.0, [2.0, 0.0, theta, 0.0], veh.m * veh.g / math.cos(theta), 0.0)
+    assert (d.y, d.v_y, d.theta, d.omega) == pytest.approx((0.0, 0.0, 0.0, 0.0), abs=1e-14)
+
+
+def test_relative_velocity_sign() -> None:
+    assert relative_velocity(1.0, 2.0, 0.25) == 0.5
+
+
+@pytest.mark.parametrize("key", ["m", "J", "r", "g"])
+def test_vehicle_rejects_nonpositive(key: str) -> None:
+    with pytest.raises(ParameterError, match=f"{key} = 0.0: must be > 0"):
+        Vehicle(**{key: 0.0})
+    with pytest.raises(ParameterError, match="finite"):
+        Vehicle(**{key: float("nan")})

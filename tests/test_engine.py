@@ -1,0 +1,158 @@
+"""The engine: closed-form responses, convergence order, accuracy against scipy, batches, digital mode."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import wallslide as ws
+from wallslide.config import with_overrides
+from wallslide.engine.reference import reference_solution
+
+from .helpers import scenario, shortened
+
+
+def linear_error_solution(t: np.ndarray, e0: np.ndarray, k_pos: float, k_vel: float) -> np.ndarray:
+    """x'' + k_vel x' + k_pos x = 0 from (x, x')(0) = e0: rows of (x, x') at the times t."""
+    a = np.array([[0.0, 1.0], [-k_pos, -k_vel]])
+    return np.array([expm(a * tk) @ e0 for tk in t])
+
+
+def known_friction(s: ws.Scenario) -> ws.Scenario:
+    return with_overrides(s, controller="known")
+
+
+def errors(r: ws.SimulationResult) -> tuple[np.ndarray, np.ndarray]:
+    pos = np.column_stack([r.y - r.y_d, r.vy - r.vy_d])
+    att = np.column_stack([r.theta - r.theta_d, r.omega])
+    return pos, att
+
+
+def test_known_friction_closed_loop_is_the_linear_error_dynamics() -> None:
+    """NOTES.md item 5: y~'' + kv y~' + kp y~ = 0 and theta~'' + k_omega theta~' + k_theta theta~ = 0."""
+    s = shortened(known_friction(scenario("sine", rtol=1e-10, atol=1e-12)), 8.0)
+    r = ws.simulate(s)
+    pos, att = errors(r)
+    g = s.controller.gains
+    np.testing.assert_allclose(pos, linear_error_solution(r.t, pos[0], g.kp, g.kv), atol=2e-8)
+    np.testing.assert_allclose(att, linear_error_solution(r.t, att[0], g.k_theta, g.k_omega), atol=2e-8)
+
+
+def test_radau_order_of_convergence() -> None:
+    """Fixed steps on the known-friction loop: the error at t = 2 s falls like h^5 (Radau IIA, order 5)."""
+    base = shortened(known_friction(scenario("sine", rtol=1e-13, atol=1e-15)), 2.0)
+    g = base.controller.gains
+    steps = np.array([0.1, 0.05, 0.025])
+    err = []
+    for h in steps:
+        s = replace(base, engine=replace(base.engine, fixed_step=float(h)))
+        r = ws.simulate(s)
+        pos, att = errors(r)
+        exact_p = linear_error_solution(r.t[-1:], pos[0], g.kp, g.kv)[0]
+        exact_a = linear_error_solution(r.t[-1:], att[0], g.k_theta, g.k_omega)[0]
+        err.append(max(np.abs(pos[-1] - exact_p).max(), np.abs(att[-1] - exact_a).max()))
+    slope = np.polyfit(np.log(steps), np.log(err), 1)[0]
+    assert 4.5 < slope < 5.8, (err, slope)
+
+
+@pytest.mark.parametrize("name,preset", [("sine", "certified"), ("piecewise", "certified"),
+                                         ("texture", "certified"), ("sine", "paper")])
+def test_continuous_mode_matches_a_tight_reference(name: str, preset: str) -> None:
+    """y within 1e-4 m of scipy LSODA at rtol 1e-10 over the whole scenario, at the default tolerances."""
+    s = with_overrides(scenario(name), gains=preset)
+    z0 = s.draw_initial_state()
+    r = ws.simulate(s, z0)
+    ref = reference_solution(s, z0, method="LSODA", rtol=1e-10, atol=1e-12)
+    assert r.status.ok
+    dy = np.max(np.abs(r.y - ref.states[:, 0]))
+    assert dy < 1e-4
+    assert np.max(np.abs(r.states[:, 4:] - ref.states[:, 4:])) < 5e-3
+
+
+def test_batch_and_single_runs_agree() -> None:
+    s = scenario("piecewise")
+    rng = np.random.default_rng(3)
+    z0 = np.stack([s.initial.draw(s.reference0(), rng) for _ in range(4)])
+    batch = ws.simulate(s, z0)
+    assert batch.states.shape == (s.output_times().size, 4, 6)
+    for i in range(4):
+        single = ws.simulate(s, z0[i])
+        np.testing.assert_allclose(batch.states[:, i, :], single.states, rtol=0, atol=1e-12)
+        assert batch.run(i).y.shape == single.y.shape
+
+
+def test_digital_mode_converges_to_continuous_at_first_order() -> None:
+    """Zero-order hold: the gap to continuous mode halves when the rate doubles (O(1/rate))."""
+    s = shortened(scenario("sine"), 8.0)
+    z0 = s.draw_initial_state()
+    cont = ws.simulate(s, z0)
+    rates = np.array([500.0, 1000.0, 2000.0, 4000.0])
+    gaps = []
+    for rate in rates:
+        d = ws.simulate(replace(s, engine=replace(s.engine, mode=ws.Mode.DIGITAL, rate=float(rate))), z0)
+        gaps.append(np.max(np.abs(d.y - cont.y)))
+    slope = np.polyfit(np.log(rates), np.log(gaps), 1)[0]
+    assert -1.2 < slope < -0.8, (gaps, slope)
+    assert gaps[1] < 3e-3  # "within a few millimetres" at 1 kHz
+
+
+def test_digital_plant_integration_is_fourth_order() -> None:
+    """RK4 between samples: with the samples fixed, the error falls like substep^4."""
+    s = shortened(scenario("sine"), 2.0)
+    z0 = s.draw_initial_state()
+
+    def run(sub: float) -> np.ndarray:
+        return ws.simulate(replace(s, engine=replace(s.engine, mode=ws.Mode.DIGITAL, rate=100.0, plant_substep=sub)),
+                           z0).states[:, :4]
+
+    ref = run(0.01 / 64)
+    subs = np.array([0.01, 0.005, 0.0025])
+    err = [np.max(np.abs(run(h) - ref)) for h in subs]
+    slope = np.polyfit(np.log(subs), np.log(err), 1)[0]
+    assert 3.6 < slope < 4.4, (err, slope)
+
+
+@pytest.mark.parametrize("name", ["sine", "piecewise", "texture"])
+@pytest.mark.parametrize("preset", ["certified", "paper"])
+def test_digital_estimates_stay_inside_the_projection_bound(name: str, preset: str) -> None:
+    s = with_overrides(scenario(name), gains=preset, mode="digital")
+    r = ws.simulate(s)
+    assert r.status.ok
+    bound = s.controller.projection.bound
+    assert np.max(np.abs(r.states[:, 4:])) <= bound
+
+
+def test_sine_reproduces_the_paper_claims_with_certified_gains() -> None:
+    """Simulation 1: after 3 s |y - y_d| <= 0.1 m and both estimates stay within 0.05 of mu0 = 0.3."""
+    r = ws.simulate(ws.load_scenario("sine"))
+    m = ws.run_metrics(r)
+    assert m.max_abs_y_error <= 0.1
+    assert m.mu1_settle_time is not None and m.mu1_settle_time <= 3.0
+    assert m.mu2_settle_time is not None and m.mu2_settle_time <= 3.0
+
+
+def test_contact_loss_stops_the_run() -> None:
+    s = shortened(scenario("sine"), 2.0)
+    r = ws.simulate(s, [3.0, 0.0, -0.02, 0.0, 0.0, 0.0])  # tilted away from the wall: N < 0
+    assert r.status.status is ws.Status.TILT_OUT_OF_RANGE  # both at t = 0; tilt is listed first
+    assert r.status.events["contact_lost"] == 0.0
+    assert r.status.end_time == 0.0
+    assert np.isnan(r.y[1:]).all()
+
+
+def test_tilt_out_of_range_is_reported_and_the_run_goes_on() -> None:
+    s = shortened(scenario("sine"), 2.0)
+    r = ws.simulate(s, [3.0, 0.0, 0.80, 0.0, 0.0, 0.0])  # theta > pi/4 at the start, still in contact
+    assert r.status.status is ws.Status.TILT_OUT_OF_RANGE
+    assert r.status.time == 0.0
+    assert r.status.end_time == 2.0 and np.isfinite(r.y).all()
+
+
+def test_vanishing_divisor_is_reported() -> None:
+    s = shortened(scenario("sine"), 1.0)
+    s = replace(s, controller=replace(s.controller, type=ws.ControllerType.KNOWN,
+                                      mu0=ws.Mu0Schedule((1.2,))))
+    r = ws.simulate(s, [3.0, 0.5, 0.78, 0.0, 0.0, 0.0])  # cos - 1.2 f sin < 0 near the peak of f
+    assert r.status.events["divisor_nonpositive"] is not None
+    assert r.status.end_time < 1.0
