@@ -69,6 +69,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
 
+    p = sub.add_parser("certify", help="check a gain set against the stability certificate and report its rate")
+    p.add_argument("--gains", default="certified", metavar="certified|paper|FILE",
+                   help="a preset, or a TOML file with a [gains] table (a scenario file works too)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
+
     sub.add_parser("scenarios", help="list the built-in scenarios")
     p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
     p.add_argument("name", metavar="NAME", help=", ".join(BUILTIN))
@@ -134,6 +139,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_certify(args: argparse.Namespace) -> int:
+    import json
+
+    from .certify import certify, format_certificate
+    from .config import load_gains
+
+    gains = load_gains(args.gains)
+    cert = certify(gains)
+    if args.json:
+        print(json.dumps(cert.as_dict(), indent=2))
+    else:
+        print(format_certificate(cert))
+    return 0 if cert.certified else 1
+
+
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from .config import builtin_summary
 
@@ -150,7 +170,7 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
-    "run": cmd_run, "scenarios": cmd_scenarios, "show": cmd_show,
+    "run": cmd_run, "certify": cmd_certify, "scenarios": cmd_scenarios, "show": cmd_show,
 }
 
 

@@ -300,6 +300,31 @@ def read_source(name_or_path: str | Path) -> tuple[str, str]:
         raise ConfigError(f"cannot read '{name_or_path}': {err}") from None
 
 
+def load_gains(name_or_path: str | Path) -> Gains:
+    """A gain preset by name, or the gains of a TOML file: a scenario file, or one with just [gains]."""
+    if str(name_or_path) in PRESETS:
+        return PRESETS[str(name_or_path)][0]
+    path = Path(name_or_path)
+    if not path.is_file():
+        raise ConfigError(f"--gains = '{name_or_path}': neither a preset ({', '.join(PRESETS)}) nor a file")
+    text = path.read_text(encoding="utf-8")
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: malformed TOML: {err}") from None
+    if "scenario" in doc:
+        return scenario_from_dict(doc, source=str(path)).controller.gains
+    for section in doc:
+        if section not in ("gains", "projection"):
+            raise _unknown(section)
+    if "gains" not in doc:
+        raise ConfigError(f"{path}: has no [gains] table")
+    validate_document({"gains": doc["gains"], "projection": doc.get("projection", {}),
+                       "scenario": {"duration": 1.0}, "friction": {"mu0": 0.0}, "trajectory": {"type": "sine"}})
+    base = PRESETS[doc["gains"].get("preset", DEFAULT_PRESET)][0]
+    return _build("gains", Gains, **{k: float(doc["gains"].get(k, getattr(base, k))) for k in GAIN_KEYS})
+
+
 def builtin_summary(name: str) -> str:
     """One line describing a built-in scenario."""
     s = load(name)
