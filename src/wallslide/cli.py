@@ -74,6 +74,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a preset, or a TOML file with a [gains] table (a scenario file works too)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
 
+    p = sub.add_parser("reproduce", help="run Section 5 with both gain presets and check every claim of the paper")
+    p.add_argument("--out", type=Path, help="output directory (default: a new out/reproduce[-k])")
+    p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
+    p.add_argument("--seeds", type=_positive_int("--seeds"), default=20,
+                   help="initial states per configuration for the spread of each claim (default 20)")
+
     sub.add_parser("scenarios", help="list the built-in scenarios")
     p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
     p.add_argument("name", metavar="NAME", help=", ".join(BUILTIN))
@@ -154,6 +160,27 @@ def cmd_certify(args: argparse.Namespace) -> int:
     return 0 if cert.certified else 1
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .outputs import atomic_dir
+    from .report import write_reproduction
+    from .reproduce import reproduce
+
+    out = _resolve_out(args, "reproduce")
+    rep = reproduce(n_seeds=args.seeds)
+    command = "wallslide reproduce" + (f" --seeds {args.seeds}" if args.seeds != 20 else "")
+    with atomic_dir(out) as tmp:
+        write_reproduction(rep, tmp, command)
+    width = max(len(c["id"]) for c in rep.claims)
+    print(f"{'claim':<{width}}  {'gains':<9}  {'(15)':<7}  result  measured (seed 1)   seeds passing")
+    for c in rep.claims:
+        from .report import _fmt
+
+        print(f"{c['id']:<{width}}  {c['preset']:<9}  {c['estimator_form']:<7}  {'PASS' if c['passed'] else 'FAIL'}"
+              f"    {_fmt(c['measured'], c['unit']):<18}  {c['seeds']['passed']}/{c['seeds']['n']}")
+    print(f"report: {out / 'report.html'} (and report.md, claims.json, figures)")
+    return 0
+
+
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from .config import builtin_summary
 
@@ -170,7 +197,7 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
-    "run": cmd_run, "certify": cmd_certify, "scenarios": cmd_scenarios, "show": cmd_show,
+    "run": cmd_run, "certify": cmd_certify, "reproduce": cmd_reproduce, "scenarios": cmd_scenarios, "show": cmd_show,
 }
 
 

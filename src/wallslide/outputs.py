@@ -73,22 +73,23 @@ def write_csv(path: Path, result: SimulationResult) -> None:
     np.savetxt(path, cols, fmt=CSV_FORMAT, delimiter=",", header=",".join(CHANNELS), comments="")
 
 
-def _jsonable(x: Any) -> Any:
+def jsonable(x: Any) -> Any:
+    """Plain JSON types; NaN and infinities become null."""
     if isinstance(x, float) and not np.isfinite(x):
         return None
     if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
+        return {k: jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if isinstance(x, np.generic):
-        return _jsonable(x.item())
+        return jsonable(x.item())
     return x
 
 
 def run_summary(result: SimulationResult, metrics: RunMetrics, initial_state: np.ndarray) -> dict[str, Any]:
     st = result.status
     s = result.scenario
-    return _jsonable({
+    return jsonable({
         "status": st.status.value,
         "status_time": st.time,
         "end_time": st.end_time,
