@@ -46,6 +46,18 @@ def _positive_int(name: str) -> Callable[[str], int]:
     return parse
 
 
+def _nonnegative_int(name: str) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text, 10)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a non-negative integer") from None
+        if value < 0:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a non-negative integer")
+        return value
+    return parse
+
+
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", choices=("adaptive", "known"), help="override controller.type")
     p.add_argument("--gains", choices=("certified", "paper"),
@@ -79,6 +91,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
     p.add_argument("--seeds", type=_positive_int("--seeds"), default=20,
                    help="initial states per configuration for the spread of each claim (default 20)")
+
+    p = sub.add_parser("montecarlo", help="many runs with random initial states and drawn parameters")
+    p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(BUILTIN)}) or a TOML file")
+    p.add_argument("--runs", type=_positive_int("--runs"), required=True, help="number of runs")
+    p.add_argument("--seed", type=_seed, help="seed of the whole study (default: the scenario's initial.seed)")
+    p.add_argument("--vary", action="append", default=[], metavar="KEY=DIST",
+                   help="draw a configuration key per run: uniform(a,b), normal(mean,std), loguniform(a,b), "
+                        "choice(v1,...); e.g. mu0=uniform(0.1,0.45), m=normal(1.0,0.05), controller.model.J=...")
+    p.add_argument("--workers", type=_positive_int("--workers"), help="threads (default: all cores)")
+    p.add_argument("--out", type=Path, help="output directory (default: a new out/NAME-montecarlo[-k])")
+    p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
+    p.add_argument("--replay", type=_nonnegative_int("--replay"), metavar="K",
+                   help="write run K's full output (as `wallslide run` would) instead of the study")
+    p.add_argument("--controller", choices=("adaptive", "known"), help="override controller.type")
+    p.add_argument("--gains", choices=("certified", "paper"), help="use this gain preset")
+    p.add_argument("--mode", choices=("continuous", "digital"), help="override engine.mode")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
     p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
@@ -181,6 +209,69 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    import time
+
+    from . import config
+    from ._jit import set_threads
+    from .montecarlo import build_run, parse_vary, run_montecarlo
+    from .outputs import write_montecarlo, write_run
+
+    scenario = config.with_overrides(config.load(args.scenario), controller=args.controller, gains=args.gains,
+                                     mode=args.mode)
+    seed = scenario.initial.seed if args.seed is None else args.seed
+    base_doc = config.scenario_to_dict(scenario)
+    varies = [parse_vary(text, base_doc) for text in args.vary]
+    keys = [v.key for v in varies]
+    if len(set(keys)) != len(keys):
+        raise ConfigError(f"--vary: the key {next(k for k in keys if keys.count(k) > 1)} is given twice")
+    if args.workers is not None:
+        set_threads(args.workers)
+    if args.replay is not None:
+        if args.replay >= args.runs:
+            raise ConfigError(f"--replay = {args.replay}: the study has runs 0 to {args.runs - 1}")
+        run, drawn = build_run(base_doc, varies, seed, args.replay)
+        out = _resolve_out(args, f"{scenario.name}-run-{args.replay}")
+        from .engine import simulate
+
+        summary = write_run(out, simulate(run))
+        print(f"run {args.replay} of the study (seed {run.initial.seed}"
+              + "".join(f", {k} = {x!r}" for k, x in zip(keys, drawn)) + f"): {summary['message']}")
+        print(f"written to {out}")
+        return 0
+    out = _resolve_out(args, f"{scenario.name}-montecarlo")
+    tty = sys.stderr.isatty()
+
+    def progress(done: int, total: int) -> None:
+        if tty:
+            bar = "#" * int(30 * done / total)
+            sys.stderr.write(f"\rmontecarlo: [{bar:<30}] {done}/{total} runs")
+            if done == total:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+
+    start = time.perf_counter()
+    mc = run_montecarlo(scenario, args.runs, seed, varies, progress)
+    elapsed = time.perf_counter() - start
+    command = "wallslide montecarlo " + " ".join(
+        [args.scenario, f"--runs {args.runs}", f"--seed {seed}"] + [f"--vary '{v.text}'" for v in varies]
+        + [f"--{k} {getattr(args, k)}" for k in ("controller", "gains", "mode") if getattr(args, k)])
+    summary = write_montecarlo(out, mc, command)
+    counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items())
+    y = summary["metrics"]["max_abs_y_error"]
+    print(f"{args.runs} runs of {scenario.name} in {elapsed:.2f} s: {counts}")
+    if "median" in y:
+        print(f"max |y - y_d| after {summary['transient']:g} s: median {y['median']:.4g} m, 95 % {y['q95']:.4g} m, "
+              f"worst {y['max']:.4g} m")
+    for name in ("mu1_settle_time", "mu2_settle_time"):
+        q = summary["metrics"][name]
+        settled = q["n"] - q["n_missing"]
+        text = f"median {q['median']:.3g} s, 95 % {q['q95']:.3g} s" if settled else "-"
+        print(f"{name}: {settled}/{q['n']} runs settle; {text}")
+    print(f"written to {out}")
+    return 0
+
+
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from .config import builtin_summary
 
@@ -197,7 +288,7 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
-    "run": cmd_run, "certify": cmd_certify, "reproduce": cmd_reproduce, "scenarios": cmd_scenarios, "show": cmd_show,
+    "run": cmd_run, "certify": cmd_certify, "reproduce": cmd_reproduce, "montecarlo": cmd_montecarlo, "scenarios": cmd_scenarios, "show": cmd_show,
 }
 
 

@@ -118,22 +118,26 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+_is_number_value = _is_number
+
+
+_TYPE_CHECKS = {
+    NUMBER: _is_number_value,
+    INTEGER: lambda v: isinstance(v, int) and not isinstance(v, bool),
+    STRING: lambda v: isinstance(v, str),
+    RANGE: lambda v: isinstance(v, list) and len(v) == 2 and all(_is_number(x) for x in v),
+    NUMBER_OR_LIST: lambda v: _is_number(v) or (isinstance(v, list) and len(v) > 0 and all(_is_number(x) for x in v)),
+    LIST: lambda v: isinstance(v, list) and all(_is_number(x) for x in v),
+    TABLE: lambda v: isinstance(v, dict),
+    TABLES: lambda v: isinstance(v, list) and all(isinstance(x, dict) for x in v),
+}
+
+
 def _check_type(dotted: str, value: Any, kind: str) -> Any:
-    ok = {
-        NUMBER: _is_number(value),
-        INTEGER: isinstance(value, int) and not isinstance(value, bool),
-        STRING: isinstance(value, str),
-        RANGE: isinstance(value, list) and len(value) == 2 and all(_is_number(v) for v in value),
-        NUMBER_OR_LIST: _is_number(value) or (isinstance(value, list) and len(value) > 0
-                                               and all(_is_number(v) for v in value)),
-        LIST: isinstance(value, list) and all(_is_number(v) for v in value),
-        TABLE: isinstance(value, dict),
-        TABLES: isinstance(value, list) and all(isinstance(v, dict) for v in value),
-    }[kind]
-    if not ok:
+    if not _TYPE_CHECKS[kind](value):
         raise ConfigError(f"{dotted} = {_show(value)}: must be {kind}")
-    for v in (value if isinstance(value, list) and kind != TABLES else [value]):
-        if _is_number(v) and not math.isfinite(v):
+    for v in (value if isinstance(value, list) and kind != TABLES else (value,)):
+        if isinstance(v, float) and not math.isfinite(v):
             raise ConfigError(f"{dotted} = {_show(value)}: must be finite")
     if kind == STRING and dotted in CHOICES and value not in CHOICES[dotted]:
         raise ConfigError(f"{dotted} = {_show(value)}: must be one of {', '.join(CHOICES[dotted])}")

@@ -131,3 +131,61 @@ def write_run(out: Path, result: SimulationResult, *, figures: bool = True,
         if extra is not None:
             extra(tmp)
     return summary
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return "" if not np.isfinite(v) else repr(v)
+    return str(v)
+
+
+def write_montecarlo(out: Path, mc: "MonteCarloResult", command: str) -> dict[str, Any]:  # noqa: F821
+    """runs.csv, envelope.csv, summary.json, base_config.toml and figures of a Monte Carlo study.
+
+    Nothing in these files depends on the machine or the number of workers, so the same command
+    and seed give byte-identical files.
+    """
+    from .montecarlo import METRIC_NAMES, quantile_summary
+    from .plotting import plot_envelope, plot_histograms
+
+    status_counts: dict[str, int] = {}
+    for st in mc.status:
+        status_counts[st.value] = status_counts.get(st.value, 0) + 1
+    metrics = {name: quantile_summary([getattr(m, name) for m in mc.metrics]) for name in METRIC_NAMES}
+    summary = jsonable({
+        "scenario": mc.base.name, "command": command, "runs": mc.n_runs, "seed": mc.seed,
+        "vary": [{"key": v.key, "distribution": v.dist, "parameters": list(v.args), "text": v.text} for v in mc.varies],
+        "status_counts": status_counts, "metrics": metrics,
+        "transient": mc.metrics[0].transient if mc.metrics else None,
+        "estimate_tolerance": mc.metrics[0].tolerance if mc.metrics else None,
+        "wallslide_version": __version__,
+    })
+    env = mc.envelope()
+    with atomic_dir(out) as tmp:
+        header = ["run", "seed", *[v.key for v in mc.varies], "status", "status_time", *METRIC_NAMES]
+        lines = [",".join(header)]
+        for k in range(mc.n_runs):
+            m = mc.metrics[k]
+            row = [str(k), str(mc.seeds[k]), *[_cell(float(x)) for x in mc.drawn[k]], mc.status[k].value,
+                   _cell(mc.status_time[k]), *[_cell(getattr(m, name)) for name in METRIC_NAMES]]
+            lines.append(",".join(row))
+        (tmp / "runs.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        cols = np.column_stack([mc.t, env["q05"], env["q50"], env["q95"]])
+        np.savetxt(tmp / "envelope.csv", cols, fmt=CSV_FORMAT, delimiter=",", header="t,y_err_q05,y_err_q50,y_err_q95",
+                   comments="")
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        (tmp / "base_config.toml").write_text(
+            dumps(mc.base, header=f"Base configuration of `{command}`.\nRun k replaces initial.seed by the seed in "
+                                  "runs.csv and the --vary keys by the drawn values."), encoding="utf-8")
+        title = f"{mc.base.name}: {mc.base.controller.type.value} controller, gains '{mc.base.controller.preset}'"
+        fig, _ = plot_envelope(mc.t, env, mc.n_runs, title)
+        fig.savefig(tmp / "envelope.png", dpi=130)
+        fig = plot_histograms({
+            f"max |y - y_d| after {summary['transient']:g} s": ([m.max_abs_y_error for m in mc.metrics], "m"),
+            "mu1_hat settle time": ([m.mu1_settle_time for m in mc.metrics], "s"),
+            "mu2_hat settle time": ([m.mu2_settle_time for m in mc.metrics], "s"),
+        }, f"{title} ({mc.n_runs} runs)")
+        fig.savefig(tmp / "histograms.png", dpi=130)
+    return summary

@@ -131,3 +131,43 @@ def standard_figures(result: SimulationResult) -> dict[str, Any]:
     if result.scenario.controller.type.value == "adaptive":
         figs["estimates"] = plot_estimates(result)[0]
     return figs
+
+
+def plot_envelope(t: np.ndarray, envelope: dict[str, np.ndarray], n_runs: int, title: str,
+                  ax: Axes | None = None) -> tuple[Figure, Axes]:
+    """Median and 5-95 % band over runs of y - y_d against time (Monte Carlo)."""
+    if ax is None:
+        fig = Figure(figsize=(7.0, 3.6))
+        ax = fig.subplots()
+        fig.subplots_adjust(left=0.12, right=0.97, top=0.88, bottom=0.14)
+    else:
+        fig = ax.figure  # type: ignore[assignment]
+    ax.fill_between(t, envelope["q05"], envelope["q95"], color=COLORS["actual"], alpha=0.25, lw=0,
+                    label="5-95 % of runs")
+    ax.plot(t, envelope["q50"], color=COLORS["actual"], lw=1.2, label="median")
+    ax.axhline(0.0, color="0.5", lw=0.6)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(r"$y - y_d$ [m]")
+    ax.grid(True, lw=0.4, alpha=0.6)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(f"{title} ({n_runs} runs)", fontsize=10)
+    return fig, ax
+
+
+def plot_histograms(columns: dict[str, tuple[list[float | None], str]], title: str) -> Figure:
+    """One histogram per metric; runs where the metric does not exist (e.g. never settles) are counted apart."""
+    fig = Figure(figsize=(4.0 * len(columns), 3.4))
+    axs = np.atleast_1d(fig.subplots(1, len(columns)))
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.84, bottom=0.16, wspace=0.3)
+    for ax, (name, (values, unit)) in zip(axs, columns.items()):
+        finite = [v for v in values if v is not None and np.isfinite(v)]
+        missing = len(values) - len(finite)
+        if finite:
+            ax.hist(finite, bins=30, color=COLORS["actual"], alpha=0.8)
+        ax.set_xlabel(f"{name} [{unit}]")
+        ax.set_ylabel("runs")
+        ax.grid(True, lw=0.4, alpha=0.6)
+        if missing:
+            ax.set_title(f"{missing} of {len(values)} runs: never / n/a", fontsize=8, color="#b00000")
+    fig.suptitle(title, fontsize=10)
+    return fig

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .control import AdaptiveController
+from .control import AdaptiveController, ControllerType
 from .dynamics import friction_force
 from .engine.layout import EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_TILT, N_EVENTS, STATE_NAMES, TERMINATING
 from .scenario import Scenario
@@ -101,7 +101,7 @@ class SimulationResult:
     counters: NDArray[np.int64]  # (N, 4): accepted steps, rejected steps, rhs evaluations, jacobians
     batch: bool = False
     compute_seconds: float = 0.0
-    extra: dict[str, Any] = field(default_factory=dict)
+    _cache: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # --- configuration and status -------------------------------------------------------------
     @property
@@ -131,7 +131,7 @@ class SimulationResult:
                 raise IndexError(i)
             return self
         return SimulationResult(self.t, self.states[:, i, :], (self.scenarios[i],), self.event_times[i:i + 1],
-                                self.counters[i:i + 1], False, self.compute_seconds, self.extra)
+                                self.counters[i:i + 1], False, self.compute_seconds)
 
     # --- states --------------------------------------------------------------------------------
     def state(self, name: str) -> NDArray[np.float64]:
@@ -162,16 +162,31 @@ class SimulationResult:
         return self.channel("mu2_hat")
 
     # --- derived channels ----------------------------------------------------------------------
-    @cached_property
-    def _channels(self) -> dict[str, NDArray[np.float64]]:
-        if not self.batch:
-            return _derive(self.t, self.states, self.scenarios[0])
-        per_run = [_derive(self.t, self.states[:, i, :], s) for i, s in enumerate(self.scenarios)]
-        return {k: np.stack([c[k] for c in per_run], axis=1) if k != "t" else self.t for k in CHANNELS}
+    def _group(self, group: str) -> dict[str, NDArray[np.float64]]:
+        cache = self._cache
+        if group not in cache:
+            derive = {"reference": _reference_channels, "estimates": _estimate_channels,
+                      "control": _control_channels}[group]
+            if not self.batch:
+                cache[group] = derive(self.t, self.states, self.scenarios[0])
+            else:
+                per_run = [derive(self.t, self.states[:, i, :], s) for i, s in enumerate(self.scenarios)]
+                cache[group] = {k: np.stack([c[k] for c in per_run], axis=1) for k in per_run[0]}
+        return cache[group]  # type: ignore[no-any-return]
 
     def channel(self, name: str) -> NDArray[np.float64]:
         """Any column of ``CHANNELS`` by name, e.g. ``result.channel("normal_force")``."""
-        return self._channels[name]
+        if name == "t":
+            return self.t
+        if name in STATE_NAMES[:4]:
+            return self.states[..., STATE_NAMES.index(name)]
+        if name in ("mu1_hat", "mu2_hat"):
+            return self._group("estimates")[name]
+        if name in REFERENCE_CHANNELS:
+            return self._group("reference")[name]
+        if name in CONTROL_CHANNELS:
+            return self._group("control")[name]
+        raise KeyError(name)
 
     def __getattr__(self, name: str) -> NDArray[np.float64]:
         if name in CHANNELS:
@@ -184,24 +199,40 @@ class SimulationResult:
         return np.all(np.isfinite(self.states[..., :4]), axis=-1)
 
 
-def _derive(t: NDArray[np.float64], states: NDArray[np.float64], scenario: Scenario) -> dict[str, NDArray[np.float64]]:
+REFERENCE_CHANNELS = ("y_d", "vy_d", "ay_d", "theta_d", "mu0")
+CONTROL_CHANNELS = ("u1", "u2", "v_rel", "normal_force", "friction_force", "mu")
+
+
+def _estimate_channels(t: NDArray[np.float64], states: NDArray[np.float64], scenario: Scenario) -> dict[
+        str, NDArray[np.float64]]:
+    """The estimates; NaN for the known-friction controller, which has none."""
+    if scenario.controller.type is ControllerType.KNOWN:
+        nan = np.full_like(t, np.nan)
+        return {"mu1_hat": nan, "mu2_hat": nan}
+    return {"mu1_hat": states[:, 4], "mu2_hat": states[:, 5]}
+
+
+def _reference_channels(t: NDArray[np.float64], states: NDArray[np.float64], scenario: Scenario) -> dict[
+        str, NDArray[np.float64]]:
+    ref = scenario.trajectory.reference(t)
+    mu0 = np.broadcast_to(scenario.plant.mu0(t), t.shape).astype(float)
+    return {"y_d": np.asarray(ref.y_d), "vy_d": np.asarray(ref.v_d), "ay_d": np.asarray(ref.a_d),
+            "theta_d": np.asarray(ref.theta_d), "mu0": mu0}
+
+
+def _control_channels(t: NDArray[np.float64], states: NDArray[np.float64], scenario: Scenario) -> dict[
+        str, NDArray[np.float64]]:
     ref = scenario.trajectory.reference(t)
     controller = scenario.controller.build()
     x = states[:, :4]
     with np.errstate(all="ignore"):
         if isinstance(controller, AdaptiveController):
             cmd = controller.evaluate(x, states[:, 4:], ref)
-            mu1, mu2 = states[:, 4], states[:, 5]
         else:
             cmd = controller.command(t, x, ref)
-            mu1 = mu2 = np.full_like(t, np.nan)
         plant = scenario.plant.derivative(t, x, cmd.u1, cmd.u2)
         ff = friction_force(plant.mu, cmd.u1, x[:, 2])
-    mu0 = np.broadcast_to(scenario.plant.mu0(t), t.shape).astype(float)
-    return {
-        "t": t, "y": x[:, 0], "vy": x[:, 1], "theta": x[:, 2], "omega": x[:, 3], "mu1_hat": mu1, "mu2_hat": mu2,
-        "y_d": np.asarray(ref.y_d), "vy_d": np.asarray(ref.v_d), "ay_d": np.asarray(ref.a_d),
-        "theta_d": np.asarray(ref.theta_d), "mu0": mu0, "u1": np.asarray(cmd.u1), "u2": np.asarray(cmd.u2),
-        "v_rel": np.asarray(plant.v_rel), "normal_force": np.asarray(plant.normal_force), "friction_force": ff,
-        "mu": np.asarray(plant.mu),
-    }
+    return {"u1": np.asarray(cmd.u1), "u2": np.asarray(cmd.u2),
+            "v_rel": np.asarray(plant.v_rel), "normal_force": np.asarray(plant.normal_force), "friction_force": ff,
+            "mu": np.asarray(plant.mu)}
+

@@ -1,0 +1,261 @@
+"""Monte Carlo: many closed-loop runs of one scenario, with any configuration key drawn at random.
+
+Reproducibility. Run ``k`` of ``--runs N --seed S`` gets its own seed,
+``run_seed(S, k)``; its initial state is drawn from ``initial.seed = run_seed(S, k)`` exactly as
+``wallslide run`` would, and its ``--vary`` values from an independent stream of the same seed.
+Every run is therefore a complete configuration of its own (``run_config``), independent of how
+the runs are split among threads: the same command and seed give the same files whatever
+``--workers``, and ``--replay k`` (or ``wallslide run`` of the replayed ``config.toml``) gives back
+exactly run k's row of ``runs.csv``.
+
+``--vary KEY=DIST`` draws a key of the resolved configuration (the schema of
+:mod:`wallslide.config`, dotted, with ``[i]`` for list entries and segments) per run. Bare names
+are looked up in the plant first: ``m`` is ``vehicle.m``, ``mu0`` is ``friction.mu0`` (the true
+values; the controller keeps its nominal model), ``controller.model.m`` is the controller's belief.
+Distributions: ``uniform(low, high)``, ``normal(mean, std)``, ``loguniform(low, high)``,
+``choice(v1, v2, ...)``.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .config import ConfigError, all_keys, scenario_from_dict, scenario_to_dict
+from .engine import simulate_runs
+from .metrics import RunMetrics, run_metrics
+from .result import Status
+from .scenario import Scenario
+
+#: sections whose keys cannot vary between runs of one batch
+FIXED_SECTIONS = ("engine",)
+FIXED_KEYS = ("scenario.duration", "scenario.name", "scenario.description", "trajectory.type",
+              "controller.type", "controller.estimator_form", "gains.preset")
+#: where a bare key is looked for, in order
+BARE_ORDER = ("vehicle", "friction", "trajectory", "gains", "projection", "initial", "controller.model", "engine",
+              "scenario")
+DISTRIBUTIONS = {"uniform": 2, "normal": 2, "loguniform": 2, "choice": -1}
+METRIC_NAMES = ("max_abs_y_error", "max_abs_theta_error", "mu1_settle_time", "mu2_settle_time", "max_abs_mu_hat",
+                "final_mu1_error", "final_mu2_error")
+ENVELOPE_QUANTILES = (0.05, 0.5, 0.95)
+CHUNK = 64
+
+
+@dataclass(frozen=True)
+class Vary:
+    """One ``--vary KEY=DIST(args)``: the full key path, the distribution and its parameters."""
+
+    text: str
+    path: tuple[str | int, ...]
+    dist: str
+    args: tuple[float, ...]
+
+    @property
+    def key(self) -> str:
+        out = ""
+        for p in self.path:
+            out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else p)
+        return out
+
+    def draw(self, rng: np.random.Generator) -> float:
+        a = self.args
+        if self.dist == "uniform":
+            return float(rng.uniform(a[0], a[1]))
+        if self.dist == "normal":
+            return float(rng.normal(a[0], a[1]))
+        if self.dist == "loguniform":
+            return float(math.exp(rng.uniform(math.log(a[0]), math.log(a[1]))))
+        return float(a[int(rng.integers(len(a)))])
+
+
+_VARY = re.compile(r"^\s*([A-Za-z_][\w.\[\]]*)\s*=\s*([a-z]+)\s*\((.*)\)\s*$")
+_PART = re.compile(r"([A-Za-z_]\w*)((?:\[\d+\])*)")
+
+
+def _split_path(key: str) -> tuple[str | int, ...]:
+    path: list[str | int] = []
+    for part in key.split("."):
+        m = _PART.fullmatch(part)
+        if not m:
+            raise ConfigError(f"--vary key '{key}': not a configuration key")
+        path.append(m.group(1))
+        path += [int(i) for i in re.findall(r"\[(\d+)\]", m.group(2))]
+    return tuple(path)
+
+
+def _lookup(doc: dict[str, Any], path: Sequence[str | int]) -> Any:
+    node: Any = doc
+    for p in path:
+        if isinstance(p, int):
+            if not isinstance(node, list) or p >= len(node):
+                raise KeyError(p)
+            node = node[p]
+        else:
+            if not isinstance(node, dict) or p not in node:
+                raise KeyError(p)
+            node = node[p]
+    return node
+
+
+def _assign(doc: dict[str, Any], path: Sequence[str | int], value: float) -> None:
+    node: Any = doc
+    for p in path[:-1]:
+        node = node[p]
+    node[path[-1]] = value
+
+
+def parse_vary(text: str, base: dict[str, Any]) -> Vary:
+    """Parse ``KEY=DIST(args)`` against a resolved configuration; one clear error for anything wrong."""
+    m = _VARY.match(text)
+    if not m:
+        raise ConfigError(f"--vary '{text}': expected KEY=DIST(args), e.g. mu0=uniform(0.1,0.45)")
+    key, dist, arg_text = m.groups()
+    if dist not in DISTRIBUTIONS:
+        raise ConfigError(f"--vary '{text}': unknown distribution '{dist}' (use {', '.join(DISTRIBUTIONS)})")
+    try:
+        args = tuple(float(x) for x in arg_text.split(",")) if arg_text.strip() else ()
+    except ValueError:
+        raise ConfigError(f"--vary '{text}': the parameters of {dist}(...) must be numbers") from None
+    n_args = DISTRIBUTIONS[dist]
+    if (n_args > 0 and len(args) != n_args) or (n_args < 0 and not args):
+        want = f"{n_args} numbers" if n_args > 0 else "at least one value"
+        raise ConfigError(f"--vary '{text}': {dist}(...) takes {want}")
+    if not all(math.isfinite(a) for a in args):
+        raise ConfigError(f"--vary '{text}': parameters must be finite")
+    if dist in ("uniform", "loguniform") and not args[0] < args[1]:
+        raise ConfigError(f"--vary '{text}': {dist}(low, high) needs low < high")
+    if dist == "loguniform" and args[0] <= 0:
+        raise ConfigError(f"--vary '{text}': loguniform(low, high) needs low > 0")
+    if dist == "normal" and args[1] < 0:
+        raise ConfigError(f"--vary '{text}': normal(mean, std) needs std >= 0")
+    path = _resolve_key(key, base, text)
+    return Vary(text.strip(), path, dist, args)
+
+
+def _resolve_key(key: str, base: dict[str, Any], text: str) -> tuple[str | int, ...]:
+    path = _split_path(key)
+    candidates = [path] if (isinstance(path[0], str) and path[0] in base) else [
+        _split_path(f"{section}.{key}") for section in BARE_ORDER]
+    for cand in candidates:
+        try:
+            value = _lookup(base, cand)
+        except KeyError:
+            continue
+        dotted = ".".join(str(p) for p in cand if isinstance(p, str))
+        if cand[0] in FIXED_SECTIONS or dotted in FIXED_KEYS:
+            raise ConfigError(f"--vary '{text}': {dotted} is shared by all runs of a batch and cannot vary")
+        if isinstance(value, list) and all(isinstance(v, (int, float)) for v in value):
+            raise ConfigError(f"--vary '{text}': {dotted} is a list; vary one entry, e.g. {key}[0]")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"--vary '{text}': {dotted} is not a number")
+        return cand
+    leaf = str([p for p in path if isinstance(p, str)][-1])
+    leaves = sorted({k.rsplit(".", 1)[-1] for k in all_keys()})
+    if leaf in leaves:
+        raise ConfigError(f"--vary '{text}': this scenario has no key '{key}'")
+    near = difflib.get_close_matches(key, all_keys(), n=1, cutoff=0.6) or difflib.get_close_matches(
+        leaf, leaves, n=1, cutoff=0.6)
+    hint = f" (did you mean '{near[0]}'?)" if near else ""
+    raise ConfigError(f"--vary '{text}': unknown key '{key}'{hint}")
+
+
+def run_seed(seed: int, k: int) -> int:
+    """The seed of run ``k`` (a non-negative 63-bit integer derived from the Monte Carlo seed)."""
+    state = np.random.SeedSequence([seed, k]).generate_state(2, dtype=np.uint32)
+    return int((int(state[0]) << 31) ^ int(state[1]))
+
+
+def run_config(base: dict[str, Any], varies: Sequence[Vary], seed: int, k: int) -> tuple[dict[str, Any], list[float]]:
+    """The resolved configuration of run ``k`` and the values it drew (in the order of ``varies``)."""
+    doc = copy.deepcopy(base)
+    s_k = run_seed(seed, k)
+    rng = np.random.default_rng([s_k, 1])
+    drawn = []
+    for v in varies:
+        value = v.draw(rng)
+        drawn.append(value)
+        _assign(doc, v.path, value)
+    doc["initial"]["seed"] = s_k
+    return doc, drawn
+
+
+def build_run(base: dict[str, Any], varies: Sequence[Vary], seed: int, k: int) -> tuple[Scenario, list[float]]:
+    """Run ``k`` as a validated scenario, and the values it drew."""
+    doc, drawn = run_config(base, varies, seed, k)
+    try:
+        return scenario_from_dict(doc), drawn
+    except ConfigError as err:
+        values = ", ".join(f"{v.key} = {x!r}" for v, x in zip(varies, drawn))
+        raise ConfigError(f"run {k} drew {values}: {err}") from None
+
+
+@dataclass
+class MonteCarloResult:
+    base: Scenario
+    varies: list[Vary]
+    seed: int
+    seeds: list[int]
+    drawn: NDArray[np.float64]  # (N, n_vary)
+    status: list[Status]
+    status_time: list[float | None]
+    metrics: list[RunMetrics]
+    t: NDArray[np.float64]
+    y_error: NDArray[np.float32]  # (N, T), y - y_d on the output grid (NaN after a stop)
+
+    @property
+    def n_runs(self) -> int:
+        return len(self.seeds)
+
+    def envelope(self) -> dict[str, NDArray[np.float64]]:
+        """Quantiles over runs of y - y_d at each output time (runs that stopped are left out there)."""
+        with np.errstate(all="ignore"):
+            q = np.nanquantile(self.y_error.astype(float), ENVELOPE_QUANTILES, axis=0)
+        return {f"q{int(p * 100):02d}": q[i] for i, p in enumerate(ENVELOPE_QUANTILES)}
+
+
+def run_montecarlo(base: Scenario, n_runs: int, seed: int, varies: Sequence[Vary],
+                   progress: Callable[[int, int], None] | None = None) -> MonteCarloResult:
+    """Simulate ``n_runs`` runs (validated first, all of them, before any simulation)."""
+    base_doc = scenario_to_dict(base)
+    runs = [build_run(base_doc, varies, seed, k) for k in range(n_runs)]
+    scenarios = [s for s, _ in runs]
+    t = base.output_times()
+    y_err = np.full((n_runs, t.size), np.nan, dtype=np.float32)
+    metrics: list[RunMetrics] = []
+    status: list[Status] = []
+    status_time: list[float | None] = []
+    for start in range(0, n_runs, CHUNK):
+        chunk = scenarios[start:start + CHUNK]
+        z0 = np.stack([s.draw_initial_state() for s in chunk])
+        batch = simulate_runs(chunk, z0)
+        for i in range(len(chunk)):
+            r = batch.run(i)
+            metrics.append(run_metrics(r))
+            st = r.status
+            status.append(st.status)
+            status_time.append(st.time)
+            y_err[start + i] = r.y - r.y_d
+        if progress is not None:
+            progress(min(start + CHUNK, n_runs), n_runs)
+    drawn = np.array([d for _, d in runs], dtype=float).reshape(n_runs, len(varies))
+    return MonteCarloResult(base, list(varies), seed, [s.initial.seed for s in scenarios], drawn, status,
+                            status_time, metrics, t, y_err)
+
+
+def quantile_summary(values: Sequence[float | None]) -> dict[str, Any]:
+    finite = np.array([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    out: dict[str, Any] = {"n": len(values), "n_missing": len(values) - int(finite.size)}
+    if finite.size:
+        for name, q in (("min", 0.0), ("q05", 0.05), ("q25", 0.25), ("median", 0.5), ("q75", 0.75),
+                        ("q95", 0.95), ("max", 1.0)):
+            out[name] = float(np.quantile(finite, q))
+        out["mean"] = float(finite.mean())
+    return out
