@@ -156,3 +156,30 @@ def test_vanishing_divisor_is_reported() -> None:
     r = ws.simulate(s, [3.0, 0.5, 0.78, 0.0, 0.0, 0.0])  # cos - 1.2 f sin < 0 near the peak of f
     assert r.status.events["divisor_nonpositive"] is not None
     assert r.status.end_time < 1.0
+
+
+def test_without_numba_the_same_code_runs_as_plain_python() -> None:
+    """The accelerator is optional: hide numba, and the same kernels run as Python with the same numbers."""
+    import json
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, json\n"
+        "sys.modules['numba'] = None\n"
+        "from dataclasses import replace\n"
+        "import wallslide as ws\n"
+        "from wallslide._jit import HAVE_NUMBA\n"
+        "s = replace(ws.load_scenario('sine'), duration=1.0)\n"
+        "c = ws.simulate(s)\n"
+        "d = ws.simulate(replace(s, engine=replace(s.engine, mode=ws.Mode.DIGITAL)))\n"
+        "print(json.dumps({'jit': HAVE_NUMBA, 'c': c.states.tolist(), 'd': d.states.tolist()}))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    assert res["jit"] is False
+    s = shortened(scenario("sine"), 1.0)
+    np.testing.assert_allclose(np.array(res["c"]), ws.simulate(s).states, rtol=0, atol=1e-9)
+    dig = ws.simulate(replace(s, engine=replace(s.engine, mode=ws.Mode.DIGITAL)))
+    np.testing.assert_allclose(np.array(res["d"]), dig.states, rtol=0, atol=1e-9)
