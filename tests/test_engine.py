@@ -159,7 +159,9 @@ def test_vanishing_divisor_is_reported() -> None:
 
 
 def test_without_numba_the_same_code_runs_as_plain_python() -> None:
-    """The accelerator is optional: hide numba, and the same kernels run as Python with the same numbers."""
+    """The accelerator is optional: hide numba, and the same kernels run as plain Python. Digital mode (fixed
+    steps) gives the same numbers; in continuous mode last-bit differences of the math library can change an
+    adaptive step choice, so the runs agree to well within the integrator's tolerance."""
     import json
     import subprocess
     import sys
@@ -180,6 +182,6 @@ def test_without_numba_the_same_code_runs_as_plain_python() -> None:
     res = json.loads(out.stdout)
     assert res["jit"] is False
     s = shortened(scenario("sine"), 1.0)
-    np.testing.assert_allclose(np.array(res["c"]), ws.simulate(s).states, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.array(res["c"]), ws.simulate(s).states, rtol=0, atol=1e-6)
     dig = ws.simulate(replace(s, engine=replace(s.engine, mode=ws.Mode.DIGITAL)))
     np.testing.assert_allclose(np.array(res["d"]), dig.states, rtol=0, atol=1e-9)

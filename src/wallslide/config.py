@@ -20,7 +20,7 @@ The schema (every key optional unless marked; defaults in brackets)::
                   of the random initial offsets from the desired state; y, vy, theta, omega: fixed
                   initial values instead; mu1_hat, mu2_hat [0.0]
     [engine]      mode ["continuous"] | "digital", rate [1000 Hz], output_interval [0.01 s],
-                  rtol [1e-6], atol [1e-8], plant_substep [5e-4 s]
+                  rtol [3e-7], atol [1e-9], plant_substep [5e-4 s]
 
 Every problem is reported as one :class:`ConfigError` naming the key and the value.
 """
@@ -235,6 +235,9 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "") -> Scenario:
     c_vehicle = _build("controller.model", Vehicle, **{k: float(model.get(k, getattr(vehicle, k)))
                                                        for k in ("m", "J", "r", "g")})
     c_law = _build("controller.model", MagicFormula, **{k: float(model.get(k, getattr(law, k))) for k in "ACE"})
+    if "switch_times" in model and "mu0" not in model:
+        raise ConfigError(f"controller.model.switch_times = {_show(model['switch_times'])}: needs "
+                          "controller.model.mu0 (the schedule's values)")
     c_mu0 = _schedule("controller.model", model["mu0"], model.get("switch_times")) if "mu0" in model else mu0
     preset = sec["gains"].get("preset", DEFAULT_PRESET)
     base_gains, base_proj = PRESETS[preset]

@@ -53,9 +53,15 @@ class MagicFormula:
     E: float = 0.97
 
     def __post_init__(self) -> None:
+        # f must keep the sign of v_rel at every speed, so that friction always opposes sliding
+        # (dissipates): that holds exactly when 0 < C <= 2 and E <= 1
         require_positive("A", self.A)
         require_positive("C", self.C)
         require_finite("E", self.E)
+        if self.C > 2.0:
+            raise ParameterError("C", self.C, "must be <= 2 (for C > 2 friction reverses at high slip speed)")
+        if self.E > 1.0:
+            raise ParameterError("E", self.E, "must be <= 1 (for E > 1 friction reverses at high slip speed)")
 
     def __call__(self, v_rel: ArrayLike) -> FloatOrArray:
         """``f(v_rel)`` of eq. (2)."""
@@ -76,6 +82,10 @@ class Mu0Schedule:
     switch_times: tuple[float, ...] = field(default=())
 
     def __post_init__(self) -> None:
+        for v in self.values:
+            require_finite("mu0", v)
+        for t in self.switch_times:
+            require_finite("switch_times", t)
         object.__setattr__(self, "values", tuple(float(v) for v in self.values))
         object.__setattr__(self, "switch_times", tuple(float(t) for t in self.switch_times))
         if len(self.values) == 0:
@@ -88,8 +98,6 @@ class Mu0Schedule:
             )
         for v in self.values:
             require_nonnegative("mu0", v)
-        for t in self.switch_times:
-            require_finite("switch_times", t)
         if any(b <= a for a, b in zip(self.switch_times, self.switch_times[1:])):
             raise ParameterError("switch_times", list(self.switch_times), "must increase strictly")
 

@@ -50,16 +50,16 @@ def smooth_projection(
     n : int
         Smoothness order (the result is C^n); 4 in the paper.
     """
-    d = np.maximum(s * s - B * B, 0.0)
-    eta1 = d ** (n + 1)
+    # eta1 / (varsigma^2 + 2 varsigma B)^(n+1) as one power of a ratio in [0, 1] inside the bound,
+    # so that neither factor under- or overflows for large n
+    ratio = np.maximum(s * s - B * B, 0.0) / (varsigma * varsigma + 2.0 * varsigma * B)
     sx = s * x
     q = np.sqrt(sx * sx + epsilon * epsilon)
     # eta2 = sx + q, written without cancellation: q + |sx| if sx >= 0, else epsilon^2 / (q + |sx|).
     big = q + np.abs(sx)
     w = 0.5 * (1.0 + np.sign(sx))
     eta2 = w * big + (1.0 - w) * (epsilon * epsilon) / big
-    scale = 2.0 * (varsigma * varsigma + 2.0 * varsigma * B) ** (n + 1) * (B * B)
-    return x - eta1 * eta2 * s / scale
+    return x - ratio ** (n + 1) * eta2 * s / (2.0 * B * B)
 
 
 @jitable
@@ -67,17 +67,17 @@ def smooth_projection_slope(
     x: FloatOrArray, s: FloatOrArray, B: float, varsigma: float, epsilon: float, n: float
 ) -> FloatOrArray:
     """``d Proj(x, s) / ds`` at fixed ``x``, elementwise (always <= 0; used for stiffness diagnostics)."""
-    d = np.maximum(s * s - B * B, 0.0)
-    eta1 = d ** (n + 1)
-    deta1 = 2.0 * (n + 1) * s * d**n
+    layer = varsigma * varsigma + 2.0 * varsigma * B
+    ratio = np.maximum(s * s - B * B, 0.0) / layer
+    eta1 = ratio ** (n + 1)  # eta1 / layer^(n+1)
+    deta1 = 2.0 * (n + 1) * s * ratio**n / layer  # its derivative in s
     sx = s * x
     q = np.sqrt(sx * sx + epsilon * epsilon)
     big = q + np.abs(sx)
     w = 0.5 * (1.0 + np.sign(sx))
     eta2 = w * big + (1.0 - w) * (epsilon * epsilon) / big
     deta2 = x * eta2 / q
-    scale = 2.0 * (varsigma * varsigma + 2.0 * varsigma * B) ** (n + 1) * (B * B)
-    return -(deta1 * eta2 * s + eta1 * deta2 * s + eta1 * eta2) / scale
+    return -(deta1 * eta2 * s + eta1 * deta2 * s + eta1 * eta2) / (2.0 * B * B)
 
 
 @jitable

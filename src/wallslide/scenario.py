@@ -100,8 +100,10 @@ class EngineSettings:
     output_interval : float
         Spacing of the output samples, s (a multiple of 1/rate in digital mode).
     rtol, atol : float
-        Continuous mode: error tolerances of the integrator, tuned so that y stays within 1e-5 m
-        of a tight reference on the paper's scenarios (the target is 1e-4 m).
+        Continuous mode: error tolerances of the integrator. At the defaults y stays within 1e-6 m
+        of a tight reference on the paper's scenarios, both gain presets, 20 seeds each (the target
+        is 1e-4 m; at rtol = 1e-6, atol = 1e-8 one seed of ``sine`` with the paper's gains reached
+        1.2e-4 m).
     plant_substep : float
         Digital mode: longest RK4 sub-step of the plant between samples, s.
     fixed_step : float or None
@@ -112,8 +114,8 @@ class EngineSettings:
     mode: Mode = Mode.CONTINUOUS
     rate: float = 1000.0
     output_interval: float = 0.01
-    rtol: float = 1e-6
-    atol: float = 1e-8
+    rtol: float = 3e-7
+    atol: float = 1e-9
     plant_substep: float = 5e-4
     fixed_step: float | None = None
 
@@ -180,13 +182,28 @@ class Scenario:
         if self.engine.output_interval > self.duration:
             raise ParameterError("engine.output_interval", self.engine.output_interval,
                                  f"is longer than scenario.duration = {self.duration:g} s")
+        if self.engine.mode is Mode.DIGITAL:
+            samples = self.duration * self.engine.rate
+            if abs(samples - round(samples)) > 1e-6 * max(1.0, samples):
+                raise ParameterError("scenario.duration", self.duration,
+                                     f"must be a whole number of sample periods 1/rate = {1.0 / self.engine.rate:g} s "
+                                     "in digital mode")
         pr = self.controller.projection
         bound = pr.B + pr.varsigma
-        for key, sched in (("friction.mu0", self.plant.mu0), ("controller.model.mu0", self.controller.mu0)):
-            if self.controller.type is ControllerType.ADAPTIVE and sched.max > pr.B:
-                raise ParameterError(key, _scalar_or_list(sched.values),
-                                     f"exceeds the projection's B = {pr.B:g}; property 2 of the projection "
-                                     "(and the stability proof) then fails")
+        if self.controller.type is ControllerType.ADAPTIVE and self.plant.mu0.max > pr.B:
+            raise ParameterError("friction.mu0", _scalar_or_list(self.plant.mu0.values),
+                                 f"exceeds the projection's B = {pr.B:g}; property 2 of the projection "
+                                 "(and the stability proof) then fails")
+        theta_d0 = float(self.trajectory.reference(0.0).theta_d)
+        ini = self.initial
+        lo, hi = (ini.theta, ini.theta) if ini.theta is not None else (
+            theta_d0 + ini.theta_offset[0], theta_d0 + ini.theta_offset[1])
+        if not (0.0 < lo and hi <= math.pi / 4):
+            key, value = ("initial.theta", ini.theta) if ini.theta is not None else (
+                "initial.theta_offset", list(ini.theta_offset))
+            raise ParameterError(key, value, f"theta(0) could be {lo if lo <= 0.0 else hi:.4g} rad "
+                                             f"(theta_d(0) = {theta_d0:g}), outside (0, pi/4]: no contact or "
+                                             "Assumption 1 broken from the start")
         theta_max = self.trajectory.theta_d_max()
         if self.controller.type is ControllerType.ADAPTIVE and bound * math.tan(theta_max) >= 1.0:
             raise ParameterError("projection.B", pr.B,
@@ -216,10 +233,11 @@ class Scenario:
         return self.initial.draw(self.reference0(), rng)
 
     def output_times(self) -> NDArray[np.float64]:
-        """Output sample times 0, dt, 2 dt, ... <= duration (s)."""
+        """Output sample times 0, dt, 2 dt, ... <= duration (s), rounded to 1e-12 s so that
+        ``3 * 0.1`` is 0.3 and the last sample never lies past the end of the run."""
         dt = self.engine.output_interval
         n = int(math.floor(self.duration / dt + 1e-9))
-        return np.arange(n + 1) * dt
+        return np.minimum(np.round(np.arange(n + 1) * dt, 12), self.duration)
 
 
 def _scalar_or_list(values: tuple[float, ...]) -> float | list[float]:

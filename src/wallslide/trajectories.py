@@ -91,6 +91,9 @@ def _check_tilt(key: str, theta_d: float) -> None:
     require_finite(key, theta_d)
     if not 0.0 <= theta_d <= THETA_D_MAX:
         raise ParameterError(key, theta_d, "must lie in [0, pi/4] (Assumption 1: 0 <= theta_d <= pi/4)")
+    if theta_d == 0.0:
+        raise ParameterError(key, theta_d, "must be > 0: at theta = 0 the normal force u1 sin(theta) vanishes "
+                                           "and the vehicle is not pressed against the wall")
 
 
 def _row(t_start: float, t_end: float, c0: float = 0.0, c1: float = 0.0, amp: float = 0.0, freq: float = 0.0,

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..result import SimulationResult
+from ..control import ControllerType
 from ..scenario import Mode, Scenario
 from . import continuous, digital
 from .layout import N_COUNTERS, N_EVENTS, N_STATE, PackedRuns, pack_runs
@@ -45,8 +46,20 @@ def simulate(scenario: Scenario, initial_state: ArrayLike | None = None, *, seed
     z0 = np.atleast_2d(z0)
     if z0.shape[1] != N_STATE:
         raise ValueError(f"initial_state must have {N_STATE} entries per run, got shape {np.shape(initial_state)}")
+    check_initial_states(scenario, z0)
     result = simulate_runs([scenario] * z0.shape[0], z0)
     return result if batch else result.run(0)
+
+
+def check_initial_states(scenario: Scenario, z0: np.ndarray) -> None:
+    """Finite states, and estimates inside the projection bound (property 1 assumes it)."""
+    if not np.all(np.isfinite(z0)):
+        raise ValueError("initial_state must be finite")
+    if scenario.controller.type is ControllerType.ADAPTIVE:
+        bound = scenario.controller.projection.bound
+        if np.any(np.abs(z0[:, 4:]) > bound):
+            raise ValueError(f"initial estimates {z0[np.any(np.abs(z0[:, 4:]) > bound, axis=1)][0, 4:].tolist()} lie "
+                             f"outside the projection bound B + varsigma = {bound:g}")
 
 
 def simulate_runs(scenarios: Sequence[Scenario], z0: ArrayLike) -> SimulationResult:
@@ -59,7 +72,10 @@ def simulate_runs(scenarios: Sequence[Scenario], z0: ArrayLike) -> SimulationRes
     for s in scenarios[1:]:
         if s.duration != first.duration or s.engine != first.engine:
             raise ValueError("all runs of a batch need the same duration and engine settings")
-    packed = pack_runs(list(scenarios), np.asarray(z0, dtype=float))
+    z0 = np.asarray(z0, dtype=float).reshape(len(scenarios), N_STATE)
+    for s, z in zip(scenarios, z0):
+        check_initial_states(s, z[None, :])
+    packed = pack_runs(list(scenarios), z0)
     t_out = first.output_times()
     start = time.perf_counter()
     z_out, events, counters = _run_packed(packed, first, t_out)

@@ -47,17 +47,26 @@ def schedule_value(times, values, t):  # type: ignore[no-untyped-def]
 
 
 @jitable
+@jitable
+def breakpoint_tolerance(t):  # type: ignore[no-untyped-def]
+    """Breakpoints closer than this to each other count as one (e.g. 0.1 + 0.2 and 0.3)."""
+    return 1e-9 * max(1.0, abs(t))
+
+
+@jitable
 def next_breakpoint(traj, mu0p_times, mu0c_times, t, t_final):  # type: ignore[no-untyped-def]
-    """First time after ``t`` at which the right-hand side jumps (or ``t_final``)."""
+    """First time after ``t`` (by more than the breakpoint tolerance) at which the right-hand side
+    jumps, or ``t_final``."""
+    after = t + breakpoint_tolerance(t)
     nxt = t_final
     for j in range(1, traj.shape[0]):
-        if t < traj[j, T_START] < nxt:
+        if after < traj[j, T_START] < nxt:
             nxt = traj[j, T_START]
     for j in range(mu0p_times.shape[0]):
-        if t < mu0p_times[j] < nxt:
+        if after < mu0p_times[j] < nxt:
             nxt = mu0p_times[j]
     for j in range(mu0c_times.shape[0]):
-        if t < mu0c_times[j] < nxt:
+        if after < mu0c_times[j] < nxt:
             nxt = mu0c_times[j]
     return nxt
 
@@ -135,3 +144,14 @@ def record_events(t, z, u1, divisor, events):  # type: ignore[no-untyped-def]
             events[EV_DIVISOR] = t
         stop = True
     return stop
+
+
+@jitable
+def event_margin(k, t, z, p, row, mu0_ctrl):  # type: ignore[no-untyped-def]
+    """Signed margin of assumption ``k`` at (t, z): positive while it holds (for locating crossings)."""
+    if k == EV_TILT:
+        return min(z[THETA], TILT_MAX - z[THETA])
+    u1, _, divisor, _, _ = control_inputs(t, z, p, row, mu0_ctrl)
+    if k == EV_CONTACT:
+        return u1 * np.sin(z[THETA])
+    return divisor

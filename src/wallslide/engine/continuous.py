@@ -13,8 +13,10 @@ Hairer and Wanner, *Solving Ordinary Differential Equations II*, Sect. IV.8: sim
 iterations on the transformed collocation system (one real and one complex 6x6 LU per step size),
 a forward-difference Jacobian recomputed only when Newton converges slowly, Hairer's embedded
 error estimate with Gustafsson's predictive step-size controller, and dense output from the
-collocation polynomial. Measured on the paper's scenarios (both gain presets) at the default
-``rtol = 1e-6, atol = 1e-8``: y within 5e-6 m of scipy's Radau/LSODA at rtol 1e-12.
+collocation polynomial. Measured on the paper's scenarios (both gain presets, 20 initial states
+each) at the default ``rtol = 3e-7, atol = 1e-9``: y within 1e-6 m of scipy's LSODA at rtol 1e-11
+(``benchmarks/accuracy.py``). Events (a broken assumption) are located inside the step by bisection
+on the collocation polynomial.
 
 The integration restarts at every breakpoint (joins of the desired trajectory, switches of mu0),
 where the right-hand side jumps. Each run's first time of each broken assumption is recorded at
@@ -29,8 +31,10 @@ import math
 import numpy as np
 
 from .._jit import compile_kernel, jitable, prange
-from .closed_loop import closed_loop_derivative, next_breakpoint, record_events, schedule_value, segment_index
-from .layout import ATOL, CNT_JAC, CNT_REJECTED, CNT_RHS, CNT_STEPS, EV_DIVERGED, FIXED_STEP, N_STATE, RTOL
+from .closed_loop import (breakpoint_tolerance, closed_loop_derivative, event_margin, next_breakpoint, record_events,
+                          schedule_value, segment_index)
+from .layout import (ATOL, CNT_JAC, CNT_REJECTED, CNT_RHS, CNT_STEPS, EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_TILT,
+                     FIXED_STEP, N_STATE, RTOL)
 
 S6 = math.sqrt(6.0)
 # Radau IIA, 3 stages, order 5 (Hairer and Wanner, Solving ODEs II, Sect. IV.8): nodes, error weights,
@@ -220,6 +224,24 @@ def _predict_factor(h, h_old, err, err_old):  # type: ignore[no-untyped-def]
 
 
 @jitable
+def _locate_crossing(k, t0, h, z0, Q, p, row, mu0c, zs):  # type: ignore[no-untyped-def]
+    """Time at which assumption ``k`` first fails inside the step [t0, t0 + h], found by bisection on
+    the step's collocation polynomial (it holds at t0 and fails at t0 + h)."""
+    lo, hi = 0.0, 1.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        for i in range(z0.shape[0]):
+            zs[i] = z0[i] + mid * (Q[i, 0] + mid * (Q[i, 1] + mid * Q[i, 2]))
+        if event_margin(k, t0 + mid * h, zs, p, row, mu0c) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-12:
+            break
+    return t0 + hi * h
+
+
+@jitable
 def integrate_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, t_out, t_final, z_out, events, counters):  # type: ignore[no-untyped-def]
     """Integrate one run of the continuous closed loop; fills ``z_out`` (T, 6), ``events``, ``counters``."""
     n = N_STATE
@@ -271,9 +293,11 @@ def integrate_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, t_out, t_final, z
     while t < t_final:
         # a new interval between breakpoints: the right-hand side may have jumped at t
         t_b = next_breakpoint(traj, mu0p_t, mu0c_t, t, t_final)
-        row = traj[segment_index(traj, t)]
-        mu0p = schedule_value(mu0p_t, mu0p_v, t)
-        mu0c = schedule_value(mu0c_t, mu0c_v, t)
+        # the pieces in force just after t (breakpoints within the tolerance of t count as passed)
+        t_in = t + breakpoint_tolerance(t)
+        row = traj[segment_index(traj, t_in)]
+        mu0p = schedule_value(mu0p_t, mu0p_v, t_in)
+        mu0c = schedule_value(mu0c_t, mu0c_v, t_in)
         closed_loop_derivative(t, z, p, row, mu0p, mu0c, f0, aux)
         _jacobian(t, z, f0, p, row, mu0p, mu0c, jac, zs, fs, aux_s)
         counters[CNT_RHS] += 1 + n
@@ -286,7 +310,7 @@ def integrate_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, t_out, t_final, z
         h_old = -1.0
         err_old = -1.0
         if t > 0.0 and fixed <= 0.0:
-            h = min(h, 1e-3)
+            h = max(min(h, 1e-3), H_INITIAL)
         while t < t_b:
             steps += 1
             if steps > MAX_STEPS:
@@ -408,7 +432,11 @@ def integrate_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, t_out, t_final, z
             else:
                 current_jac = False
             h = fixed if fixed > 0.0 else h * factor
-            if record_events(t, z, aux[0], aux[1], events):
+            stop = record_events(t, z, aux[0], aux[1], events)
+            for k in (EV_TILT, EV_CONTACT, EV_DIVISOR):
+                if events[k] == t:  # first seen at this step end: locate the crossing inside the step
+                    events[k] = _locate_crossing(k, t_prev, h_prev, z_old, Q, p, row, mu0c, zs)
+            if stop:
                 return
 
 

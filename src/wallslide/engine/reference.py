@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._jit import compile_kernel
 from ..scenario import Scenario
-from .closed_loop import closed_loop_derivative, next_breakpoint, schedule_value, segment_index
+from .closed_loop import breakpoint_tolerance, closed_loop_derivative, next_breakpoint, schedule_value, segment_index
 from .layout import N_STATE, pack_runs
 
 
@@ -63,8 +63,9 @@ def reference_solution(scenario: Scenario, initial_state: ArrayLike, *, method: 
     with np.errstate(all="ignore"):
         while t < t_end:
             t_b = float(next_breakpoint(traj, mp_t, mc_t, t, t_end))
-            row = traj[segment_index(traj, t)].copy()
-            mu0p, mu0c = float(schedule_value(mp_t, mp_v, t)), float(schedule_value(mc_t, mc_v, t))
+            t_in = t + float(breakpoint_tolerance(t))
+            row = traj[segment_index(traj, t_in)].copy()
+            mu0p, mu0c = float(schedule_value(mp_t, mp_v, t_in)), float(schedule_value(mc_t, mc_v, t_in))
             sel = (t_out > t) & (t_out <= t_b)
             t_eval = t_out[sel]
             if t_eval.size == 0 or t_eval[-1] != t_b:
