@@ -135,3 +135,33 @@ def test_piecewise_segment_errors() -> None:
     with pytest.raises(ConfigError, match=r"unknown key 'trajectory.segment\[0\].vz'"):
         config.loads(text)
     assert not math.isnan(config.load("piecewise").duration)
+
+
+@pytest.mark.parametrize("old,new,message", [
+    ("C = 1.9 ", "C = 2.5 ", "friction.C = 2.5: must be <= 2"),
+    ("E = 0.97 ", "E = 1.2 ", "friction.E = 1.2: must be <= 1"),
+    ("theta_d = 0.3 ", "theta_d = 0.0 ", "trajectory.theta_d = 0.0: must be > 0"),
+    ("theta_d = 0.3 ", "theta_d = 0.03 ", "initial.theta_offset = [-0.05, 0.05]: theta(0) could be -0.02 rad"),
+    ("theta_d = 0.3 ", "theta_d = 0.76 ", "initial.theta_offset = [-0.05, 0.05]: theta(0) could be 0.81 rad"),
+    ("duration = 20.0 ", "duration = 20.0005 ", None),
+])
+def test_physics_guards(old: str, new: str, message: str | None) -> None:
+    pattern = re.compile("^" + re.escape(old), re.MULTILINE)
+    text = pattern.sub(new, sine_text(), count=1)
+    if message is None:
+        text = text.replace('mode = "continuous"', 'mode = "digital"')
+        message = "scenario.duration = 20.0005: must be a whole number of sample periods"
+    with pytest.raises(ConfigError) as err:
+        config.loads(text)
+    assert message in str(err.value)
+
+
+def test_controller_schedule_needs_values() -> None:
+    text = sine_text().replace("# [controller.model]", "[controller.model]\nswitch_times = [5.0]\n#")
+    with pytest.raises(ConfigError, match="controller.model.switch_times = \\[5.0\\]: needs controller.model.mu0"):
+        config.loads(text)
+
+
+def test_adaptive_controller_ignores_its_mu0_belief() -> None:
+    text = sine_text().replace("# [controller.model]", "[controller.model]\nmu0 = 0.6\n#")
+    assert config.loads(text).controller.mu0.values == (0.6,)

@@ -185,3 +185,49 @@ def test_without_numba_the_same_code_runs_as_plain_python() -> None:
     np.testing.assert_allclose(np.array(res["c"]), ws.simulate(s).states, rtol=0, atol=1e-6)
     dig = ws.simulate(replace(s, engine=replace(s.engine, mode=ws.Mode.DIGITAL)))
     np.testing.assert_allclose(np.array(res["d"]), dig.states, rtol=0, atol=1e-9)
+
+
+def test_output_grid_never_passes_the_end() -> None:
+    """3 * 0.1 = 0.30000000000000004 > 0.3: the last sample must still be written."""
+    s = replace(scenario("sine"), duration=0.3, engine=replace(scenario("sine").engine, output_interval=0.1))
+    t = s.output_times()
+    assert t[-1] == 0.3 and t.size == 4
+    r = ws.simulate(s)
+    assert np.isfinite(r.states).all()
+
+
+def test_near_coincident_breakpoints_are_one_breakpoint() -> None:
+    """A join at 0.1 + 0.2 and a mu0 switch at 0.3 differ by one ulp; no sliver step, no false divergence."""
+    s = scenario("piecewise")
+    traj = ws.PiecewiseTrajectory(0.0, (ws.Segment(0.1, 0.8, 0.3), ws.Segment(0.2, 0.5, 0.3), ws.Segment(5.0, 0.2, 0.3)))
+    s = replace(s, duration=2.0, trajectory=traj, plant=replace(s.plant, mu0=ws.Mu0Schedule((0.4, 0.3), (0.3,))))
+    assert traj.breakpoints()[1] != 0.3
+    r = ws.simulate(s)
+    assert r.status.ok, r.status.message
+
+
+def test_event_time_is_located_inside_the_step() -> None:
+    """Tilt leaving [0, pi/4]: the recorded time matches the crossing on a fine sampled reference."""
+    s = replace(scenario("sine"), duration=0.2)
+    z0 = [3.0, 0.0, 0.75, 4.0, 0.0, 0.0]  # theta rising fast through pi/4 (peak 0.79 rad at 0.04 s)
+    r = ws.simulate(s, z0)
+    fine = ws.simulate(replace(s, engine=replace(s.engine, output_interval=1e-4, rtol=1e-10, atol=1e-12)), z0)
+    k = np.argmax(fine.theta > np.pi / 4)
+    assert r.status.status is ws.Status.TILT_OUT_OF_RANGE
+    assert r.status.time == pytest.approx(fine.t[k], abs=1.5e-4)  # the fine grid resolves 1e-4 s
+
+
+def test_explicit_initial_states_are_checked() -> None:
+    s = scenario("sine")
+    with pytest.raises(ValueError, match="outside the projection bound"):
+        ws.simulate(s, [3.0, 0.0, 0.3, 0.0, 0.8, 0.0])
+    with pytest.raises(ValueError, match="finite"):
+        ws.simulate(s, [np.nan, 0.0, 0.3, 0.0, 0.0, 0.0])
+
+
+def test_large_projection_order_stays_finite() -> None:
+    from wallslide.projection import smooth_projection
+
+    for n in (4, 50, 200):
+        assert smooth_projection(1.0, 0.3, 0.49, 0.01, 0.01, n) == 1.0
+        assert np.isfinite(smooth_projection(1.0, 0.4999, 0.49, 0.01, 0.01, n))

@@ -33,8 +33,9 @@ import numpy as np
 from .._jit import compile_kernel, jitable, prange
 from .closed_loop import (breakpoint_tolerance, closed_loop_derivative, event_margin, next_breakpoint, record_events,
                           schedule_value, segment_index)
+from .closed_loop import TILT_MAX
 from .layout import (ATOL, CNT_JAC, CNT_REJECTED, CNT_RHS, CNT_STEPS, EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_TILT,
-                     FIXED_STEP, N_STATE, RTOL)
+                     FIXED_STEP, N_STATE, RTOL, THETA)
 
 S6 = math.sqrt(6.0)
 # Radau IIA, 3 stages, order 5 (Hairer and Wanner, Solving ODEs II, Sect. IV.8): nodes, error weights,
@@ -221,6 +222,35 @@ def _predict_factor(h, h_old, err, err_old):  # type: ignore[no-untyped-def]
     if err == 0.0:
         return MAX_FACTOR
     return min(1.0, multiplier) * err ** -0.25
+
+
+@jitable
+def _first_tilt_excursion(th0, q0, q1, q2):  # type: ignore[no-untyped-def]
+    """Smallest s in (0, 1] among the extremes and the end of theta(s) = th0 + q0 s + q1 s^2 + q2 s^3
+    where theta is outside [0, pi/4]; -1 if there is none."""
+    cands = np.array([1.0, -1.0, -1.0])
+    a, b, c = 3.0 * q2, 2.0 * q1, q0  # theta'(s) = a s^2 + b s + c
+    if abs(a) > 1e-300:
+        disc = b * b - 4.0 * a * c
+        if disc >= 0.0:
+            root = math.sqrt(disc)
+            cands[1] = (-b - root) / (2.0 * a)
+            cands[2] = (-b + root) / (2.0 * a)
+    elif abs(b) > 1e-300:
+        cands[1] = -c / b
+    best = -1.0
+    for s_ in cands:
+        if 0.0 < s_ <= 1.0:
+            th = th0 + s_ * (q0 + s_ * (q1 + s_ * q2))
+            if (th < 0.0 or th > TILT_MAX) and (best < 0.0 or s_ < best):
+                best = s_
+    return best
+
+
+@jitable
+def _powers(s):  # type: ignore[no-untyped-def]
+    """Rescaling of the polynomial coefficients Q for the sub-interval [0, s] of a step."""
+    return np.array([s, s * s, s * s * s])
 
 
 @jitable
@@ -433,6 +463,12 @@ def integrate_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, t_out, t_final, z
                 current_jac = False
             h = fixed if fixed > 0.0 else h * factor
             stop = record_events(t, z, aux[0], aux[1], events)
+            if np.isnan(events[EV_TILT]):
+                # a tilt excursion inside the step: extremes of theta on the collocation polynomial
+                s_out = _first_tilt_excursion(z_old[THETA], Q[THETA, 0], Q[THETA, 1], Q[THETA, 2])
+                if s_out > 0.0:
+                    events[EV_TILT] = _locate_crossing(EV_TILT, t_prev, h_prev * s_out, z_old, Q * _powers(s_out),
+                                                       p, row, mu0c, zs)
             for k in (EV_TILT, EV_CONTACT, EV_DIVISOR):
                 if events[k] == t:  # first seen at this step end: locate the crossing inside the step
                     events[k] = _locate_crossing(k, t_prev, h_prev, z_old, Q, p, row, mu0c, zs)
