@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import wallslide as ws
-from wallslide.control import adaptive_control, known_friction_control, mu2_law, mu2_law_printed
+from wallslide.control import (adaptive_control, known_friction_control, model_friction_shape, mu2_law,
+                               mu2_law_printed)
 from wallslide.trajectories import Reference
 
 G = ws.PRESETS["certified"][0]
@@ -28,8 +29,9 @@ def v2_dot(p_err, v_err, a_d, theta, theta_d, omega, mu1, mu2, mu0, k1, k3, prin
     g = G
     theta_err = theta - theta_d
     v_y = v_err + 0.4  # any v_d: the derivative only depends on the errors and v_rel
-    u1, u2, div, x1, x2 = adaptive_control(p_err, v_err, a_d, theta, theta_err, omega, v_y, mu1, mu2,
-                                           VEH.m, VEH.J, VEH.r, VEH.g, LAW.A, LAW.C, LAW.E, g.k2, g.k4, g.kp, g.kv,
+    f = model_friction_shape(v_y, omega, VEH.r, LAW.A, LAW.C, LAW.E)
+    u1, u2, div, x1, x2 = adaptive_control(p_err, v_err, a_d, theta, theta_err, omega, f, mu1, mu2,
+                                           VEH.m, VEH.J, VEH.r, VEH.g, g.k2, g.k4, g.kp, g.kv,
                                            g.k_theta, g.k_omega, g.ke1, g.ke2, printed)
     mu = mu0 * ws.magic_formula(ws.relative_velocity(v_y, omega, VEH.r), LAW.A, LAW.C, LAW.E)
     _, dvy, _, dom = ws.sliding_dynamics(v_y, theta, omega, u1, u2, mu, VEH.m, VEH.J, VEH.r, VEH.g)
@@ -72,10 +74,10 @@ def test_printed_and_derived_forms_differ_by_theta_d_and_J() -> None:
 
 
 def test_adaptive_with_exact_estimates_equals_known_friction() -> None:
-    args = (0.05, -0.1, 0.2, 0.32, 0.02, 0.1, 0.6)
-    known = known_friction_control(*args, 0.3, VEH.m, VEH.J, VEH.r, VEH.g, LAW.A, LAW.C, LAW.E, G.kp, G.kv,
-                                   G.k_theta, G.k_omega)
-    adapt = adaptive_control(*args, 0.3, 0.3, VEH.m, VEH.J, VEH.r, VEH.g, LAW.A, LAW.C, LAW.E, G.k2, G.k4,
+    f = model_friction_shape(0.6, 0.1, VEH.r, LAW.A, LAW.C, LAW.E)
+    args = (0.05, -0.1, 0.2, 0.32, 0.02, 0.1, f)
+    known = known_friction_control(*args, 0.3, VEH.m, VEH.J, VEH.r, VEH.g, G.kp, G.kv, G.k_theta, G.k_omega)
+    adapt = adaptive_control(*args, 0.3, 0.3, VEH.m, VEH.J, VEH.r, VEH.g, G.k2, G.k4,
                              G.kp, G.kv, G.k_theta, G.k_omega, G.ke1, G.ke2, False)
     assert adapt[:3] == pytest.approx(known, rel=1e-15)
 

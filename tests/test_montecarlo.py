@@ -143,3 +143,20 @@ def test_bad_vary_on_the_command_line_writes_nothing(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
     r = wallslide("montecarlo", "sine", "--runs", "3", "--replay", "3", cwd=tmp_path)
     assert r.returncode == 2 and "--replay = 3" in r.stderr
+
+
+@settings(max_examples=40, deadline=None)
+@given(n_rows=st.integers(1, 40), n_cols=st.integers(1, 8), nan_share=st.floats(0.0, 0.6), seed=st.integers(0, 999))
+def test_column_quantiles_equal_numpy_nanquantile(n_rows: int, n_cols: int, nan_share: float, seed: int) -> None:
+    import warnings
+
+    from wallslide.montecarlo import column_quantiles
+
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(n_rows, n_cols))
+    x[rng.random(x.shape) < nan_share] = np.nan
+    qs = (0.0, 0.05, 0.5, 0.95, 1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        expected = np.nanquantile(x, qs, axis=0)
+    np.testing.assert_allclose(column_quantiles(x, qs), expected, rtol=0, atol=1e-12)

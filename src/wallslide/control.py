@@ -81,17 +81,23 @@ def mu2_law_printed(u1, theta, omega, f, r, k4, ke2):  # type: ignore[no-untyped
 
 
 @jitable
+def model_friction_shape(v_y, omega, r, A, C, E):  # type: ignore[no-untyped-def]
+    """f(v_rel) of eq. (2) with a model's cage radius and friction constants."""
+    return magic_formula(relative_velocity(v_y, omega, r), A, C, E)
+
+
+@jitable
 def adaptive_control(  # type: ignore[no-untyped-def]
-    p_err, v_err, a_d, theta, theta_err, omega, v_y, mu1_hat, mu2_hat,
-    m, J, r, g, A, C, E,
-    k2, k4, kp, kv, k_theta, k_omega, ke1, ke2, printed_form,
+    p_err, v_err, a_d, theta, theta_err, omega, f, mu1_hat, mu2_hat,
+    m, J, r, g, k2, k4, kp, kv, k_theta, k_omega, ke1, ke2, printed_form,
 ):
     """The adaptive controller in one call: inputs (8)-(9) and the unprojected laws (14)-(15).
 
-    ``m, J, r, g, A, C, E`` are the controller's own model. Returns ``(u1, u2, divisor, x1, x2)``;
-    the estimates evolve as ``mu_i_hat' = Proj(x_i, mu_i_hat)``, eqs. (12)-(13).
+    ``f`` is the friction shape of eq. (2) as the controller models it (its own A, C, E, at its own
+    v_rel = v_y - r omega, see :func:`model_friction_shape`); ``m, J, r, g`` are the controller's own
+    model too. Returns ``(u1, u2, divisor, x1, x2)``; the estimates evolve as
+    ``mu_i_hat' = Proj(x_i, mu_i_hat)``, eqs. (12)-(13).
     """
-    f = magic_formula(relative_velocity(v_y, omega, r), A, C, E)
     u1, divisor = thrust(p_err, v_err, a_d, theta, mu1_hat, f, m, g, kp, kv)
     u2 = torque(u1, theta, theta_err, omega, mu2_hat, f, J, r, k_theta, k_omega)
     x1 = mu1_law(p_err, v_err, a_d, theta, f, divisor, g, k2, kp, kv, ke1)
@@ -104,10 +110,10 @@ def adaptive_control(  # type: ignore[no-untyped-def]
 
 @jitable
 def known_friction_control(  # type: ignore[no-untyped-def]
-    p_err, v_err, a_d, theta, theta_err, omega, v_y, mu0, m, J, r, g, A, C, E, kp, kv, k_theta, k_omega
+    p_err, v_err, a_d, theta, theta_err, omega, f, mu0, m, J, r, g, kp, kv, k_theta, k_omega
 ):
-    """The known-friction controller, eqs. (5)-(6). Returns ``(u1, u2, divisor)``."""
-    f = magic_formula(relative_velocity(v_y, omega, r), A, C, E)
+    """The known-friction controller, eqs. (5)-(6), with ``f`` as in :func:`adaptive_control`.
+    Returns ``(u1, u2, divisor)``."""
     u1, divisor = thrust(p_err, v_err, a_d, theta, mu0, f, m, g, kp, kv)
     u2 = torque(u1, theta, theta_err, omega, mu0, f, J, r, k_theta, k_omega)
     return u1, u2, divisor
@@ -165,9 +171,10 @@ class KnownFrictionController:
         """Inputs at time ``t`` (s) for ``state = (y, v_y, theta, omega)`` (last axis)."""
         p_err, v_err, theta, theta_err, omega, v_y = _errors(state, ref)
         veh, law, k = self.model.vehicle, self.model.law, self.gains
+        f = model_friction_shape(v_y, omega, veh.r, law.A, law.C, law.E)
         u1, u2, divisor = known_friction_control(
-            p_err, v_err, np.asarray(ref.a_d, float), theta, theta_err, omega, v_y, self.mu0(t),
-            veh.m, veh.J, veh.r, veh.g, law.A, law.C, law.E, k.kp, k.kv, k.k_theta, k.k_omega,
+            p_err, v_err, np.asarray(ref.a_d, float), theta, theta_err, omega, f, self.mu0(t),
+            veh.m, veh.J, veh.r, veh.g, k.kp, k.kv, k.k_theta, k.k_omega,
         )
         return Command(u1, u2, divisor)
 
@@ -212,9 +219,10 @@ class AdaptiveController:
         est = np.asarray(estimates, dtype=float)
         veh, law, k, pr = self.model.vehicle, self.model.law, self.gains, self.projection
         mu1_hat, mu2_hat = est[..., 0], est[..., 1]
+        f = model_friction_shape(v_y, omega, veh.r, law.A, law.C, law.E)
         u1, u2, divisor, x1, x2 = adaptive_control(
-            p_err, v_err, np.asarray(ref.a_d, float), theta, theta_err, omega, v_y, mu1_hat, mu2_hat,
-            veh.m, veh.J, veh.r, veh.g, law.A, law.C, law.E,
-            k.k2, k.k4, k.kp, k.kv, k.k_theta, k.k_omega, k.ke1, k.ke2, self.form is EstimatorForm.PRINTED,
+            p_err, v_err, np.asarray(ref.a_d, float), theta, theta_err, omega, f, mu1_hat, mu2_hat,
+            veh.m, veh.J, veh.r, veh.g, k.k2, k.k4, k.kp, k.kv, k.k_theta, k.k_omega, k.ke1, k.ke2,
+            self.form is EstimatorForm.PRINTED,
         )
         return AdaptiveOutput(u1, u2, divisor, x1, x2, self.projection(x1, mu1_hat), self.projection(x2, mu2_hat))

@@ -18,7 +18,6 @@ Distributions: ``uniform(low, high)``, ``normal(mean, std)``, ``loguniform(low, 
 
 from __future__ import annotations
 
-import copy
 import difflib
 import math
 import re
@@ -105,11 +104,14 @@ def _lookup(doc: dict[str, Any], path: Sequence[str | int]) -> Any:
     return node
 
 
-def _assign(doc: dict[str, Any], path: Sequence[str | int], value: float) -> None:
-    node: Any = doc
-    for p in path[:-1]:
-        node = node[p]
-    node[path[-1]] = value
+def _with_value(node: Any, path: Sequence[str | int], value: float) -> Any:
+    """A copy of ``node`` with ``path`` set to ``value``; only the containers along the path are copied."""
+    if not path:
+        return value
+    head, rest = path[0], path[1:]
+    copy_ = list(node) if isinstance(node, list) else dict(node)
+    copy_[head] = _with_value(node[head], rest, value)  # type: ignore[index]
+    return copy_
 
 
 def parse_vary(text: str, base: dict[str, Any]) -> Vary:
@@ -175,15 +177,14 @@ def run_seed(seed: int, k: int) -> int:
 
 def run_config(base: dict[str, Any], varies: Sequence[Vary], seed: int, k: int) -> tuple[dict[str, Any], list[float]]:
     """The resolved configuration of run ``k`` and the values it drew (in the order of ``varies``)."""
-    doc = copy.deepcopy(base)
     s_k = run_seed(seed, k)
     rng = np.random.default_rng([s_k, 1])
     drawn = []
+    doc = _with_value(base, ("initial", "seed"), s_k)
     for v in varies:
         value = v.draw(rng)
         drawn.append(value)
-        _assign(doc, v.path, value)
-    doc["initial"]["seed"] = s_k
+        doc = _with_value(doc, v.path, value)
     return doc, drawn
 
 
@@ -216,9 +217,26 @@ class MonteCarloResult:
 
     def envelope(self) -> dict[str, NDArray[np.float64]]:
         """Quantiles over runs of y - y_d at each output time (runs that stopped are left out there)."""
-        with np.errstate(all="ignore"):
-            q = np.nanquantile(self.y_error.astype(float), ENVELOPE_QUANTILES, axis=0)
+        q = column_quantiles(self.y_error.astype(float), ENVELOPE_QUANTILES)
         return {f"q{int(p * 100):02d}": q[i] for i, p in enumerate(ENVELOPE_QUANTILES)}
+
+
+def column_quantiles(x: NDArray[np.float64], qs: Sequence[float]) -> NDArray[np.float64]:
+    """Quantiles of each column of ``x`` ignoring NaN, linear interpolation (numpy's default method);
+    the same numbers as ``np.nanquantile(x, qs, axis=0)``, vectorised. All-NaN columns give NaN."""
+    xs = np.sort(x, axis=0)  # NaN sort last
+    n = np.count_nonzero(~np.isnan(x), axis=0)
+    out = np.full((len(qs), x.shape[1]), np.nan)
+    ok = n > 0
+    cols = np.flatnonzero(ok)
+    for i, q in enumerate(qs):
+        pos = q * (n[ok] - 1)
+        lo = np.floor(pos).astype(int)
+        hi = np.minimum(lo + 1, n[ok] - 1)
+        frac = pos - lo
+        a, b = xs[lo, cols], xs[hi, cols]
+        out[i, cols] = a + frac * (b - a)
+    return out
 
 
 def run_montecarlo(base: Scenario, n_runs: int, seed: int, varies: Sequence[Vary],

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from .._jit import jitable
-from ..control import adaptive_control, known_friction_control
+from ..control import adaptive_control, known_friction_control, model_friction_shape
 from ..dynamics import relative_velocity, sliding_dynamics
 from ..friction import magic_formula
 from ..projection import smooth_projection
@@ -19,7 +19,7 @@ from ..trajectories import T_START, segment_reference
 from .layout import (
     ADAPTIVE, C_A, C_C, C_E, C_G, C_J, C_M, C_R, EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_TILT, K2, K4,
     KE1, KE2, KOM, KP, KTH, KV, MU1, MU2, OMEGA, P_A, P_C, P_E, P_G, P_J, P_M, P_R, PB, PEPS, PN, PRINTED,
-    PVS, THETA, VY, Y,
+    PVS, SAME_FRICTION, THETA, VY, Y,
 )
 
 TILT_MAX = math.pi / 4  # Assumption 1
@@ -73,29 +73,31 @@ def next_breakpoint(traj, mu0p_times, mu0c_times, t, t_final):  # type: ignore[n
 
 @jitable
 def control_inputs(t, z, p, row, mu0_ctrl):  # type: ignore[no-untyped-def]
-    """Controller at time ``t``: ``(u1, u2, divisor, x1, x2)`` with x1, x2 the unprojected laws (14)-(15)."""
+    """Controller at time ``t``: ``(u1, u2, divisor, x1, x2, f)`` with x1, x2 the unprojected laws
+    (14)-(15) and f the friction shape as the controller models it."""
     y_d, v_d, a_d, theta_d = segment_reference(t, row)
     p_err = z[Y] - y_d
     v_err = z[VY] - v_d
     theta_err = z[THETA] - theta_d
+    f = model_friction_shape(z[VY], z[OMEGA], p[C_R], p[C_A], p[C_C], p[C_E])
     if p[ADAPTIVE] > 0.5:
-        return adaptive_control(
-            p_err, v_err, a_d, z[THETA], theta_err, z[OMEGA], z[VY], z[MU1], z[MU2],
-            p[C_M], p[C_J], p[C_R], p[C_G], p[C_A], p[C_C], p[C_E],
-            p[K2], p[K4], p[KP], p[KV], p[KTH], p[KOM], p[KE1], p[KE2], p[PRINTED] > 0.5,
+        u1, u2, divisor, x1, x2 = adaptive_control(
+            p_err, v_err, a_d, z[THETA], theta_err, z[OMEGA], f, z[MU1], z[MU2],
+            p[C_M], p[C_J], p[C_R], p[C_G], p[K2], p[K4], p[KP], p[KV], p[KTH], p[KOM], p[KE1], p[KE2],
+            p[PRINTED] > 0.5,
         )
+        return u1, u2, divisor, x1, x2, f
     u1, u2, divisor = known_friction_control(
-        p_err, v_err, a_d, z[THETA], theta_err, z[OMEGA], z[VY], mu0_ctrl,
-        p[C_M], p[C_J], p[C_R], p[C_G], p[C_A], p[C_C], p[C_E], p[KP], p[KV], p[KTH], p[KOM],
+        p_err, v_err, a_d, z[THETA], theta_err, z[OMEGA], f, mu0_ctrl,
+        p[C_M], p[C_J], p[C_R], p[C_G], p[KP], p[KV], p[KTH], p[KOM],
     )
-    return u1, u2, divisor, 0.0, 0.0
+    return u1, u2, divisor, 0.0, 0.0, f
 
 
 @jitable
-def plant_derivative(z, u1, u2, mu0_plant, p, dz):  # type: ignore[no-untyped-def]
-    """Eq. (1) with the true vehicle and wall, inputs held; writes dz[Y:OMEGA+1]."""
-    v_rel = relative_velocity(z[VY], z[OMEGA], p[P_R])
-    mu = mu0_plant * magic_formula(v_rel, p[P_A], p[P_C], p[P_E])
+def plant_derivative(z, u1, u2, mu0_plant, f_plant, p, dz):  # type: ignore[no-untyped-def]
+    """Eq. (1) with the true vehicle, mu = mu0 f; writes dz[Y:OMEGA+1]."""
+    mu = mu0_plant * f_plant
     dy, dvy, dth, dom = sliding_dynamics(z[VY], z[THETA], z[OMEGA], u1, u2, mu, p[P_M], p[P_J], p[P_R], p[P_G])
     dz[Y] = dy
     dz[VY] = dvy
@@ -104,10 +106,18 @@ def plant_derivative(z, u1, u2, mu0_plant, p, dz):  # type: ignore[no-untyped-de
 
 
 @jitable
+def plant_friction_shape(z, p):  # type: ignore[no-untyped-def]
+    """The true wall's f(v_rel) of eq. (2) at the true contact-point velocity."""
+    return magic_formula(relative_velocity(z[VY], z[OMEGA], p[P_R]), p[P_A], p[P_C], p[P_E])
+
+
+@jitable
 def closed_loop_derivative(t, z, p, row, mu0_plant, mu0_ctrl, dz, aux):  # type: ignore[no-untyped-def]
     """Right-hand side of the continuous closed loop; ``aux`` receives ``(u1, divisor)``."""
-    u1, u2, divisor, x1, x2 = control_inputs(t, z, p, row, mu0_ctrl)
-    plant_derivative(z, u1, u2, mu0_plant, p, dz)
+    u1, u2, divisor, x1, x2, f_ctrl = control_inputs(t, z, p, row, mu0_ctrl)
+    # the controller's friction model is usually the true one: then f is the same number
+    f_plant = f_ctrl if p[SAME_FRICTION] > 0.5 else plant_friction_shape(z, p)
+    plant_derivative(z, u1, u2, mu0_plant, f_plant, p, dz)
     if p[ADAPTIVE] > 0.5:
         dz[MU1] = smooth_projection(x1, z[MU1], p[PB], p[PVS], p[PEPS], int(p[PN]))
         dz[MU2] = smooth_projection(x2, z[MU2], p[PB], p[PVS], p[PEPS], int(p[PN]))
@@ -151,7 +161,7 @@ def event_margin(k, t, z, p, row, mu0_ctrl):  # type: ignore[no-untyped-def]
     """Signed margin of assumption ``k`` at (t, z): positive while it holds (for locating crossings)."""
     if k == EV_TILT:
         return min(z[THETA], TILT_MAX - z[THETA])
-    u1, _, divisor, _, _ = control_inputs(t, z, p, row, mu0_ctrl)
+    u1, _, divisor, _, _, _ = control_inputs(t, z, p, row, mu0_ctrl)
     if k == EV_CONTACT:
         return u1 * np.sin(z[THETA])
     return divisor

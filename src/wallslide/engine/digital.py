@@ -17,7 +17,7 @@ import numpy as np
 
 from .._jit import compile_kernel, jitable, prange
 from ..projection import projected_euler_step
-from .closed_loop import (control_inputs, plant_derivative, record_events, schedule_value,
+from .closed_loop import (control_inputs, plant_derivative, plant_friction_shape, record_events, schedule_value,
                           segment_index)
 from .layout import (ADAPTIVE, CNT_RHS, CNT_STEPS, MU1, MU2, N_STATE, PB, PEPS, PN, PVS, RATE,
                      SUBSTEP_MAX)
@@ -36,16 +36,16 @@ def _next_switch(times, t, t_end):  # type: ignore[no-untyped-def]
 def _rk4_hold(z, u1, u2, mu0p, p, dt, n_sub, k1, k2, k3, k4, tmp):  # type: ignore[no-untyped-def]
     """``n_sub`` classic RK4 steps of the plant (first four states of z) with the inputs held."""
     for _ in range(n_sub):
-        plant_derivative(z, u1, u2, mu0p, p, k1)
+        plant_derivative(z, u1, u2, mu0p, plant_friction_shape(z, p), p, k1)
         for i in range(4):
             tmp[i] = z[i] + 0.5 * dt * k1[i]
-        plant_derivative(tmp, u1, u2, mu0p, p, k2)
+        plant_derivative(tmp, u1, u2, mu0p, plant_friction_shape(tmp, p), p, k2)
         for i in range(4):
             tmp[i] = z[i] + 0.5 * dt * k2[i]
-        plant_derivative(tmp, u1, u2, mu0p, p, k3)
+        plant_derivative(tmp, u1, u2, mu0p, plant_friction_shape(tmp, p), p, k3)
         for i in range(4):
             tmp[i] = z[i] + dt * k3[i]
-        plant_derivative(tmp, u1, u2, mu0p, p, k4)
+        plant_derivative(tmp, u1, u2, mu0p, plant_friction_shape(tmp, p), p, k4)
         for i in range(4):
             z[i] += dt * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
 
@@ -67,7 +67,7 @@ def sample_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, stride, n_samples, z
         t = k / rate
         row = traj[segment_index(traj, t)]
         mu0c = schedule_value(mu0c_t, mu0c_v, t)
-        u1, u2, divisor, x1, x2 = control_inputs(t, z, p, row, mu0c)
+        u1, u2, divisor, x1, x2, _ = control_inputs(t, z, p, row, mu0c)
         counters[CNT_RHS] += 1
         if k % stride == 0:
             z_out[k // stride, :] = z

@@ -38,7 +38,9 @@ ADAPTIVE, PRINTED = 26, 27
 RTOL, ATOL, RATE, SUBSTEP_MAX = 28, 29, 30, 31
 # continuous mode, verification only: a fixed step (s) with error control off (0 = adaptive)
 FIXED_STEP = 32
-N_PARAM = 33
+# 1.0 when the controller's friction model (r, A, C, E) is the true one, so f is computed once
+SAME_FRICTION = 33
+N_PARAM = 34
 
 # event codes: index into the per-run event-time array
 EV_DIVERGED, EV_TILT, EV_CONTACT, EV_DIVISOR = range(4)
@@ -90,6 +92,8 @@ def pack_params(scenario: "Scenario") -> NDArray[np.float64]:  # noqa: F821 - fo
     p[RATE] = eng.rate
     p[SUBSTEP_MAX] = eng.plant_substep
     p[FIXED_STEP] = eng.fixed_step if eng.fixed_step is not None else 0.0
+    same = (veh.r, law.A, law.C, law.E) == (cveh.r, claw.A, claw.C, claw.E)
+    p[SAME_FRICTION] = 1.0 if same else 0.0
     return p
 
 
