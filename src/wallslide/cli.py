@@ -24,38 +24,22 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--seed = {text!r}: must be a non-negative integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"--seed = {text!r}: must be a non-negative integer")
-    return value
+def _integer(name: str, minimum: int) -> Callable[[str], int]:
+    """An argparse type: a decimal integer >= ``minimum``, refused in one line naming ``name``."""
+    kind = "a positive integer" if minimum == 1 else "a non-negative integer"
 
-
-def _positive_int(name: str) -> Callable[[str], int]:
     def parse(text: str) -> int:
         try:
             value = int(text, 10)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a positive integer") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a positive integer")
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be {kind}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be {kind}")
         return value
     return parse
 
 
-def _nonnegative_int(name: str) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            value = int(text, 10)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a non-negative integer") from None
-        if value < 0:
-            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be a non-negative integer")
-        return value
-    return parse
+_seed = _integer("--seed", 0)
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -89,20 +73,20 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="run Section 5 with both gain presets and check every claim of the paper")
     p.add_argument("--out", type=Path, help="output directory (default: a new out/reproduce[-k])")
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
-    p.add_argument("--seeds", type=_positive_int("--seeds"), default=20,
+    p.add_argument("--seeds", type=_integer("--seeds", 1), default=20,
                    help="initial states per configuration for the spread of each claim (default 20)")
 
     p = sub.add_parser("montecarlo", help="many runs with random initial states and drawn parameters")
     p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(BUILTIN)}) or a TOML file")
-    p.add_argument("--runs", type=_positive_int("--runs"), required=True, help="number of runs")
+    p.add_argument("--runs", type=_integer("--runs", 1), required=True, help="number of runs")
     p.add_argument("--seed", type=_seed, help="seed of the whole study (default: the scenario's initial.seed)")
     p.add_argument("--vary", action="append", default=[], metavar="KEY=DIST",
                    help="draw a configuration key per run: uniform(a,b), normal(mean,std), loguniform(a,b), "
                         "choice(v1,...); e.g. mu0=uniform(0.1,0.45), m=normal(1.0,0.05), controller.model.J=...")
-    p.add_argument("--workers", type=_positive_int("--workers"), help="threads (default: all cores)")
+    p.add_argument("--workers", type=_integer("--workers", 1), help="threads (default: all cores)")
     p.add_argument("--out", type=Path, help="output directory (default: a new out/NAME-montecarlo[-k])")
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
-    p.add_argument("--replay", type=_nonnegative_int("--replay"), metavar="K",
+    p.add_argument("--replay", type=_integer("--replay", 0), metavar="K",
                    help="write run K's full output (as `wallslide run` would) instead of the study")
     p.add_argument("--controller", choices=("adaptive", "known"), help="override controller.type")
     p.add_argument("--gains", choices=("certified", "paper"), help="use this gain preset")

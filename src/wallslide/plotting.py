@@ -30,6 +30,16 @@ def _axes(n: int, axes: Sequence[Axes] | None, figsize: tuple[float, float]) -> 
     return fig, axs
 
 
+def _single_axes(ax: Axes | None) -> tuple[Figure, Axes]:
+    """The given axes and their figure, or one new 7 x 3.6 in figure with fixed margins."""
+    if ax is not None:
+        return ax.figure, ax  # type: ignore[return-value]
+    fig = Figure(figsize=(7.0, 3.6))
+    ax = fig.subplots()
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.88, bottom=0.14)
+    return fig, ax
+
+
 def _breakpoints(ax: Axes, result: SimulationResult) -> None:
     s = result.scenario
     times = sorted(set(s.trajectory.breakpoints()) | set(s.plant.mu0.switch_times))
@@ -72,12 +82,7 @@ def plot_estimates(result: SimulationResult, ax: Axes | None = None, *, which: S
                    labels: Sequence[str] | None = None, show_bounds: bool = True) -> tuple[Figure, Axes]:
     """Friction estimates against the true mu0(t), with the projection's bounds (cf. Figs. 4, 6, 8)."""
     created = ax is None
-    if ax is None:
-        fig = Figure(figsize=(7.0, 3.6))
-        ax = fig.subplots()
-        fig.subplots_adjust(left=0.1, right=0.97, top=0.88, bottom=0.14)
-    else:
-        fig = ax.figure  # type: ignore[assignment]
+    fig, ax = _single_axes(ax)
     t = result.t
     names = {"mu1_hat": r"$\hat\mu_1$ (position channel)", "mu2_hat": r"$\hat\mu_2$ (attitude channel)"}
     for k, name in enumerate(which):
@@ -136,12 +141,7 @@ def standard_figures(result: SimulationResult) -> dict[str, Any]:
 def plot_envelope(t: np.ndarray, envelope: dict[str, np.ndarray], n_runs: int, title: str,
                   ax: Axes | None = None) -> tuple[Figure, Axes]:
     """Median and 5-95 % band over runs of y - y_d against time (Monte Carlo)."""
-    if ax is None:
-        fig = Figure(figsize=(7.0, 3.6))
-        ax = fig.subplots()
-        fig.subplots_adjust(left=0.12, right=0.97, top=0.88, bottom=0.14)
-    else:
-        fig = ax.figure  # type: ignore[assignment]
+    fig, ax = _single_axes(ax)
     ax.fill_between(t, envelope["q05"], envelope["q95"], color=COLORS["actual"], alpha=0.25, lw=0,
                     label="5-95 % of runs")
     ax.plot(t, envelope["q50"], color=COLORS["actual"], lw=1.2, label="median")
