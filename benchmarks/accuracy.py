@@ -51,4 +51,4 @@ def main() -> None:
 if __name__ == "__main__":
     t0 = time.perf_counter()
     main()
-    print(f"\n({time.perf_counter() - t0:.0f} s; wallslide {ws.__version__}, default rtol = 3e-7, atol = 1e-9)")
+    print(f"\n({time.perf_counter() - t0:.0f} s; wallslide {ws.__version__}, default rtol = 6e-7, atol = 1e-9)")

@@ -29,6 +29,9 @@ class ParameterError(ValueError):
 
 def _is_number(value: Any) -> bool:
     """A real number (Python or numpy), not a bool."""
+    kind = type(value)
+    if kind is float or kind is int:  # the common case, without the slower ABC check
+        return True
     return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
 
 

@@ -20,7 +20,7 @@ The schema (every key optional unless marked; defaults in brackets)::
                   of the random initial offsets from the desired state; y, vy, theta, omega: fixed
                   initial values instead; mu1_hat, mu2_hat [0.0]
     [engine]      mode ["continuous"] | "digital", rate [1000 Hz], output_interval [0.01 s],
-                  rtol [3e-7], atol [1e-9], plant_substep [5e-4 s]
+                  rtol [6e-7], atol [1e-9], plant_substep [5e-4 s]
 
 Every problem is reported as one :class:`ConfigError` naming the key and the value.
 """

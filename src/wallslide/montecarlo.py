@@ -22,7 +22,7 @@ import difflib
 import math
 import re
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -243,7 +243,10 @@ def run_montecarlo(base: Scenario, n_runs: int, seed: int, varies: Sequence[Vary
                    progress: Callable[[int, int], None] | None = None) -> MonteCarloResult:
     """Simulate ``n_runs`` runs (validated first, all of them, before any simulation)."""
     base_doc = scenario_to_dict(base)
-    runs = [build_run(base_doc, varies, seed, k) for k in range(n_runs)]
+    if varies:
+        runs = [build_run(base_doc, varies, seed, k) for k in range(n_runs)]
+    else:  # only the seed changes: no need to rebuild and re-validate the scenario
+        runs = [(replace(base, initial=replace(base.initial, seed=run_seed(seed, k))), []) for k in range(n_runs)]
     scenarios = [s for s, _ in runs]
     t = base.output_times()
     y_err = np.full((n_runs, t.size), np.nan, dtype=np.float32)

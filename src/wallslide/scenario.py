@@ -100,10 +100,10 @@ class EngineSettings:
     output_interval : float
         Spacing of the output samples, s (a multiple of 1/rate in digital mode).
     rtol, atol : float
-        Continuous mode: error tolerances of the integrator. At the defaults y stays within 1e-6 m
+        Continuous mode: error tolerances of the integrator. At the defaults y stays within 3e-6 m
         of a tight reference on the paper's scenarios, both gain presets, 20 seeds each (the target
         is 1e-4 m; at rtol = 1e-6, atol = 1e-8 one seed of ``sine`` with the paper's gains reached
-        1.2e-4 m).
+        1.2e-4 m, at rtol = 1e-6, atol = 1e-9 the worst of them 1.0e-5 m).
     plant_substep : float
         Digital mode: longest RK4 sub-step of the plant between samples, s.
     fixed_step : float or None
@@ -114,7 +114,7 @@ class EngineSettings:
     mode: Mode = Mode.CONTINUOUS
     rate: float = 1000.0
     output_interval: float = 0.01
-    rtol: float = 3e-7
+    rtol: float = 6e-7
     atol: float = 1e-9
     plant_substep: float = 5e-4
     fixed_step: float | None = None

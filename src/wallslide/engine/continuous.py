@@ -14,7 +14,7 @@ iterations on the transformed collocation system (one real and one complex 6x6 L
 a forward-difference Jacobian recomputed only when Newton converges slowly, Hairer's embedded
 error estimate with Gustafsson's predictive step-size controller, and dense output from the
 collocation polynomial. Measured on the paper's scenarios (both gain presets, 20 initial states
-each) at the default ``rtol = 3e-7, atol = 1e-9``: y within 1e-6 m of scipy's LSODA at rtol 1e-11
+each) at the default ``rtol = 6e-7, atol = 1e-9``: y within 3e-6 m of scipy's LSODA at rtol 1e-11
 (``benchmarks/accuracy.py``). Events (a broken assumption) are located inside the step by bisection
 on the collocation polynomial.
 
