@@ -115,12 +115,3 @@ class Mu0Schedule:
         idx = np.searchsorted(np.asarray(self.switch_times), t_arr, side="right")
         out = np.asarray(self.values)[idx]
         return float(out) if out.ndim == 0 else out
-
-
-def friction_peak(law: MagicFormula) -> tuple[float, float]:
-    """(v_rel, f) at the peak of ``f`` on v_rel > 0, found on a fine grid (for documentation)."""
-    v = np.linspace(0.0, 5.0, 500_001)
-    f = law(v)
-    i = int(np.argmax(f))
-    return float(v[i]), float(f[i])
-
