@@ -231,3 +231,21 @@ def test_large_projection_order_stays_finite() -> None:
     for n in (4, 50, 200):
         assert smooth_projection(1.0, 0.3, 0.49, 0.01, 0.01, n) == 1.0
         assert np.isfinite(smooth_projection(1.0, 0.4999, 0.49, 0.01, 0.01, n))
+
+
+def test_stale_kernel_caches_are_removed_when_any_source_changes(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from wallslide._jit import STAMP_NAME, invalidate_stale_caches
+
+    pkg = tmp_path / "pkg"
+    (pkg / "engine" / "__pycache__").mkdir(parents=True)
+    (pkg / "__pycache__").mkdir()
+    (pkg / "friction.py").write_text("A = 1\n")
+    (pkg / "engine" / "kernel.py").write_text("B = 2\n")
+    cached = pkg / "engine" / "__pycache__" / "kernel.run-1.py311.nbi"
+    cached.write_text("index")
+    assert invalidate_stale_caches(pkg)  # first time: no stamp yet
+    assert not cached.exists() and (pkg / "__pycache__" / STAMP_NAME).exists()
+    cached.write_text("index")
+    assert not invalidate_stale_caches(pkg) and cached.exists()  # nothing changed: caches kept
+    (pkg / "friction.py").write_text("A = 3\n")  # an equation module changed
+    assert invalidate_stale_caches(pkg) and not cached.exists()

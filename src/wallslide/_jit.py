@@ -9,8 +9,10 @@ kernel compiled with :func:`compile_kernel` they are compiled into it. With numb
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -22,6 +24,46 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
 except ImportError:  # pragma: no cover
     _numba = None
     HAVE_NUMBA = False
+
+
+STAMP_NAME = "wallslide-kernels.stamp"
+
+
+def invalidate_stale_caches(package_dir: Path) -> bool:
+    """Delete numba's on-disk kernel caches when any source file of the package changed.
+
+    numba checks only the file that defines a cached function, so an edit to an equation module
+    (say ``friction.py``) would otherwise keep running the old compiled code inside the kernels of
+    ``engine/``. A digest of every ``*.py`` of the package, kept beside the caches, catches that.
+    Returns True when caches were removed.
+    """
+    sources = sorted(package_dir.rglob("*.py"))
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()
+    cache_dirs = sorted({p.parent / "__pycache__" for p in sources})
+    stamp = package_dir / "__pycache__" / STAMP_NAME
+    try:
+        if stamp.read_text() == digest:
+            return False
+    except OSError:
+        pass
+    removed = False
+    for d in cache_dirs:
+        for f in list(d.glob("*.nbi")) + list(d.glob("*.nbc")):
+            try:
+                f.unlink()
+                removed = True
+            except OSError:
+                pass
+    try:
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # a read-only install: numba then caches elsewhere, and installs change every file
+        pass
+    return removed
+
+
+if _numba is not None and HAVE_NUMBA:
+    invalidate_stale_caches(Path(__file__).resolve().parent)
 
 
 def jitable(func: F) -> F:
