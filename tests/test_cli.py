@@ -113,7 +113,7 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path: Path, edit
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1, r.stderr
-    assert lines[0].startswith("wallslide: error: ") or lines[0].startswith("wallslide run: error: ")
+    assert lines[0].startswith("wallslide: error: ")
     assert message in lines[0]
     assert "Traceback" not in r.stderr and r.stdout == ""
     written = sorted(p.name for p in tmp_path.iterdir() if p.name != "s.toml")

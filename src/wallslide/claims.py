@@ -33,6 +33,17 @@ class Measurement:
     passed: bool
 
 
+NOT_MEASURABLE = Measurement(None, False)  #: the run stopped before the part the claim is about
+
+
+def _lower(v: float | None) -> float:
+    return math.inf if v is None else v
+
+
+def _higher(v: float | None) -> float:
+    return math.inf if v is None else -v
+
+
 @dataclass(frozen=True)
 class Claim:
     id: str
@@ -42,20 +53,31 @@ class Claim:
     unit: str
     measure: Callable[[SimulationResult], Measurement]
     about_estimates: bool = False  #: evaluated for the printed form of (15) too
-    lower_is_better: bool = True  #: for "worst over seeds"
+    badness: Callable[[float | None], float] = _lower  #: ranks seeds, for "worst over seeds"
     criterion: str = ""  #: how "passed" is decided, for the report
 
 
 def _window(r: SimulationResult, t0: float, t1: float) -> NDArray[np.bool_]:
     """Samples in [t0, t1), or [t0, t1] when t1 is the end of the run."""
     upper = (r.t <= t1 + 1e-9) if t1 >= r.scenario.duration - 1e-9 else (r.t < t1 - 1e-9)
-    return r.valid & (r.t >= t0 - 1e-9) & upper
+    return (r.t >= t0 - 1e-9) & upper
+
+
+def _complete(r: SimulationResult, w: NDArray[np.bool_]) -> bool:
+    """The window has samples and the run had not stopped in it."""
+    return bool(w.any() and r.valid[w].all())
+
+
+def _sample_before(r: SimulationResult, t: float) -> int | None:
+    """Index of the last sample before ``t`` if the run was still going then."""
+    k = int(np.searchsorted(r.t, t - 1e-9)) - 1
+    return k if k >= 0 and r.valid[k] else None
 
 
 def _tracking_settle(r: SimulationResult, t0: float, t1: float) -> float | None:
     """Time after t0 from which the trajectory stays settled until t1 (None if it never does)."""
     w = _window(r, t0, t1)
-    if not w.any() or not r.valid[w].all():
+    if not _complete(r, w):
         return None
     err = np.maximum(np.abs(r.y - r.y_d)[w] / SETTLE_Y, np.abs(r.theta - r.theta_d)[w] / SETTLE_THETA)
     ts = settle_time(r.t[w], err, 1.0)
@@ -64,6 +86,8 @@ def _tracking_settle(r: SimulationResult, t0: float, t1: float) -> float | None:
 
 def _estimate_settle(r: SimulationResult, name: str, t0: float = 0.0) -> float | None:
     w = _window(r, t0, r.scenario.duration)
+    if not _complete(r, w):
+        return None
     ts = settle_time(r.t[w], r.channel(name)[w] - r.mu0[w], ESTIMATE_TOLERANCE)
     return None if ts is None else ts - t0
 
@@ -73,13 +97,17 @@ def _le(value: float | None, limit: float) -> Measurement:
 
 
 def _transitions(r: SimulationResult) -> list[float]:
+    """Start, joins of the trajectory and switches of mu0 that happen during the run."""
     s = r.scenario
-    return sorted({0.0, *s.trajectory.breakpoints(), *s.plant.mu0.switch_times})
+    times = {0.0, *s.trajectory.breakpoints(), *s.plant.mu0.switch_times}
+    return sorted(t for t in times if t < s.duration)
 
 
 def position_error_after_transient(r: SimulationResult) -> Measurement:
-    w = r.valid & (r.t >= TRANSIENT - 1e-9)
-    return _le(float(np.max(np.abs(r.y - r.y_d)[w])) if w.any() else None, 0.1)
+    w = _window(r, TRANSIENT, r.scenario.duration)
+    if not _complete(r, w):
+        return NOT_MEASURABLE
+    return _le(float(np.max(np.abs(r.y - r.y_d)[w])), 0.1)
 
 
 def estimate_within_3s(name: str) -> Callable[[SimulationResult], Measurement]:
@@ -111,6 +139,8 @@ def bound_episodes(r: SimulationResult) -> int:
 
 
 def reaches_bound_twice(r: SimulationResult) -> Measurement:
+    if not r.status.end_time >= r.scenario.duration - 1e-9:
+        return NOT_MEASURABLE
     n = bound_episodes(r)
     return Measurement(float(n), n == 2)
 
@@ -125,26 +155,32 @@ def hover_window(r: SimulationResult) -> tuple[float, float]:
 
 def hover_estimates_do_not_converge(r: SimulationResult) -> Measurement:
     t0, t1 = hover_window(r)
-    k = int(np.searchsorted(r.t, t1 - 1e-9)) - 1
+    k = _sample_before(r, t1)
+    if k is None:
+        return NOT_MEASURABLE
     err = max(abs(r.mu1_hat[k] - r.mu0[k]), abs(r.mu2_hat[k] - r.mu0[k]))
     return Measurement(float(err), bool(err > ESTIMATE_TOLERANCE))
 
 
 def hover_tracking_unaffected(r: SimulationResult) -> Measurement:
     t0, t1 = hover_window(r)
-    w = _window(r, t0 + TRANSIENT, t1 - 1e-6)
+    w = _window(r, t0 + TRANSIENT, t1)
+    if not _complete(r, w):
+        return NOT_MEASURABLE
     return _le(float(np.max(np.abs(r.y - r.y_d)[w])), SETTLE_Y)
 
 
 def first_estimator_slower(r: SimulationResult) -> Measurement:
-    """After the last transition, mu1_hat settles later than mu2_hat (difference, s)."""
+    """After the last transition, how much later mu1_hat settles than mu2_hat (s); an estimate that
+    never settles counts as settling at the end of the run."""
     t_last = _transitions(r)[-1]
-    a, b = _estimate_settle(r, "mu1_hat", t_last), _estimate_settle(r, "mu2_hat", t_last)
-    if a is None:
-        return Measurement(None, b is not None)
-    if b is None:
-        return Measurement(None, False)
-    return Measurement(a - b, a > b)
+    if not r.status.end_time >= r.scenario.duration - 1e-9:
+        return NOT_MEASURABLE
+    never = r.scenario.duration - t_last
+    a = _estimate_settle(r, "mu1_hat", t_last)
+    b = _estimate_settle(r, "mu2_hat", t_last)
+    diff = (never if a is None else a) - (never if b is None else b)
+    return Measurement(float(diff), diff > 0.0)
 
 
 def converges_within_3s(r: SimulationResult) -> Measurement:
@@ -156,24 +192,39 @@ def _next_after(r: SimulationResult, t: float) -> float:
     return later[0] if later else r.scenario.duration
 
 
+def _change_time(r: SimulationResult) -> float | None:
+    times = [t for t in r.scenario.plant.mu0.switch_times if t < r.scenario.duration]
+    return times[0] if times else None
+
+
 def slight_surge_after_change(r: SimulationResult) -> Measurement:
-    t_change = r.scenario.plant.mu0.switch_times[0]
-    w = _window(r, t_change, r.scenario.duration)
+    t_change = _change_time(r)
+    w = _window(r, t_change, r.scenario.duration) if t_change is not None else None
+    if w is None or not _complete(r, w):
+        return NOT_MEASURABLE
     return _le(float(np.max(np.abs(r.y - r.y_d)[w])), SLIGHT_SURGE)
 
 
 def estimates_before_change(r: SimulationResult) -> Measurement:
-    t_change = r.scenario.plant.mu0.switch_times[0]
-    k = int(np.searchsorted(r.t, t_change - 1e-9)) - 1
+    t_change = _change_time(r)
+    k = _sample_before(r, t_change) if t_change is not None else None
+    if k is None:
+        return NOT_MEASURABLE
     err = max(abs(r.mu1_hat[k] - r.mu0[k]), abs(r.mu2_hat[k] - r.mu0[k]))
     return _le(float(err), ESTIMATE_TOLERANCE)
 
 
 def estimates_follow_change(r: SimulationResult) -> Measurement:
-    t_change = r.scenario.plant.mu0.switch_times[0]
+    t_change = _change_time(r)
+    if t_change is None:
+        return NOT_MEASURABLE
     a, b = _estimate_settle(r, "mu1_hat", t_change), _estimate_settle(r, "mu2_hat", t_change)
     value = None if a is None or b is None else max(a, b)
     return Measurement(value, value is not None)
+
+
+def _distance_from_two(v: float | None) -> float:
+    return math.inf if v is None else abs(v - 2.0)
 
 
 CLAIMS: tuple[Claim, ...] = (
@@ -193,20 +244,21 @@ CLAIMS: tuple[Claim, ...] = (
           criterion=f"after t = 0 and each join, |y - y_d| <= {SETTLE_Y:g} m and |theta - theta_d| <= "
                     f"{SETTLE_THETA:g} rad within 3 s, until the next join (worst join reported)"),
     Claim("S2-two-cutoffs", "piecewise", "there are two cutoffs when the estimates reach the bound 0.5", "2", "episodes",
-          reaches_bound_twice, about_estimates=True, lower_is_better=False,
+          reaches_bound_twice, about_estimates=True, badness=_distance_from_two,
           criterion=f"number of episodes with an estimate within {BOUND_MARGIN:g} of B + varsigma equals 2"),
     Claim("S2-bound", "piecewise", "the projection keeps the estimates within B + varsigma = 0.5", "0.5", "1",
           never_exceeds_bound, about_estimates=True, criterion="max |mu_hat| <= B + varsigma"),
     Claim("S2-hover-estimates", "piecewise", "during the hover the estimators fail to converge to the correct value "
           "(no friction without relative motion)", "> 0.05", "1", hover_estimates_do_not_converge,
-          about_estimates=True, lower_is_better=False,
+          about_estimates=True, badness=_higher,
           criterion="at the end of the hover, some |mu_hat - mu0| exceeds 0.05"),
     Claim("S2-hover-tracking", "piecewise", "the failure of the estimation during the hover does not affect the flight "
           "control", "unaffected", "m", hover_tracking_unaffected,
           criterion=f"max |y - y_d| over the hover after its first {TRANSIENT:g} s is at most {SETTLE_Y:g} m"),
     Claim("S2-mu1-slower", "piecewise", "the first estimator usually takes more time to converge than the second",
-          "> 0 s", "s", first_estimator_slower, about_estimates=True, lower_is_better=False,
-          criterion="after the last join, mu1_hat settles (within 0.05) later than mu2_hat"),
+          "> 0 s", "s", first_estimator_slower, about_estimates=True, badness=_higher,
+          criterion="after the last join, mu1_hat settles (within 0.05) later than mu2_hat (difference "
+                    "reported; never settling counts as settling at the end of the run)"),
     Claim("S3-converge", "texture", "the trajectory converges to the desired one in 3 seconds", "3 s", "s",
           converges_within_3s,
           criterion=f"|y - y_d| <= {SETTLE_Y:g} m and |theta - theta_d| <= {SETTLE_THETA:g} rad within 3 s"),

@@ -7,6 +7,7 @@ status 2, no traceback, and no output directory created or changed.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -21,7 +22,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors and exit status 2."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+        self.exit(EXIT_BAD_INPUT, f"wallslide: error: {message}\n")
 
 
 def _integer(name: str, minimum: int) -> Callable[[str], int]:
@@ -108,20 +109,21 @@ def _warn(message: str) -> None:
 
 
 def _resolve_out(args: argparse.Namespace, default_name: str) -> Path:
-    from .outputs import check_output_dir, fresh_default_dir
+    from .outputs import check_output_dir, default_dir_name, fresh_default_dir
 
     if args.out is None:
-        return fresh_default_dir(Path("out") / default_name)
-    check_output_dir(args.out, args.force)
+        out = fresh_default_dir(Path("out") / default_dir_name(default_name))
+        check_output_dir(out, False)
+        return out
+    inputs = (Path(args.scenario),) if getattr(args, "scenario", None) else ()
+    check_output_dir(args.out, args.force, inputs)
     return args.out
 
 
 def _load(args: argparse.Namespace) -> Any:
     from . import config
 
-    scenario = config.load(args.scenario)
-    return config.with_overrides(scenario, controller=args.controller, gains=args.gains, mode=args.mode,
-                                 seed=args.seed)
+    return config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, seed=args.seed)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -201,8 +203,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     from .montecarlo import build_run, parse_vary, run_montecarlo
     from .outputs import write_montecarlo, write_run
 
-    scenario = config.with_overrides(config.load(args.scenario), controller=args.controller, gains=args.gains,
-                                     mode=args.mode)
+    scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode)
     seed = scenario.initial.seed if args.seed is None else args.seed
     base_doc = config.scenario_to_dict(scenario)
     varies = [parse_vary(text, base_doc) for text in args.vary]
@@ -280,8 +281,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
-        parser.print_help()
-        return EXIT_BAD_INPUT
+        _fail(f"a command is needed: one of {', '.join(COMMANDS)} (see wallslide --help)")
     try:
         return COMMANDS[args.command](args)
     except ConfigError as err:
@@ -289,6 +289,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("wallslide: interrupted\n")
         return 130
+    except BrokenPipeError:  # e.g. `wallslide show sine | head`: stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

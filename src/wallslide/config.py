@@ -266,14 +266,38 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "") -> Scenario:
                   controller=controller, initial=initial, engine=engine)
 
 
-def loads(text: str, *, source: str = "") -> Scenario:
-    """Parse TOML text into a :class:`Scenario`; raises :class:`ConfigError` with one clear line."""
+def loads(text: str, *, source: str = "", **overrides: Any) -> Scenario:
+    """Parse TOML text into a :class:`Scenario`; raises :class:`ConfigError` with one clear line.
+
+    ``overrides`` (``controller``, ``gains``, ``mode``, ``seed``: the command line's) are applied to
+    the document before the physics is checked, so a combination is judged as a whole.
+    """
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         where = f"{source}: " if source else ""
         raise ConfigError(f"{where}malformed TOML: {err}") from None
-    return scenario_from_dict(doc, source=source)
+    validate_document(doc)
+    return scenario_from_dict(apply_overrides(doc, **overrides), source=source)
+
+
+def apply_overrides(doc: dict[str, Any], *, controller: str | None = None, gains: str | None = None,
+                    mode: str | None = None, seed: int | None = None) -> dict[str, Any]:
+    """A copy of a scenario document with the command line's overrides: ``--controller``,
+    ``--gains`` (the whole preset: every gain and the projection), ``--mode``, ``--seed``."""
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in doc.items()}
+    if controller is not None:
+        out.setdefault("controller", {})["type"] = controller
+    if gains is not None:
+        if gains not in PRESETS:
+            raise ConfigError(f"--gains = {gains!r}: must be one of {', '.join(PRESETS)}")
+        out["gains"] = {"preset": gains}
+        out.pop("projection", None)
+    if mode is not None:
+        out.setdefault("engine", {})["mode"] = mode
+    if seed is not None:
+        out.setdefault("initial", {})["seed"] = seed
+    return out
 
 
 BUILTIN = ("sine", "piecewise", "texture")
@@ -286,10 +310,10 @@ def builtin_text(name: str) -> str:
     return resources.files("wallslide.scenarios").joinpath(f"{name}.toml").read_text(encoding="utf-8")
 
 
-def load(name_or_path: str | Path) -> Scenario:
-    """A built-in scenario by name, or a TOML file by path."""
+def load(name_or_path: str | Path, **overrides: Any) -> Scenario:
+    """A built-in scenario by name, or a TOML file by path (``overrides`` as in :func:`loads`)."""
     text, source = read_source(name_or_path)
-    return loads(text, source=source)
+    return loads(text, source=source, **overrides)
 
 
 def read_source(name_or_path: str | Path) -> tuple[str, str]:
@@ -308,27 +332,35 @@ def read_source(name_or_path: str | Path) -> tuple[str, str]:
 
 
 def load_gains(name_or_path: str | Path) -> Gains:
-    """A gain preset by name, or the gains of a TOML file: a scenario file, or one with just [gains]."""
+    """A gain preset by name, or the gains of a TOML file: a scenario file, or one with just
+    ``[gains]`` (and optionally ``[projection]``, which is checked too)."""
     if str(name_or_path) in PRESETS:
         return PRESETS[str(name_or_path)][0]
     path = Path(name_or_path)
     if not path.is_file():
         raise ConfigError(f"--gains = '{name_or_path}': neither a preset ({', '.join(PRESETS)}) nor a file")
-    text = path.read_text(encoding="utf-8")
+    text, source = read_source(path)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: malformed TOML: {err}") from None
+        raise ConfigError(f"{source}: malformed TOML: {err}") from None
     if "scenario" in doc:
-        return scenario_from_dict(doc, source=str(path)).controller.gains
-    for section in doc:
-        if section not in ("gains", "projection"):
-            raise _unknown(section)
+        return loads(text, source=source).controller.gains
+    others = [k for k in doc if k not in ("gains", "projection")]
+    if others:
+        if others[0] in SCHEMA:
+            raise ConfigError(f"{source}: has [{others[0]}] but no [scenario]: give a complete scenario file, "
+                              "or a file with only [gains] (and [projection])")
+        raise _unknown(others[0])
     if "gains" not in doc:
-        raise ConfigError(f"{path}: has no [gains] table")
+        raise ConfigError(f"{source}: has no [gains] table")
     validate_document({"gains": doc["gains"], "projection": doc.get("projection", {}),
                        "scenario": {"duration": 1.0}, "friction": {"mu0": 0.0}, "trajectory": {"type": "sine"}})
-    base = PRESETS[doc["gains"].get("preset", DEFAULT_PRESET)][0]
+    base, base_proj = PRESETS[doc["gains"].get("preset", DEFAULT_PRESET)]
+    proj = doc.get("projection", {})
+    proj_args: dict[str, Any] = {k: float(proj.get(k, getattr(base_proj, k))) for k in PROJECTION_KEYS[:3]}
+    proj_args["n"] = proj.get("n", base_proj.n)
+    _build("projection", Projection, **proj_args)
     return _build("gains", Gains, **{k: float(doc["gains"].get(k, getattr(base, k))) for k in GAIN_KEYS})
 
 
@@ -340,6 +372,20 @@ def builtin_summary(name: str) -> str:
 
 # --- writing -------------------------------------------------------------------------------------
 
+def _toml_string(text: str) -> str:
+    """A TOML basic string: quotes, backslashes and every control character TOML forbids escaped."""
+    out = []
+    for ch in text:
+        code = ord(ch)
+        if ch in ('"', "\\"):
+            out.append("\\" + ch)
+        elif code < 0x20 or code == 0x7F:
+            out.append(f"\\u{code:04X}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -350,7 +396,7 @@ def _toml_value(v: Any) -> str:
             raise ValueError(f"cannot write non-finite {v!r} to TOML")
         return repr(v)
     if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
+        return _toml_string(v)
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
@@ -424,20 +470,6 @@ def dumps(s: Scenario, header: str = "") -> str:
     return "\n".join(lines)
 
 
-def with_overrides(s: Scenario, *, controller: str | None = None, gains: str | None = None,
-                   mode: str | None = None, seed: int | None = None) -> Scenario:
-    """The command line's overrides: ``--controller``, ``--gains`` (the whole preset), ``--mode``, ``--seed``."""
-    ctl = s.controller
-    try:
-        if controller is not None:
-            ctl = replace(ctl, type=ControllerType(controller))
-        if gains is not None:
-            if gains not in PRESETS:
-                raise ConfigError(f"--gains = {gains!r}: must be one of {', '.join(PRESETS)}")
-            g, p = PRESETS[gains]
-            ctl = replace(ctl, gains=g, projection=p, preset=gains)
-        engine = s.engine if mode is None else replace(s.engine, mode=Mode(mode))
-        initial = s.initial if seed is None else replace(s.initial, seed=seed)
-        return replace(s, controller=ctl, engine=engine, initial=initial)
-    except ParameterError as err:
-        raise ConfigError(str(err)) from None
+def with_overrides(s: Scenario, **overrides: Any) -> Scenario:
+    """The scenario with the command line's overrides (see :func:`apply_overrides`), checked again."""
+    return scenario_from_dict(apply_overrides(scenario_to_dict(s), **overrides), source=s.name)

@@ -31,9 +31,10 @@ class RunMetrics:
     max_abs_theta_error : float
         max |theta - theta_d| after ``transient`` s, rad.
     final_mu1_error, final_mu2_error : float
-        mu_i_hat - mu0 at the last sample.
+        The paper's estimate errors ``mu0 - mu_i_hat`` at the last sample (before a stop, if any).
     mu1_settle_time, mu2_settle_time : float
-        Time from which |mu_i_hat - mu0(t)| <= ``tolerance`` up to the end, s (None: not within at the end).
+        Time from which |mu_i_hat - mu0(t)| <= ``tolerance`` up to the end of the run, s (None: not
+        within at the end, or the run stopped before its end).
     max_abs_mu_hat : float
         max over both estimates and all samples of |mu_i_hat|.
     """
@@ -79,9 +80,12 @@ def run_metrics(result: SimulationResult, transient: float = TRANSIENT,
         est: list[float | None] = [None] * 5
     else:
         mu0 = result.mu0[valid]
-        e1 = result.mu1_hat[valid] - mu0
-        e2 = result.mu2_hat[valid] - mu0
-        est = [float(e1[-1]), float(e2[-1]), settle_time(t, e1, tolerance), settle_time(t, e2, tolerance),
+        e1 = mu0 - result.mu1_hat[valid]
+        e2 = mu0 - result.mu2_hat[valid]
+        reached_end = result.status.end_time >= result.scenario.duration - 1e-9
+        s1 = settle_time(t, e1, tolerance) if reached_end else None
+        s2 = settle_time(t, e2, tolerance) if reached_end else None
+        est = [float(e1[-1]), float(e2[-1]), s1, s2,
                float(max(np.max(np.abs(result.mu1_hat[valid])), np.max(np.abs(result.mu2_hat[valid]))))]
     return RunMetrics(_max_or_none(y_err), _max_or_none(th_err), *est, transient=transient, tolerance=tolerance)
 

@@ -37,7 +37,7 @@ from .scenario import Scenario
 #: sections whose keys cannot vary between runs of one batch
 FIXED_SECTIONS = ("engine",)
 FIXED_KEYS = ("scenario.duration", "scenario.name", "scenario.description", "trajectory.type",
-              "controller.type", "controller.estimator_form", "gains.preset")
+              "controller.type", "controller.estimator_form", "gains.preset", "initial.seed")
 #: where a bare key is looked for, in order
 BARE_ORDER = ("vehicle", "friction", "trajectory", "gains", "projection", "initial", "controller.model", "engine",
               "scenario")
@@ -56,6 +56,7 @@ class Vary:
     path: tuple[str | int, ...]
     dist: str
     args: tuple[float, ...]
+    integer: bool = False  #: the key takes integers (e.g. projection.n): only choice() of integers
 
     @property
     def key(self) -> str:
@@ -64,7 +65,9 @@ class Vary:
             out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else p)
         return out
 
-    def draw(self, rng: np.random.Generator) -> float:
+    def draw(self, rng: np.random.Generator) -> float | int:
+        if self.integer:
+            return int(self.args[int(rng.integers(len(self.args)))])
         a = self.args
         if self.dist == "uniform":
             return float(rng.uniform(a[0], a[1]))
@@ -139,7 +142,11 @@ def parse_vary(text: str, base: dict[str, Any]) -> Vary:
     if dist == "normal" and args[1] < 0:
         raise ConfigError(f"--vary '{text}': normal(mean, std) needs std >= 0")
     path = _resolve_key(key, base, text)
-    return Vary(text.strip(), path, dist, args)
+    integer = isinstance(_lookup(base, path), int)
+    if integer and (dist != "choice" or not all(a == int(a) for a in args)):
+        raise ConfigError(f"--vary '{text}': {'.'.join(str(p) for p in path)} takes integers: use "
+                          "choice(...) of whole numbers")
+    return Vary(text.strip(), path, dist, args, integer)
 
 
 def _resolve_key(key: str, base: dict[str, Any], text: str) -> tuple[str | int, ...]:
@@ -152,6 +159,8 @@ def _resolve_key(key: str, base: dict[str, Any], text: str) -> tuple[str | int, 
         except KeyError:
             continue
         dotted = ".".join(str(p) for p in cand if isinstance(p, str))
+        if dotted == "initial.seed":
+            raise ConfigError(f"--vary '{text}': initial.seed is set for each run from --seed")
         if cand[0] in FIXED_SECTIONS or dotted in FIXED_KEYS:
             raise ConfigError(f"--vary '{text}': {dotted} is shared by all runs of a batch and cannot vary")
         if isinstance(value, list) and all(isinstance(v, (int, float)) for v in value):
@@ -204,7 +213,7 @@ class MonteCarloResult:
     varies: list[Vary]
     seed: int
     seeds: list[int]
-    drawn: NDArray[np.float64]  # (N, n_vary)
+    drawn: NDArray[np.object_]  # (N, n_vary), floats (ints for integer keys)
     status: list[Status]
     status_time: list[float | None]
     metrics: list[RunMetrics]
@@ -216,9 +225,13 @@ class MonteCarloResult:
         return len(self.seeds)
 
     def envelope(self) -> dict[str, NDArray[np.float64]]:
-        """Quantiles over runs of y - y_d at each output time (runs that stopped are left out there)."""
-        q = column_quantiles(self.y_error.astype(float), ENVELOPE_QUANTILES)
-        return {f"q{int(p * 100):02d}": q[i] for i, p in enumerate(ENVELOPE_QUANTILES)}
+        """Quantiles over runs of y - y_d at each output time, and ``running``: how many runs had
+        not stopped by then (the quantiles are over those)."""
+        err = self.y_error.astype(float)
+        q = column_quantiles(err, ENVELOPE_QUANTILES)
+        out = {f"q{int(p * 100):02d}": q[i] for i, p in enumerate(ENVELOPE_QUANTILES)}
+        out["running"] = np.count_nonzero(~np.isnan(err), axis=0).astype(float)
+        return out
 
 
 def column_quantiles(x: NDArray[np.float64], qs: Sequence[float]) -> NDArray[np.float64]:
@@ -263,10 +276,10 @@ def run_montecarlo(base: Scenario, n_runs: int, seed: int, varies: Sequence[Vary
             st = r.status
             status.append(st.status)
             status_time.append(st.time)
-            y_err[start + i] = r.y - r.y_d
+            y_err[start + i] = np.where(r.valid, r.y - r.y_d, np.nan)
         if progress is not None:
             progress(min(start + CHUNK, n_runs), n_runs)
-    drawn = np.array([d for _, d in runs], dtype=float).reshape(n_runs, len(varies))
+    drawn = np.array([d for _, d in runs], dtype=object).reshape(n_runs, len(varies))
     return MonteCarloResult(base, list(varies), seed, [s.initial.seed for s in scenarios], drawn, status,
                             status_time, metrics, t, y_err)
 

@@ -8,6 +8,8 @@ written into unless ``force`` is given.
 from __future__ import annotations
 
 import json
+import os
+import re
 import shutil
 import tempfile
 from collections.abc import Callable, Iterator
@@ -26,12 +28,36 @@ from .result import CHANNELS, SimulationResult
 CSV_FORMAT = "%.12g"
 
 
-def check_output_dir(path: Path, force: bool) -> None:
-    """Refuse an existing non-empty directory (unless ``force``), or a path that is a file."""
+def check_output_dir(path: Path, force: bool, inputs: tuple[Path, ...] = ()) -> None:
+    """Refuse, before any work: a path that is a file or lies under one, a place that cannot be
+    written, an existing non-empty directory (unless ``force``), and, even with ``force``, the
+    current directory, one of its parents, or a directory holding one of the ``inputs``."""
     if path.exists() and not path.is_dir():
         raise ConfigError(f"--out = '{path}': exists and is not a directory")
-    if path.is_dir() and any(path.iterdir()) and not force:
-        raise ConfigError(f"--out = '{path}': directory exists and is not empty (use --force to replace it)")
+    ancestor = path.resolve().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ConfigError(f"--out = '{path}': '{ancestor}' is not a directory")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise ConfigError(f"--out = '{path}': cannot create it ('{ancestor}' is not writable)")
+    if path.is_dir() and any(path.iterdir()):
+        if not force:
+            raise ConfigError(f"--out = '{path}': directory exists and is not empty (use --force to replace it)")
+        target = path.resolve()
+        cwd = Path.cwd().resolve()
+        if target == cwd or target in cwd.parents:
+            raise ConfigError(f"--out = '{path}': is the current directory or one of its parents; "
+                              "--force would delete it")
+        for item in inputs:
+            if item.exists() and target in item.resolve().parents:
+                raise ConfigError(f"--out = '{path}': holds the input '{item}'; --force would delete it")
+
+
+def default_dir_name(name: str) -> str:
+    """A scenario name made safe as one directory name (no separators, no '..', never empty)."""
+    safe = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
+    return safe or "scenario"
 
 
 def fresh_default_dir(base: Path) -> Path:
@@ -52,6 +78,9 @@ def atomic_dir(target: Path) -> Iterator[Path]:
     target = target.resolve()
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the result is an ordinary directory
     try:
         yield tmp
     except BaseException:
@@ -120,7 +149,7 @@ def write_run(out: Path, result: SimulationResult, *, figures: bool = True,
     with atomic_dir(out) as tmp:
         write_csv(tmp / "trajectory.csv", result)
         header = (f"Full resolved configuration written by wallslide {__version__}.\n"
-                  f"`wallslide run {out.name}/config.toml` reproduces this run exactly.")
+                  f"`wallslide run {out / 'config.toml'}` reproduces this run exactly.")
         (tmp / "config.toml").write_text(dumps(result.scenario, header=header), encoding="utf-8")
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
         if figures:
@@ -168,13 +197,13 @@ def write_montecarlo(out: Path, mc: "MonteCarloResult", command: str) -> dict[st
         lines = [",".join(header)]
         for k in range(mc.n_runs):
             m = mc.metrics[k]
-            row = [str(k), str(mc.seeds[k]), *[_cell(float(x)) for x in mc.drawn[k]], mc.status[k].value,
+            row = [str(k), str(mc.seeds[k]), *[_cell(x) for x in mc.drawn[k]], mc.status[k].value,
                    _cell(mc.status_time[k]), *[_cell(getattr(m, name)) for name in METRIC_NAMES]]
             lines.append(",".join(row))
         (tmp / "runs.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
-        cols = np.column_stack([mc.t, env["q05"], env["q50"], env["q95"]])
-        np.savetxt(tmp / "envelope.csv", cols, fmt=CSV_FORMAT, delimiter=",", header="t,y_err_q05,y_err_q50,y_err_q95",
-                   comments="")
+        cols = np.column_stack([mc.t, env["q05"], env["q50"], env["q95"], env["running"]])
+        np.savetxt(tmp / "envelope.csv", cols, fmt=CSV_FORMAT, delimiter=",",
+                   header="t,y_err_q05,y_err_q50,y_err_q95,runs_running", comments="")
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
         (tmp / "base_config.toml").write_text(
             dumps(mc.base, header=f"Base configuration of `{command}`.\nRun k replaces initial.seed by the seed in "

@@ -150,7 +150,9 @@ def plot_envelope(t: np.ndarray, envelope: dict[str, np.ndarray], n_runs: int, t
     ax.set_ylabel(r"$y - y_d$ [m]")
     ax.grid(True, lw=0.4, alpha=0.6)
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(f"{title} ({n_runs} runs)", fontsize=10)
+    stopped = n_runs - int(envelope["running"].min()) if "running" in envelope else 0
+    note = f"; {stopped} stopped early, the band covers the runs still running" if stopped else ""
+    ax.set_title(f"{title} ({n_runs} runs{note})", fontsize=10, color="#b00000" if stopped else "black")
     return fig, ax
 
 

@@ -9,15 +9,15 @@ in are the paper's own values, quoted as such in :mod:`wallslide.claims`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from statistics import median
 from typing import Any
 
 import numpy as np
 
 from .certify import Certificate, certify, lyapunov_matrices, lyapunov_v1
 from .claims import CLAIMS, BOUND_MARGIN, Claim, bound_episodes
-from .config import load, with_overrides
+from .config import load
 from .control import EstimatorForm
 from .engine import simulate_runs
 from .gains import PRESETS
@@ -42,7 +42,7 @@ VARIANTS = tuple(Variant(p, f) for f in (EstimatorForm.DERIVED, EstimatorForm.PR
 
 
 def variant_scenario(name: str, v: Variant) -> Scenario:
-    s = with_overrides(load(name), gains=v.preset)
+    s = load(name, gains=v.preset)
     return replace(s, controller=replace(s.controller, form=v.form))
 
 
@@ -70,19 +70,21 @@ def run_variant(name: str, v: Variant, n_seeds: int) -> VariantRuns:
     return VariantRuns(s, v, seeds, [batch.run(i) for i in range(len(seeds))])
 
 
-def _spread(values: list[float | None], lower_is_better: bool) -> tuple[float | None, float | None]:
-    """(median, worst) over seeds; None (e.g. "never settles") counts as the worst possible value."""
-    worst_value = math.inf if lower_is_better else -math.inf
-    keyed = [worst_value if v is None else v for v in values]
-    med = median(keyed)
-    worst = max(keyed) if lower_is_better else min(keyed)
-    return (None if math.isinf(med) else med), (None if math.isinf(worst) else worst)
+def _spread(values: list[float | None], badness: Callable[[float | None], float]) -> tuple[float | None, float | None]:
+    """(median, worst) over seeds, ranked by the claim's badness; None (e.g. "never settles", or the run
+    stopped before the part the claim is about) ranks as the worst."""
+    ranked = sorted(values, key=badness)
+    worst = ranked[-1]
+    med_pos = (len(ranked) - 1) / 2
+    lo, hi = ranked[math.floor(med_pos)], ranked[math.ceil(med_pos)]
+    med = None if lo is None or hi is None else 0.5 * (lo + hi)
+    return med, worst
 
 
 def claim_record(c: Claim, runs: VariantRuns) -> dict[str, Any]:
     measured = [c.measure(r) for r in runs.results]
     first = measured[runs.seeds.index(runs.scenario.initial.seed)]
-    med, worst = _spread([m.value for m in measured], c.lower_is_better)
+    med, worst = _spread([m.value for m in measured], c.badness)
     return {
         "id": c.id, "scenario": c.scenario, "claim": c.claim, "paper_value": c.paper_value,
         "measured": first.value, "passed": first.passed, "preset": runs.variant.preset,

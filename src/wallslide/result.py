@@ -195,8 +195,11 @@ class SimulationResult:
 
     @property
     def valid(self) -> NDArray[np.bool_]:
-        """Mask of the samples taken before the run stopped (shape of ``t`` or (T, N))."""
-        return np.all(np.isfinite(self.states[..., :4]), axis=-1)
+        """Mask of the samples up to the time the run stopped (shape of ``t`` or (T, N))."""
+        finite = np.all(np.isfinite(self.states[..., :4]), axis=-1)
+        ends = np.array([st.end_time for st in self.run_status])
+        before = self.t[:, None] <= ends[None, :] + 1e-12
+        return finite & (before if self.batch else before[:, 0])
 
 
 REFERENCE_CHANNELS = ("y_d", "vy_d", "ay_d", "theta_d", "mu0")

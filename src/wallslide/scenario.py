@@ -24,6 +24,8 @@ from .projection import Projection
 from .trajectories import Reference, Trajectory
 
 DEFAULT_SEED = 1
+MAX_OUTPUT_SAMPLES = 1e7  # per run: 1e7 samples x 6 states x 8 bytes = 480 MB
+MAX_SAMPLES = 1e9  # digital-mode controller samples per run
 
 
 class Mode(str, Enum):
@@ -182,6 +184,13 @@ class Scenario:
         if self.engine.output_interval > self.duration:
             raise ParameterError("engine.output_interval", self.engine.output_interval,
                                  f"is longer than scenario.duration = {self.duration:g} s")
+        if self.duration / self.engine.output_interval > MAX_OUTPUT_SAMPLES:
+            raise ParameterError("engine.output_interval", self.engine.output_interval,
+                                 f"gives {self.duration / self.engine.output_interval:.3g} output samples; "
+                                 f"at most {MAX_OUTPUT_SAMPLES:.0e} per run")
+        if self.engine.mode is Mode.DIGITAL and self.duration * self.engine.rate > MAX_SAMPLES:
+            raise ParameterError("engine.rate", self.engine.rate,
+                                 f"gives {self.duration * self.engine.rate:.3g} samples; at most {MAX_SAMPLES:.0e}")
         if self.engine.mode is Mode.DIGITAL:
             samples = self.duration * self.engine.rate
             if abs(samples - round(samples)) > 1e-6 * max(1.0, samples):

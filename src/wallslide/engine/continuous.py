@@ -473,6 +473,16 @@ def integrate_run(z0, p, traj, mu0p_t, mu0p_v, mu0c_t, mu0c_v, t_out, t_final, z
                 if events[k] == t:  # first seen at this step end: locate the crossing inside the step
                     events[k] = _locate_crossing(k, t_prev, h_prev, z_old, Q, p, row, mu0c, zs)
             if stop:
+                # the run ends at the located event: samples of this step past it are not the model's
+                t_stop = t
+                for k in (EV_DIVERGED, EV_CONTACT, EV_DIVISOR):
+                    if events[k] < t_stop:  # NaN compares False
+                        t_stop = events[k]
+                j = k_out - 1
+                while j >= 0 and t_out[j] > t_stop:
+                    for i in range(n):
+                        z_out[j, i] = np.nan
+                    j -= 1
                 return
 
 
