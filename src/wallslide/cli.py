@@ -176,7 +176,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .outputs import atomic_dir
-    from .report import write_reproduction
+    from .report import _fmt, write_reproduction
     from .reproduce import reproduce
 
     out = _resolve_out(args, "reproduce")
@@ -187,8 +187,6 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     width = max(len(c["id"]) for c in rep.claims)
     print(f"{'claim':<{width}}  {'gains':<9}  {'(15)':<7}  result  measured (seed 1)   seeds passing")
     for c in rep.claims:
-        from .report import _fmt
-
         print(f"{c['id']:<{width}}  {c['preset']:<9}  {c['estimator_form']:<7}  {'PASS' if c['passed'] else 'FAIL'}"
               f"    {_fmt(c['measured'], c['unit']):<18}  {c['seeds']['passed']}/{c['seeds']['n']}")
     print(f"report: {out / 'report.html'} (and report.md, claims.json, figures)")

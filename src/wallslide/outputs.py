@@ -23,7 +23,7 @@ from . import __version__
 from ._jit import backend_name
 from .config import ConfigError, dumps
 from .metrics import RunMetrics, run_metrics
-from .result import CHANNELS, SimulationResult
+from .result import CHANNELS, UNITS, SimulationResult
 
 CSV_FORMAT = "%.12g"
 
@@ -133,6 +133,7 @@ def run_summary(result: SimulationResult, metrics: RunMetrics, initial_state: np
         "initial_state": dict(zip(("y", "vy", "theta", "omega", "mu1_hat", "mu2_hat"),
                                   [float(v) for v in initial_state])),
         "certificate_failures": s.gain_warnings,
+        "trajectory_csv_units": {c: UNITS[c] for c in CHANNELS},
         "engine": {"backend": backend_name(), "accepted_steps": int(result.counters[0, 0]),
                    "rejected_steps": int(result.counters[0, 1]), "rhs_evaluations": int(result.counters[0, 2]),
                    "jacobians": int(result.counters[0, 3])},

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .certify import Certificate, certify, lyapunov_matrices, lyapunov_v1
-from .claims import CLAIMS, BOUND_MARGIN, Claim, bound_episodes
+from .claims import CLAIMS, Claim, bound_episodes, hover_window
 from .config import load
 from .control import EstimatorForm
 from .engine import simulate_runs
@@ -151,8 +151,6 @@ def diagnose(runs: dict[tuple[str, Variant], VariantRuns], certificates: dict[st
                                   "mu0": float(r.mu0[k]), "theta_d": float(r.theta_d[k])}
     # hover in piecewise, certified: the position estimate and the creep it causes
     r = runs[("piecewise", Variant("certified", EstimatorForm.DERIVED))].default
-    from .claims import hover_window
-
     t0, t1 = hover_window(r)
     k = int(np.searchsorted(r.t, t1 - 1e-9)) - 1
     w = (r.t >= t0 + 3.0) & (r.t < t1)
@@ -187,4 +185,4 @@ def reproduce(n_seeds: int = 20) -> Reproduction:
     return Reproduction(n_seeds, runs, records, certificates, diagnose(runs, certificates))
 
 
-__all__ = ["reproduce", "Reproduction", "VARIANTS", "Variant", "BOUND_MARGIN"]
+__all__ = ["reproduce", "Reproduction", "VARIANTS", "Variant"]

@@ -134,9 +134,6 @@ class SimulationResult:
                                 self.counters[i:i + 1], False, self.compute_seconds)
 
     # --- states --------------------------------------------------------------------------------
-    def state(self, name: str) -> NDArray[np.float64]:
-        return self.states[..., STATE_NAMES.index(name)]
-
     @property
     def y(self) -> NDArray[np.float64]:
         return self.states[..., 0]
