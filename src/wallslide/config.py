@@ -36,7 +36,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ._validate import ParameterError
+from ._validate import ParameterError, _is_number
 from .control import ControllerModel, ControllerType, EstimatorForm
 from .dynamics import Vehicle, WallContactPlant
 from .friction import MagicFormula, Mu0Schedule
@@ -114,15 +114,10 @@ def _unknown(dotted: str) -> ConfigError:
     return ConfigError(f"unknown key '{dotted}'{hint}")
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-_is_number_value = _is_number
 
 
 _TYPE_CHECKS = {
-    NUMBER: _is_number_value,
+    NUMBER: _is_number,
     INTEGER: lambda v: isinstance(v, int) and not isinstance(v, bool),
     STRING: lambda v: isinstance(v, str),
     RANGE: lambda v: isinstance(v, list) and len(v) == 2 and all(_is_number(x) for x in v),
