@@ -4,9 +4,11 @@ strategy for a 2D caged quadrotor".
 The building blocks, each citing the paper's equations:
 
 - :class:`Vehicle`, :class:`WallContactPlant` - the sliding dynamics, eq. (1);
-- :class:`MagicFormula`, :class:`Mu0Schedule` - the friction model, eq. (2);
-- :class:`KnownFrictionController` - eqs. (5)-(6); :class:`AdaptiveController` - eqs. (8)-(9) with
-  the estimators (14)-(15) and the smooth projection (10)-(11), :class:`Projection`;
+- friction laws (plug-ins of :class:`FrictionLaw`): :class:`MagicFormula`, eq. (2), and
+  :class:`SmoothedCoulomb`; :class:`Mu0Schedule`;
+- controllers (plug-ins of :class:`Controller`, returning a :class:`Command`):
+  :class:`KnownFrictionController` - eqs. (5)-(6); :class:`AdaptiveController` - eqs. (8)-(9)
+  with the estimators (14)-(15) and the smooth projection (10)-(11), :class:`Projection`;
 - :class:`Gains` and :data:`PRESETS` (``paper`` = Table 1, ``certified`` = Table 1 with k2 = 1);
 - trajectories :class:`SineTrajectory`, :class:`PiecewiseTrajectory`, :class:`ConstantVelocityTrajectory`;
 - :class:`Scenario` (what a TOML file describes), :func:`load_scenario`, and :func:`simulate`.
@@ -24,28 +26,32 @@ True
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
+from ._jit import jitable
+from ._validate import ParameterError
 from .config import ConfigError, dumps as dump_scenario, load as load_scenario, loads as loads_scenario
-from .control import (AdaptiveController, Command, ControllerModel, ControllerType, EstimatorForm,
-                      KnownFrictionController)
+from .controllers import (AdaptiveController, Command, Controller, ControllerModel, EstimatorForm,
+                          KnownFrictionController, ModelView)
 from .dynamics import Vehicle, WallContactPlant, friction_force, normal_force, relative_velocity, sliding_dynamics
-from .engine import simulate, simulate_runs
-from .friction import MagicFormula, Mu0Schedule, magic_formula
+from .engine import PythonFallbackWarning, simulate, simulate_runs
+from .friction import FrictionLaw, MagicFormula, Mu0Schedule, SmoothedCoulomb, magic_formula
 from .gains import PRESETS, Gains, certificate_failures
+from .layout import StateLayout
 from .metrics import RunMetrics, run_metrics
+from .plugins import PluginError
 from .projection import Projection, projected_euler_step, smooth_projection
 from .result import RunStatus, SimulationResult, Status
-from .scenario import ControllerSpec, EngineSettings, InitialConditions, Mode, Scenario
+from .scenario import EngineSettings, InitialConditions, Mode, Scenario
 from .trajectories import ConstantVelocityTrajectory, PiecewiseTrajectory, Reference, Segment, SineTrajectory
 
 __all__ = [
-    "AdaptiveController", "Command", "ConfigError", "ConstantVelocityTrajectory", "ControllerModel",
-    "ControllerSpec", "ControllerType", "EngineSettings", "EstimatorForm", "Gains", "InitialConditions",
-    "KnownFrictionController", "MagicFormula", "Mode", "Mu0Schedule", "PRESETS", "PiecewiseTrajectory",
-    "Projection", "Reference", "RunMetrics", "RunStatus", "Scenario", "Segment", "SimulationResult",
-    "SineTrajectory", "Status", "Vehicle", "WallContactPlant", "__version__", "certificate_failures",
-    "dump_scenario", "friction_force", "load_scenario", "loads_scenario", "magic_formula", "normal_force",
-    "projected_euler_step", "relative_velocity", "run_metrics", "simulate", "simulate_runs",
-    "sliding_dynamics", "smooth_projection",
+    "AdaptiveController", "Command", "ConfigError", "ConstantVelocityTrajectory", "Controller", "ControllerModel",
+    "EngineSettings", "EstimatorForm", "FrictionLaw", "Gains", "InitialConditions", "KnownFrictionController",
+    "MagicFormula", "Mode", "ModelView", "Mu0Schedule", "PRESETS", "ParameterError", "PiecewiseTrajectory",
+    "PluginError", "Projection", "PythonFallbackWarning", "Reference", "RunMetrics", "RunStatus", "Scenario",
+    "Segment", "SimulationResult", "SineTrajectory", "SmoothedCoulomb", "StateLayout", "Status", "Vehicle",
+    "WallContactPlant", "__version__", "certificate_failures", "dump_scenario", "friction_force", "jitable",
+    "load_scenario", "loads_scenario", "magic_formula", "normal_force", "projected_euler_step",
+    "relative_velocity", "run_metrics", "simulate", "simulate_runs", "sliding_dynamics", "smooth_projection",
 ]

@@ -27,6 +27,15 @@ except ImportError:  # pragma: no cover
 
 
 STAMP_NAME = "wallslide-kernels.stamp"
+_DIGEST: list[str] = []
+
+
+def package_digest() -> str:
+    """A digest of every source file of the package (it keys the kernel cache: any edit gives new kernels)."""
+    if not _DIGEST:
+        sources = sorted(Path(__file__).resolve().parent.rglob("*.py"))
+        _DIGEST.append(hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest())
+    return _DIGEST[0]
 
 
 def invalidate_stale_caches(package_dir: Path) -> bool:
@@ -67,28 +76,56 @@ if _numba is not None and HAVE_NUMBA:
 
 
 def jitable(func: F) -> F:
-    """Mark an equation function as callable from compiled kernels (numba's ``register_jitable``).
+    """Mark a function as callable from compiled kernels (numba's ``register_jitable``).
 
-    From Python the function is unchanged; inside a kernel numba compiles it for scalar arguments.
+    From Python the function is unchanged; inside a kernel numba compiles it for the argument types
+    it meets there. Control laws and friction shapes of plug-ins are marked with it too.
     """
+    if _numba is None or getattr(func, "__wallslide_jitable__", False):
+        return func
+    from numba.extending import register_jitable
+
+    out = register_jitable(func)
+    try:
+        out.__wallslide_jitable__ = True  # type: ignore[attr-defined]
+    except AttributeError:  # pragma: no cover - a builtin
+        pass
+    return out  # type: ignore[no-any-return]
+
+
+def jitable_inline(func: F) -> F:
+    """:func:`jitable`, inlined into its callers by numba itself (for small helpers of the hot loops
+    whose call overhead LLVM would otherwise keep: many array arguments)."""
     if _numba is None:
         return func
     from numba.extending import register_jitable
 
-    return register_jitable(func)  # type: ignore[no-any-return]
+    return register_jitable(inline="always")(func)  # type: ignore[no-any-return]
 
 
-def compile_kernel(func: F | None = None, *, parallel: bool = False) -> Any:
+def as_jitable(func: Any) -> Any:
+    """``func`` in a form a kernel can call: a numba dispatcher as it is, anything else through
+    :func:`jitable` (whether it compiles is found out when the kernel does)."""
+    if _numba is not None:
+        from numba.core.registry import CPUDispatcher
+
+        if isinstance(func, CPUDispatcher):
+            return func
+    return jitable(func)
+
+
+def compile_kernel(func: F | None = None, *, parallel: bool = False, cache: bool = True) -> Any:
     """Compile ``func`` with ``numba.njit`` when numba is available, else return it unchanged.
 
     Usable as ``compile_kernel(f)`` or as a decorator ``@compile_kernel(parallel=True)``.
-    Compilation is lazy (at first call) and cached on disk, so the cost is paid once per install.
+    Compilation is lazy (at first call) and, with ``cache``, cached on disk beside the function's
+    file, so the cost is paid once per install.
     """
 
     def wrap(f: F) -> Any:
         if _numba is None:
             return f
-        return _numba.njit(cache=True, nogil=True, parallel=parallel, error_model="numpy")(f)
+        return _numba.njit(cache=cache, nogil=True, parallel=parallel, error_model="numpy")(f)
 
     if func is None:
         return wrap
@@ -97,8 +134,12 @@ def compile_kernel(func: F | None = None, *, parallel: bool = False) -> Any:
 
 if _numba is not None:
     prange = _numba.prange
+    literal_unroll = _numba.literal_unroll
 else:  # pragma: no cover
     prange = range
+
+    def literal_unroll(container: Any) -> Any:
+        return container
 
 
 def set_threads(workers: int) -> None:

@@ -117,7 +117,7 @@ def estimate_within_3s(name: str) -> Callable[[SimulationResult], Measurement]:
 
 
 def never_exceeds_bound(r: SimulationResult) -> Measurement:
-    est = np.abs(r.states[r.valid][:, 4:])
+    est = np.abs(r.estimates[r.valid])
     value = float(est.max()) if est.size else None
     return _le(value, r.scenario.controller.projection.bound)
 
@@ -134,7 +134,7 @@ def stabilized_after_each_transition(r: SimulationResult) -> Measurement:
 def bound_episodes(r: SimulationResult) -> int:
     """Number of separate episodes during which some estimate is within BOUND_MARGIN of B + varsigma."""
     bound = r.scenario.controller.projection.bound
-    at = (np.max(np.abs(r.states[:, 4:]), axis=1) >= bound - BOUND_MARGIN) & r.valid
+    at = (np.max(np.abs(r.estimates), axis=1) >= bound - BOUND_MARGIN) & r.valid
     return int(np.count_nonzero(at[1:] & ~at[:-1]) + int(at[0]))
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .config import BUILTIN, ConfigError
+from .plugins import PluginError
 
 EXIT_BAD_INPUT = 2
 
@@ -44,9 +45,11 @@ _seed = _integer("--seed", 0)
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--controller", choices=("adaptive", "known"), help="override controller.type")
-    p.add_argument("--gains", choices=("certified", "paper"),
-                   help="use this gain preset (all gains and the projection; overrides the file)")
+    p.add_argument("--controller", metavar="NAME", help="override controller.type: adaptive, known, module:Class "
+                   "or file.py:Class")
+    p.add_argument("--gains", metavar="PRESET",
+                   help="use this gain preset (certified, paper for the paper's laws; all gains and the "
+                        "projection; overrides the file)")
     p.add_argument("--mode", choices=("continuous", "digital"), help="override engine.mode")
     p.add_argument("--seed", type=_seed, help="seed of the initial-state draw (overrides initial.seed)")
 
@@ -89,7 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
     p.add_argument("--replay", type=_integer("--replay", 0), metavar="K",
                    help="write run K's full output (as `wallslide run` would) instead of the study")
-    p.add_argument("--controller", choices=("adaptive", "known"), help="override controller.type")
+    p.add_argument("--controller", metavar="NAME", help="override controller.type: adaptive, known, module:Class "
+                   "or file.py:Class")
     p.add_argument("--gains", choices=("certified", "paper"), help="use this gain preset")
     p.add_argument("--mode", choices=("continuous", "digital"), help="override engine.mode")
 
@@ -133,23 +137,26 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     scenario = _load(args)
     out = _resolve_out(args, scenario.name)
-    failures = scenario.gain_warnings
-    if failures:
-        _warn("these gains fail the stability certificate of NOTES.md item 5 (the run goes ahead): "
-              + "; ".join(failures))
+    for warning in scenario.gain_warnings:
+        _warn(warning)
     result = simulate(scenario)
     summary = write_run(out, result, figures=not args.no_figures)
     m = summary["metrics"]
+    preset = f", gains '{scenario.controller.preset}'" if scenario.controller.preset else ""
     rows = [
-        ("scenario", f"{scenario.name} ({scenario.controller.type.value} controller, gains '{scenario.controller.preset}',"
+        ("scenario", f"{scenario.name} ({scenario.controller.label} controller{preset},"
                      f" {scenario.engine.mode.value} mode, seed {scenario.initial.seed})"),
         ("status", summary["message"]),
         (f"max |y - y_d| after {m['transient']:g} s", format_value(m["max_abs_y_error"], "m")),
         (f"max |theta - theta_d| after {m['transient']:g} s", format_value(m["max_abs_theta_error"], "rad")),
-        (f"mu1_hat within {m['tolerance']:g} of mu0 from", format_value(m["mu1_settle_time"], "s")),
-        (f"mu2_hat within {m['tolerance']:g} of mu0 from", format_value(m["mu2_settle_time"], "s")),
-        ("final mu_hat - mu0", f"{format_value(m['final_mu1_error'])}, {format_value(m['final_mu2_error'])}"),
-        ("max |mu_hat|", format_value(m["max_abs_mu_hat"])),
+    ]
+    names = [k[: -len("_settle_time")] for k in m if k.endswith("_settle_time")]
+    for name in names:
+        rows.append((f"{name} within {m['tolerance']:g} of mu0 from", format_value(m[f"{name}_settle_time"], "s")))
+    if names:
+        rows.append(("final mu0 - estimate", ", ".join(format_value(m[f"{n}_final_error"]) for n in names)))
+        rows.append(("max |estimate|", format_value(m["max_abs_estimate"])))
+    rows += [
         ("simulation time", f"{result.compute_seconds * 1e3:.1f} ms, kernel loading included ({summary['engine']['backend']})"),
         ("written to", str(out)),
     ]
@@ -246,7 +253,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     if "median" in y:
         print(f"max |y - y_d| after {summary['transient']:g} s: median {y['median']:.4g} m, 95 % {y['q95']:.4g} m, "
               f"worst {y['max']:.4g} m")
-    for name in ("mu1_settle_time", "mu2_settle_time"):
+    for name in (f"{e}_settle_time" for e in mc.estimate_names):
         q = summary["metrics"][name]
         settled = q["n"] - q["n_missing"]
         text = f"median {q['median']:.3g} s, 95 % {q['q95']:.3g} s" if settled else "-"
@@ -275,14 +282,27 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 }
 
 
+def _notice(message: Any, category: Any, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
+    """Library warnings (e.g. a plug-in running as plain Python) as one line on stderr."""
+    from .engine import PythonFallbackWarning
+
+    kind = "notice" if issubclass(category, PythonFallbackWarning) else "warning"
+    sys.stderr.write(f"wallslide: {kind}: {message}\n")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    import warnings
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         _fail(f"a command is needed: one of {', '.join(COMMANDS)} (see wallslide --help)")
+    warnings.showwarning = _notice
     try:
         return COMMANDS[args.command](args)
     except ConfigError as err:
+        _fail(str(err))
+    except PluginError as err:
         _fail(str(err))
     except KeyboardInterrupt:
         sys.stderr.write("wallslide: interrupted\n")

@@ -4,23 +4,32 @@ The schema (every key optional unless marked; defaults in brackets)::
 
     [scenario]    name, description, duration* (s)
     [vehicle]     m [1.0 kg], J [0.02 kg m^2], r [0.25 m], g [9.81 m/s^2]        the true vehicle
-    [friction]    A [10 s/m], C [1.9], E [0.97]                                    eq. (2), the true wall
-                  mu0* (number, or list for a schedule), switch_times [[]] (s)
+    [friction]    law ["magic_formula"] | "smoothed_coulomb" | "file.py:Class"     the true wall
+                  mu0* (number, or list for a schedule), switch_times [[]] (s),
+                  and the law's parameters (magic_formula: A [10 s/m], C [1.9], E [0.97];
+                  smoothed_coulomb: v_s [0.01 m/s])
     [trajectory]  type* = "sine" | "piecewise" | "constant_velocity"
                   sine:              mean (m), amplitude (m), period (s), phase (rad), theta_d (rad)
                   constant_velocity: y0 (m), vy (m/s), theta_d (rad)
                   piecewise:         y0 (m), [[trajectory.segment]] duration (s), vy (m/s), theta_d (rad)
-    [controller]  type ["adaptive"] | "known", estimator_form ["derived"] | "printed"
-    [controller.model]  m, J, r, g, A, C, E, mu0, switch_times: the controller's own copy of the
-                  model; each missing key takes the true value (so by default the model is exact)
-    [gains]       preset ["certified"] | "paper"; k2, k4, kp, kv, k_theta, k_omega, ke1, ke2
-                  override the preset's values
-    [projection]  B, varsigma, epsilon, n: override the preset's values (Table 1)
+    [controller]  type ["adaptive"] | "known" | "module:Class" | "file.py:Class", and the
+                  controller's options (adaptive: estimator_form ["derived"] | "printed")
+    [controller.model]  m, J, r, g, mu0, switch_times, law and the law's parameters: the
+                  controller's own copy of the model; each missing key takes the true value (a
+                  different law starts from its own defaults), so by default the model is exact
+    [gains]       preset ["certified"] | "paper" (the paper's controllers); the controller's
+                  gains (paper: k2, k4, kp, kv, k_theta, k_omega, ke1, ke2) override the preset's
+    [projection]  B, varsigma, epsilon, n: controllers with projected estimates; override the preset's
     [initial]     seed [1]; y_offset, vy_offset, theta_offset, omega_offset: [low, high] ranges
                   of the random initial offsets from the desired state; y, vy, theta, omega: fixed
-                  initial values instead; mu1_hat, mu2_hat [0.0]
+                  initial values instead; the controller's estimates by name (adaptive:
+                  mu1_hat [0.0], mu2_hat [0.0])
     [engine]      mode ["continuous"] | "digital", rate [1000 Hz], output_interval [0.01 s],
-                  rtol [6e-7], atol [1e-9], plant_substep [5e-4 s]
+                  rtol [6e-7], atol [1e-9], plant_substep [5e-4 s], max_steps [2e7],
+                  newton_max_iterations [6], initial_step [1e-4 s], max_step [0.1 s], min_step [1e-12 s]
+
+Plug-ins (a controller or a friction law in a user's file) are resolved relative to the scenario
+file's directory; written configurations record their absolute paths.
 
 Every problem is reported as one :class:`ConfigError` naming the key and the value.
 """
@@ -31,22 +40,23 @@ import difflib
 import json
 import math
 import tomllib
-from dataclasses import replace
+from dataclasses import fields
+from enum import Enum
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from ._validate import ParameterError, _is_number
-from .control import ControllerModel, ControllerType, EstimatorForm
+from .controllers import Controller, ControllerModel, controller_spec, gain_fields, resolve_controller
 from .dynamics import Vehicle, WallContactPlant
-from .friction import MagicFormula, Mu0Schedule
-from .gains import DEFAULT_PRESET, PRESETS, Gains
+from .friction import DEFAULT_LAW, FrictionLaw, Mu0Schedule, check_law, law_spec, resolve_law
+from .plugins import PluginError
 from .projection import Projection
-from .scenario import ControllerSpec, EngineSettings, InitialConditions, Mode, Scenario
+from .scenario import MAX_SEED, EngineSettings, InitialConditions, Mode, Scenario
 from .trajectories import ConstantVelocityTrajectory, PiecewiseTrajectory, Segment, SineTrajectory, Trajectory
 
 
-class ConfigError(Exception):
+class ConfigError(ValueError):
     """A scenario file or setting that cannot be used. ``str(err)`` is the one-line explanation."""
 
 
@@ -60,49 +70,103 @@ TRAJECTORY_KEYS = {
     "piecewise": {"y0": NUMBER, "segment": TABLES},
 }
 SEGMENT_KEYS = {"duration": NUMBER, "vy": NUMBER, "theta_d": NUMBER}
-MODEL_KEYS = {"m": NUMBER, "J": NUMBER, "r": NUMBER, "g": NUMBER, "A": NUMBER, "C": NUMBER, "E": NUMBER,
-              "mu0": NUMBER_OR_LIST, "switch_times": LIST}
-GAIN_KEYS = ("k2", "k4", "kp", "kv", "k_theta", "k_omega", "ke1", "ke2")
+VEHICLE_KEYS = ("m", "J", "r", "g")
+SCHEDULE_KEYS = {"mu0": NUMBER_OR_LIST, "switch_times": LIST}
 PROJECTION_KEYS = ("B", "varsigma", "epsilon", "n")
+ENGINE_KEYS = {"mode": STRING, "rate": NUMBER, "output_interval": NUMBER, "rtol": NUMBER, "atol": NUMBER,
+               "plant_substep": NUMBER, "max_steps": INTEGER, "newton_max_iterations": INTEGER,
+               "initial_step": NUMBER, "max_step": NUMBER, "min_step": NUMBER}
+INITIAL_KEYS = {"seed": INTEGER, "y_offset": RANGE, "vy_offset": RANGE, "theta_offset": RANGE,
+                "omega_offset": RANGE, "y": NUMBER, "vy": NUMBER, "theta": NUMBER, "omega": NUMBER}
 
+#: the sections with a fixed set of keys; [friction], [controller], [gains], [projection] and
+#: [initial] also take the keys of the scenario's plug-ins
 SCHEMA: dict[str, dict[str, str]] = {
     "scenario": {"name": STRING, "description": STRING, "duration": NUMBER},
-    "vehicle": {"m": NUMBER, "J": NUMBER, "r": NUMBER, "g": NUMBER},
-    "friction": {"A": NUMBER, "C": NUMBER, "E": NUMBER, "mu0": NUMBER_OR_LIST, "switch_times": LIST},
+    "vehicle": {k: NUMBER for k in VEHICLE_KEYS},
+    "friction": {"law": STRING, **SCHEDULE_KEYS},
     "trajectory": {"type": STRING, **{k: v for keys in TRAJECTORY_KEYS.values() for k, v in keys.items()}},
-    "controller": {"type": STRING, "estimator_form": STRING, "model": TABLE},
-    "gains": {"preset": STRING, **{k: NUMBER for k in GAIN_KEYS}},
+    "controller": {"type": STRING, "model": TABLE},
+    "gains": {"preset": STRING},
     "projection": {"B": NUMBER, "varsigma": NUMBER, "epsilon": NUMBER, "n": INTEGER},
-    "initial": {"seed": INTEGER, "y_offset": RANGE, "vy_offset": RANGE, "theta_offset": RANGE,
-                "omega_offset": RANGE, "y": NUMBER, "vy": NUMBER, "theta": NUMBER, "omega": NUMBER,
-                "mu1_hat": NUMBER, "mu2_hat": NUMBER},
-    "engine": {"mode": STRING, "rate": NUMBER, "output_interval": NUMBER, "rtol": NUMBER, "atol": NUMBER,
-               "plant_substep": NUMBER},
+    "initial": INITIAL_KEYS,
+    "engine": ENGINE_KEYS,
 }
 REQUIRED = (("scenario", "duration"), ("friction", "mu0"), ("trajectory", "type"))
 CHOICES = {
     "trajectory.type": tuple(TRAJECTORY_KEYS),
-    "controller.type": tuple(c.value for c in ControllerType),
-    "controller.estimator_form": tuple(f.value for f in EstimatorForm),
-    "gains.preset": tuple(PRESETS),
     "engine.mode": tuple(m.value for m in Mode),
 }
+BASE_CONTROLLER_FIELDS = {f.name for f in fields(Controller)}
 
 
-def all_keys() -> list[str]:
-    """Every valid dotted key (for suggestions and documentation)."""
-    keys = [f"{s}.{k}" for s, ks in SCHEMA.items() for k in ks]
-    keys += [f"controller.model.{k}" for k in MODEL_KEYS] + [f"trajectory.segment.{k}" for k in SEGMENT_KEYS]
-    return keys
+def _law_keys(cls: type[FrictionLaw]) -> dict[str, str]:
+    return {name: NUMBER for name in cls.parameter_names()}
 
 
-def _unknown(dotted: str) -> ConfigError:
+def _gain_keys(cls: type[Controller]) -> dict[str, str]:
+    out = {}
+    defaults = cls.Gains()
+    for name in gain_fields(cls.Gains):
+        value = getattr(defaults, name, 0.0)
+        out[name] = INTEGER if isinstance(value, int) and not isinstance(value, bool) else NUMBER
+    return out
+
+
+def _option_keys(cls: type[Controller]) -> dict[str, Any]:
+    """[controller] options: the controller class's own dataclass fields -> their default value."""
+    return {f.name: f.default for f in fields(cls) if f.name not in BASE_CONTROLLER_FIELDS}
+
+
+def plugin_keys(doc: dict[str, Any], base_dir: Path | None = None) -> dict[str, dict[str, str]]:
+    """The full schema for a document: the fixed sections with the keys its plug-ins add."""
+    law = _resolve_law(doc.get("friction", {}).get("law", DEFAULT_LAW), "friction.law", base_dir)
+    ctl = _resolve_controller(doc.get("controller", {}).get("type", "adaptive"), base_dir)
+    model = doc.get("controller", {}).get("model", {})
+    model_law = _resolve_law(model.get("law"), "controller.model.law", base_dir) if "law" in model else law
+    schema = {k: dict(v) for k, v in SCHEMA.items()}
+    schema["friction"].update(_law_keys(law))
+    schema["controller"].update({k: STRING if isinstance(v, (str, Enum)) else NUMBER
+                                 for k, v in _option_keys(ctl).items()})
+    schema["controller.model"] = {**{k: NUMBER for k in VEHICLE_KEYS}, **SCHEDULE_KEYS, "law": STRING,
+                                  **_law_keys(model_law)}
+    schema["gains"].update(_gain_keys(ctl))
+    if not ctl.projected:
+        del schema["projection"]
+    schema["initial"].update({name: NUMBER for name in ctl.estimates})
+    return schema
+
+
+def all_keys(doc: dict[str, Any] | None = None) -> list[str]:
+    """Every valid dotted key for a document (the built-in plug-ins' by default), for suggestions."""
+    schema = plugin_keys(doc or {})
+    keys = [f"{s}.{k}" for s, ks in schema.items() for k in ks]
+    return keys + [f"trajectory.segment.{k}" for k in SEGMENT_KEYS]
+
+
+def _resolve_law(spec: Any, key: str, base_dir: Path | None) -> type[FrictionLaw]:
+    _check_type(key, spec, STRING)
+    try:
+        return resolve_law(spec, base_dir).cls
+    except PluginError as err:
+        raise ConfigError(f"{key} = {_show(spec)}: {err}") from None
+
+
+def _resolve_controller(spec: Any, base_dir: Path | None) -> type[Controller]:
+    _check_type("controller.type", spec, STRING)
+    try:
+        return resolve_controller(spec, base_dir).cls
+    except PluginError as err:
+        raise ConfigError(f"controller.type = {_show(spec)}: {err}") from None
+
+
+def _unknown(dotted: str, keys: list[str] | None = None) -> ConfigError:
     """An unknown key, with the nearest valid one: the same name in another section first
     (``vehicle.kp`` -> ``gains.kp``), else the closest spelling (``gains.kpp`` -> ``gains.kp``)."""
     if "." not in dotted:
         near = difflib.get_close_matches(dotted, list(SCHEMA), n=1, cutoff=0.5)
     else:
-        keys = all_keys()
+        keys = keys if keys is not None else all_keys()
         leaf = dotted.rsplit(".", 1)[-1]
         near = [k for k in keys if k.rsplit(".", 1)[-1] == leaf]
         if not near:
@@ -112,8 +176,6 @@ def _unknown(dotted: str) -> ConfigError:
                 dotted, keys, n=1, cutoff=0.6)
     hint = f" (did you mean '{near[0]}'?)" if near else ""
     return ConfigError(f"unknown key '{dotted}'{hint}")
-
-
 
 
 _TYPE_CHECKS = {
@@ -151,22 +213,28 @@ def _show(value: Any) -> str:
     return repr(value)
 
 
-def _check_table(prefix: str, table: dict[str, Any], schema: dict[str, str]) -> None:
+def _check_table(prefix: str, table: dict[str, Any], schema: dict[str, str], keys: list[str]) -> None:
     for key, value in table.items():
         dotted = f"{prefix}.{key}"
         if key not in schema:
-            raise _unknown(dotted)
+            raise _unknown(dotted, keys)
         _check_type(dotted, value, schema[key])
 
 
-def validate_document(doc: dict[str, Any]) -> None:
-    """Check keys and types of a parsed TOML document (no physics yet)."""
+def validate_document(doc: dict[str, Any], base_dir: Path | None = None) -> None:
+    """Check keys and types of a parsed TOML document, with the keys its plug-ins add (no physics yet)."""
     for section, table in doc.items():
         if section not in SCHEMA:
             raise _unknown(section)
         if not isinstance(table, dict):
             raise ConfigError(f"{section} = {_show(table)}: must be a table ([{section}])")
-        _check_table(section, table, SCHEMA[section])
+    schema = plugin_keys(doc, base_dir)
+    keys = [f"{s}.{k}" for s, ks in schema.items() for k in ks]
+    for section, table in doc.items():
+        if section not in schema:  # [projection] for a controller without projected estimates
+            raise ConfigError(f"[{section}] does not apply to controller.type = "
+                              f"{_show(doc.get('controller', {}).get('type', 'adaptive'))} (it has no projection)")
+        _check_table(section, table, schema[section], keys)
     traj = doc.get("trajectory", {})
     ttype = traj.get("type")
     if ttype in TRAJECTORY_KEYS:
@@ -175,14 +243,16 @@ def validate_document(doc: dict[str, Any]) -> None:
                 raise ConfigError(f"trajectory.{key} does not apply to trajectory.type = \"{ttype}\" "
                                   f"(its keys: {', '.join(TRAJECTORY_KEYS[ttype])})")
         for i, seg in enumerate(traj.get("segment", [])):
-            _check_table(f"trajectory.segment[{i}]", seg, SEGMENT_KEYS)
-    model = doc.get("controller", {}).get("model", {})
-    _check_table("controller.model", model, MODEL_KEYS)
+            _check_table(f"trajectory.segment[{i}]", seg, SEGMENT_KEYS, keys)
+    _check_table("controller.model", doc.get("controller", {}).get("model", {}), schema["controller.model"], keys)
     for section, key in REQUIRED:
         if key not in doc.get(section, {}):
             raise ConfigError(f"{section}.{key} is missing (required)")
     if ttype == "piecewise" and not traj.get("segment"):
         raise ConfigError("trajectory.segment is missing: a piecewise trajectory needs [[trajectory.segment]] tables")
+    seed = doc.get("initial", {}).get("seed")
+    if seed is not None and not 0 <= seed < MAX_SEED:
+        raise ConfigError(f"initial.seed = {seed!r}: must be an integer in [0, 2**63)")
 
 
 def _build(prefix: str, cls: Any, **kwargs: Any) -> Any:
@@ -215,44 +285,87 @@ def _trajectory(t: dict[str, Any]) -> Trajectory:
     return _build("trajectory", PiecewiseTrajectory, y0=float(args.get("y0", 0.0)), segments=tuple(segments))
 
 
-def scenario_from_dict(doc: dict[str, Any], *, source: str = "") -> Scenario:
-    """Validate a parsed TOML document and build the :class:`Scenario` it describes."""
-    validate_document(doc)
-    sec = {s: doc.get(s, {}) for s in SCHEMA}
-    fl = {k: float(v) for k, v in sec["friction"].items() if k not in ("mu0", "switch_times")}
-    vehicle = _build("vehicle", Vehicle, **{k: float(v) for k, v in sec["vehicle"].items()})
-    law = _build("friction", MagicFormula, **fl)
-    mu0 = _schedule("friction", sec["friction"]["mu0"], sec["friction"].get("switch_times"))
-    plant = WallContactPlant(vehicle=vehicle, law=law, mu0=mu0)
+def _law(prefix: str, cls: type[FrictionLaw], table: dict[str, Any], base: FrictionLaw | None = None) -> FrictionLaw:
+    """A friction law from a table's parameter keys; missing ones from ``base`` (same class) or defaults."""
+    names = cls.parameter_names()
+    args = {k: float(table[k]) if k in table else (getattr(base, k) if base is not None else None) for k in names}
+    law = _build(prefix, cls, **args)
+    try:
+        check_law(law, f"{prefix}.law")
+    except ParameterError as err:
+        raise ConfigError(str(err)) from None
+    return law
 
-    ctl = sec["controller"]
+
+def _controller(doc: dict[str, Any], plant: WallContactPlant, base_dir: Path | None) -> Controller:
+    ctl = doc.get("controller", {})
+    cls = _resolve_controller(ctl.get("type", "adaptive"), base_dir)
     model = ctl.get("model", {})
-    c_vehicle = _build("controller.model", Vehicle, **{k: float(model.get(k, getattr(vehicle, k)))
-                                                       for k in ("m", "J", "r", "g")})
-    c_law = _build("controller.model", MagicFormula, **{k: float(model.get(k, getattr(law, k))) for k in "ACE"})
+    vehicle = plant.vehicle
+    c_vehicle = _build("controller.model", Vehicle, **{k: float(model.get(k, getattr(vehicle, k))) for k in VEHICLE_KEYS})
+    if "law" in model and _resolve_law(model["law"], "controller.model.law", base_dir) is not type(plant.law):
+        c_law = _law("controller.model", _resolve_law(model["law"], "controller.model.law", base_dir), model)
+    else:
+        c_law = _law("controller.model", type(plant.law), model, plant.law)
     if "switch_times" in model and "mu0" not in model:
         raise ConfigError(f"controller.model.switch_times = {_show(model['switch_times'])}: needs "
                           "controller.model.mu0 (the schedule's values)")
-    c_mu0 = _schedule("controller.model", model["mu0"], model.get("switch_times")) if "mu0" in model else mu0
-    preset = sec["gains"].get("preset", DEFAULT_PRESET)
-    base_gains, base_proj = PRESETS[preset]
-    gains = _build("gains", Gains, **{k: float(sec["gains"].get(k, getattr(base_gains, k))) for k in GAIN_KEYS})
-    proj_args: dict[str, Any] = {k: float(sec["projection"].get(k, getattr(base_proj, k))) for k in PROJECTION_KEYS[:3]}
-    proj_args["n"] = sec["projection"].get("n", base_proj.n)
-    projection = _build("projection", Projection, **proj_args)
-    controller = ControllerSpec(type=ControllerType(ctl.get("type", "adaptive")),
-                                form=EstimatorForm(ctl.get("estimator_form", "derived")), gains=gains,
-                                projection=projection, model=ControllerModel(c_vehicle, c_law), mu0=c_mu0,
-                                preset=preset)
-    ini = dict(sec["initial"])
+    c_mu0 = _schedule("controller.model", model["mu0"], model.get("switch_times")) if "mu0" in model else plant.mu0
+    gains_table = doc.get("gains", {})
+    preset = gains_table.get("preset")
+    if preset is None:
+        preset = cls.default_preset
+    if preset is not None and preset not in cls.presets:
+        raise ConfigError(f"gains.preset = {_show(preset)}: must be one of {', '.join(cls.presets)}"
+                          if cls.presets else f"gains.preset = {_show(preset)}: {cls.__name__} has no presets")
+    base_gains, base_proj = cls.presets[preset] if preset is not None else (cls.Gains(), None)
+    kinds = _gain_keys(cls)
+    gain_args = {k: (int(gains_table[k]) if kinds[k] == INTEGER else float(gains_table[k])) if k in gains_table
+                 else getattr(base_gains, k) for k in kinds}
+    gains = _build("gains", cls.Gains, **gain_args)
+    projection = None
+    if cls.projected:
+        base_proj = base_proj if base_proj is not None else Projection()
+        table = doc.get("projection", {})
+        proj_args: dict[str, Any] = {k: float(table.get(k, getattr(base_proj, k))) for k in PROJECTION_KEYS[:3]}
+        proj_args["n"] = table.get("n", base_proj.n)
+        projection = _build("projection", Projection, **proj_args)
+    options = {}
+    for key, default in _option_keys(cls).items():
+        if key in ctl:
+            value = ctl[key]
+            if isinstance(default, Enum):
+                choices = [m.value for m in type(default)]
+                if value not in choices:
+                    raise ConfigError(f"controller.{key} = {_show(value)}: must be one of {', '.join(choices)}")
+                value = type(default)(value)
+            options[key] = value
+    return _build("controller", cls, gains=gains, model=ControllerModel(c_vehicle, c_law, c_mu0),
+                  projection=projection, preset=preset, **options)
+
+
+def scenario_from_dict(doc: dict[str, Any], *, source: str = "", base_dir: Path | None = None) -> Scenario:
+    """Validate a parsed TOML document and build the :class:`Scenario` it describes. Plug-ins named
+    by relative paths are looked for in ``base_dir`` (default: the current directory)."""
+    validate_document(doc, base_dir)
+    sec = {s: doc.get(s, {}) for s in SCHEMA}
+    vehicle = _build("vehicle", Vehicle, **{k: float(v) for k, v in sec["vehicle"].items()})
+    law_cls = _resolve_law(sec["friction"].get("law", DEFAULT_LAW), "friction.law", base_dir)
+    law = _law("friction", law_cls, sec["friction"])
+    mu0 = _schedule("friction", sec["friction"]["mu0"], sec["friction"].get("switch_times"))
+    plant = WallContactPlant(vehicle=vehicle, law=law, mu0=mu0)
+    controller = _controller(doc, plant, base_dir)
+    ini = {k: v for k, v in sec["initial"].items() if k in INITIAL_KEYS}
     for key in ("y_offset", "vy_offset", "theta_offset", "omega_offset"):
         if key in ini:
             ini[key] = tuple(float(v) for v in ini[key])
-    for key in ("y", "vy", "theta", "omega", "mu1_hat", "mu2_hat"):
+    for key in ("y", "vy", "theta", "omega"):
         if key in ini:
             ini[key] = float(ini[key])
+    ini["estimates"] = tuple((k, float(v)) for k, v in sec["initial"].items() if k in type(controller).estimates)
     initial = _build("initial", InitialConditions, **ini)
-    eng = {k: (float(v) if k != "mode" else Mode(v)) for k, v in sec["engine"].items()}
+    eng = {k: (int(v) if ENGINE_KEYS[k] == INTEGER else float(v)) if k != "mode" else Mode(v)
+           for k, v in sec["engine"].items()}
     engine = _build("engine", EngineSettings, **eng)
     scen = sec["scenario"]
     name = scen.get("name", Path(source).stem if source else "custom")
@@ -261,31 +374,46 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "") -> Scenario:
                   controller=controller, initial=initial, engine=engine)
 
 
-def loads(text: str, *, source: str = "", **overrides: Any) -> Scenario:
+def loads(text: str, *, source: str = "", base_dir: Path | None = None, **overrides: Any) -> Scenario:
     """Parse TOML text into a :class:`Scenario`; raises :class:`ConfigError` with one clear line.
 
     ``overrides`` (``controller``, ``gains``, ``mode``, ``seed``: the command line's) are applied to
     the document before the physics is checked, so a combination is judged as a whole.
     """
+    if not isinstance(text, str):
+        raise TypeError(f"loads() takes the TOML text as a str, got {type(text).__name__}")
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         where = f"{source}: " if source else ""
         raise ConfigError(f"{where}malformed TOML: {err}") from None
-    validate_document(doc)
-    return scenario_from_dict(apply_overrides(doc, **overrides), source=source)
+    validate_document(doc, base_dir)
+    return scenario_from_dict(apply_overrides(doc, base_dir=base_dir, **overrides), source=source, base_dir=base_dir)
 
 
 def apply_overrides(doc: dict[str, Any], *, controller: str | None = None, gains: str | None = None,
-                    mode: str | None = None, seed: int | None = None) -> dict[str, Any]:
-    """A copy of a scenario document with the command line's overrides: ``--controller``,
+                    mode: str | None = None, seed: int | None = None, base_dir: Path | None = None) -> dict[str, Any]:
+    """A copy of a scenario document with the command line's overrides: ``--controller`` (any
+    controller name; the gains and options of the file's controller are dropped when it changes),
     ``--gains`` (the whole preset: every gain and the projection), ``--mode``, ``--seed``."""
     out = {k: dict(v) if isinstance(v, dict) else v for k, v in doc.items()}
     if controller is not None:
-        out.setdefault("controller", {})["type"] = controller
+        old = out.get("controller", {})
+        if old.get("type", "adaptive") != controller:
+            old_cls = _resolve_controller(old.get("type", "adaptive"), base_dir)
+            new_cls = _resolve_controller(controller, base_dir)
+            out["controller"] = {k: v for k, v in old.items() if k == "model"}
+            out["controller"]["type"] = controller
+            # what belonged to the file's controller and not to the new one
+            initial = out.get("initial", {})
+            for name in set(old_cls.estimates) - set(new_cls.estimates):
+                initial.pop(name, None)
+            if new_cls.Gains is not old_cls.Gains:
+                preset = out.get("gains", {}).get("preset")
+                out["gains"] = {"preset": preset} if preset in new_cls.presets else {}
+            if not new_cls.projected:
+                out.pop("projection", None)
     if gains is not None:
-        if gains not in PRESETS:
-            raise ConfigError(f"--gains = {gains!r}: must be one of {', '.join(PRESETS)}")
         out["gains"] = {"preset": gains}
         out.pop("projection", None)
     if mode is not None:
@@ -308,7 +436,8 @@ def builtin_text(name: str) -> str:
 def load(name_or_path: str | Path, **overrides: Any) -> Scenario:
     """A built-in scenario by name, or a TOML file by path (``overrides`` as in :func:`loads`)."""
     text, source = read_source(name_or_path)
-    return loads(text, source=source, **overrides)
+    base_dir = None if str(name_or_path) in BUILTIN else Path(name_or_path).resolve().parent
+    return loads(text, source=source, base_dir=base_dir, **overrides)
 
 
 def read_source(name_or_path: str | Path) -> tuple[str, str]:
@@ -326,9 +455,11 @@ def read_source(name_or_path: str | Path) -> tuple[str, str]:
         raise ConfigError(f"cannot read '{name_or_path}': {err}") from None
 
 
-def load_gains(name_or_path: str | Path) -> Gains:
-    """A gain preset by name, or the gains of a TOML file: a scenario file, or one with just
-    ``[gains]`` (and optionally ``[projection]``, which is checked too)."""
+def load_gains(name_or_path: str | Path) -> Any:
+    """A gain preset of the paper's controllers by name, or the gains of a TOML file: a scenario
+    file, or one with just ``[gains]`` (and optionally ``[projection]``, which is checked too)."""
+    from .gains import DEFAULT_PRESET, PRESETS, Gains
+
     if str(name_or_path) in PRESETS:
         return PRESETS[str(name_or_path)][0]
     path = Path(name_or_path)
@@ -340,7 +471,7 @@ def load_gains(name_or_path: str | Path) -> Gains:
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{source}: malformed TOML: {err}") from None
     if "scenario" in doc:
-        return loads(text, source=source).controller.gains
+        return loads(text, source=source, base_dir=path.resolve().parent).controller.gains
     others = [k for k in doc if k not in ("gains", "projection")]
     if others:
         if others[0] in SCHEMA:
@@ -351,12 +482,15 @@ def load_gains(name_or_path: str | Path) -> Gains:
         raise ConfigError(f"{source}: has no [gains] table")
     validate_document({"gains": doc["gains"], "projection": doc.get("projection", {}),
                        "scenario": {"duration": 1.0}, "friction": {"mu0": 0.0}, "trajectory": {"type": "sine"}})
-    base, base_proj = PRESETS[doc["gains"].get("preset", DEFAULT_PRESET)]
+    preset = doc["gains"].get("preset", DEFAULT_PRESET)
+    if preset not in PRESETS:
+        raise ConfigError(f"gains.preset = {_show(preset)}: must be one of {', '.join(PRESETS)}")
+    base, base_proj = PRESETS[preset]
     proj = doc.get("projection", {})
     proj_args: dict[str, Any] = {k: float(proj.get(k, getattr(base_proj, k))) for k in PROJECTION_KEYS[:3]}
     proj_args["n"] = proj.get("n", base_proj.n)
     _build("projection", Projection, **proj_args)
-    return _build("gains", Gains, **{k: float(doc["gains"].get(k, getattr(base, k))) for k in GAIN_KEYS})
+    return _build("gains", Gains, **{k: float(doc["gains"].get(k, getattr(base, k))) for k in gain_fields(Gains)})
 
 
 def builtin_summary(name: str) -> str:
@@ -384,6 +518,8 @@ def _toml_string(text: str) -> str:
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
+    if isinstance(v, Enum):
+        return _toml_value(v.value)
     if isinstance(v, int):
         return str(v)
     if isinstance(v, float):
@@ -395,6 +531,10 @@ def _toml_value(v: Any) -> str:
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def _law_table(law: FrictionLaw) -> dict[str, Any]:
+    return {"law": law_spec(law), **law.parameters()}
 
 
 def scenario_to_dict(s: Scenario) -> dict[str, Any]:
@@ -422,22 +562,31 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     for key in ("y", "vy", "theta", "omega"):
         if getattr(ini, key) is not None:
             initial[key] = getattr(ini, key)
-    initial.update(mu1_hat=ini.mu1_hat, mu2_hat=ini.mu2_hat)
+    initial.update(zip(type(ctl).estimates, ini.estimates_for(ctl)))
     e = s.engine
-    return {
+    model = ctl.model
+    controller: dict[str, Any] = {"type": controller_spec(type(ctl)),
+                                  **{k: getattr(ctl, k) for k in _option_keys(type(ctl))},
+                                  "model": {**{k: getattr(model.vehicle, k) for k in VEHICLE_KEYS},
+                                            **_law_table(model.law), **sched(model.mu0)}}
+    gains: dict[str, Any] = {} if ctl.preset is None else {"preset": ctl.preset}
+    gains.update({k: getattr(ctl.gains, k) for k in gain_fields(type(ctl).Gains)})
+    out: dict[str, Any] = {
         "scenario": {"name": s.name, "description": s.description, "duration": s.duration},
-        "vehicle": {k: getattr(plant.vehicle, k) for k in ("m", "J", "r", "g")},
-        "friction": {"A": plant.law.A, "C": plant.law.C, "E": plant.law.E, **sched(plant.mu0)},
+        "vehicle": {k: getattr(plant.vehicle, k) for k in VEHICLE_KEYS},
+        "friction": {**_law_table(plant.law), **sched(plant.mu0)},
         "trajectory": t,
-        "controller": {"type": ctl.type.value, "estimator_form": ctl.form.value,
-                       "model": {**{k: getattr(ctl.model.vehicle, k) for k in ("m", "J", "r", "g")},
-                                 **{k: getattr(ctl.model.law, k) for k in "ACE"}, **sched(ctl.mu0)}},
-        "gains": {"preset": ctl.preset, **{k: getattr(ctl.gains, k) for k in GAIN_KEYS}},
-        "projection": {k: getattr(ctl.projection, k) for k in PROJECTION_KEYS},
-        "initial": initial,
-        "engine": {"mode": e.mode.value, "rate": e.rate, "output_interval": e.output_interval, "rtol": e.rtol,
-                   "atol": e.atol, "plant_substep": e.plant_substep},
+        "controller": controller,
+        "gains": gains,
     }
+    if ctl.projection is not None:
+        out["projection"] = {k: getattr(ctl.projection, k) for k in PROJECTION_KEYS}
+    out["initial"] = initial
+    out["engine"] = {"mode": e.mode.value, "rate": e.rate, "output_interval": e.output_interval, "rtol": e.rtol,
+                     "atol": e.atol, "plant_substep": e.plant_substep, "max_steps": e.max_steps,
+                     "newton_max_iterations": e.newton_max_iterations, "initial_step": e.initial_step,
+                     "max_step": e.max_step, "min_step": e.min_step}
+    return out
 
 
 def dumps(s: Scenario, header: str = "") -> str:
@@ -468,3 +617,5 @@ def dumps(s: Scenario, header: str = "") -> str:
 def with_overrides(s: Scenario, **overrides: Any) -> Scenario:
     """The scenario with the command line's overrides (see :func:`apply_overrides`), checked again."""
     return scenario_from_dict(apply_overrides(scenario_to_dict(s), **overrides), source=s.name)
+
+

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike
 
 from ._jit import jitable
 from ._validate import require_positive
-from .friction import MagicFormula, Mu0Schedule, magic_formula
+from .friction import FrictionLaw, MagicFormula, Mu0Schedule
 
 FloatOrArray = Any
 
@@ -124,7 +124,7 @@ class PlantDerivative(NamedTuple):
 
 @dataclass(frozen=True)
 class WallContactPlant:
-    """The true plant: a vehicle in sliding contact with a wall of the given friction.
+    """The true plant: a vehicle in sliding contact with a wall of the given friction law and mu0.
 
     Example
     -------
@@ -135,7 +135,7 @@ class WallContactPlant:
     """
 
     vehicle: Vehicle = Vehicle()
-    law: MagicFormula = MagicFormula()
+    law: FrictionLaw = MagicFormula()
     mu0: Mu0Schedule = Mu0Schedule(values=(0.3,))
 
     def derivative(self, t: ArrayLike, state: ArrayLike, u1: ArrayLike, u2: ArrayLike) -> PlantDerivative:
@@ -144,7 +144,7 @@ class WallContactPlant:
         v_y, theta, omega = x[..., 1], x[..., 2], x[..., 3]
         veh = self.vehicle
         v_rel = relative_velocity(v_y, omega, veh.r)
-        mu = self.mu0(t) * magic_formula(v_rel, self.law.A, self.law.C, self.law.E)
+        mu = self.mu0(t) * self.law(v_rel)
         u1 = np.asarray(u1, dtype=float)
         d = sliding_dynamics(v_y, theta, omega, u1, np.asarray(u2, dtype=float), mu, veh.m, veh.J, veh.r, veh.g)
         return PlantDerivative(*d, v_rel=v_rel, mu=mu, normal_force=normal_force(u1, theta))

@@ -37,13 +37,12 @@ from .scenario import Scenario
 #: sections whose keys cannot vary between runs of one batch
 FIXED_SECTIONS = ("engine",)
 FIXED_KEYS = ("scenario.duration", "scenario.name", "scenario.description", "trajectory.type",
-              "controller.type", "controller.estimator_form", "gains.preset", "initial.seed")
+              "controller.type", "controller.estimator_form", "friction.law", "controller.model.law", "gains.preset",
+              "initial.seed")
 #: where a bare key is looked for, in order
 BARE_ORDER = ("vehicle", "friction", "trajectory", "gains", "projection", "initial", "controller.model", "engine",
               "scenario")
 DISTRIBUTIONS = {"uniform": 2, "normal": 2, "loguniform": 2, "choice": -1}
-METRIC_NAMES = ("max_abs_y_error", "max_abs_theta_error", "mu1_settle_time", "mu2_settle_time", "max_abs_mu_hat",
-                "final_mu1_error", "final_mu2_error")
 ENVELOPE_QUANTILES = (0.05, 0.5, 0.95)
 CHUNK = 64
 
@@ -169,10 +168,11 @@ def _resolve_key(key: str, base: dict[str, Any], text: str) -> tuple[str | int, 
             raise ConfigError(f"--vary '{text}': {dotted} is not a number")
         return cand
     leaf = str([p for p in path if isinstance(p, str)][-1])
-    leaves = sorted({k.rsplit(".", 1)[-1] for k in all_keys()})
+    keys = all_keys(base)
+    leaves = sorted({k.rsplit(".", 1)[-1] for k in keys})
     if leaf in leaves:
         raise ConfigError(f"--vary '{text}': this scenario has no key '{key}'")
-    near = difflib.get_close_matches(key, all_keys(), n=1, cutoff=0.6) or difflib.get_close_matches(
+    near = difflib.get_close_matches(key, keys, n=1, cutoff=0.6) or difflib.get_close_matches(
         leaf, leaves, n=1, cutoff=0.6)
     hint = f" (did you mean '{near[0]}'?)" if near else ""
     raise ConfigError(f"--vary '{text}': unknown key '{key}'{hint}")
@@ -223,6 +223,12 @@ class MonteCarloResult:
     @property
     def n_runs(self) -> int:
         return len(self.seeds)
+
+    @property
+    def estimate_names(self) -> tuple[str, ...]:
+        """The estimates the metrics report on (those of a controller that estimates mu0)."""
+        ctl = type(self.base.controller)
+        return ctl.estimates if ctl.estimates_mu0 else ()
 
     def envelope(self) -> dict[str, NDArray[np.float64]]:
         """Quantiles over runs of y - y_d at each output time, and ``running``: how many runs had

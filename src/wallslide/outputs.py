@@ -22,8 +22,9 @@ import numpy as np
 from . import __version__
 from ._jit import backend_name
 from .config import ConfigError, dumps
+from .controllers import controller_spec
 from .metrics import RunMetrics, run_metrics
-from .result import CHANNELS, UNITS, SimulationResult
+from .result import SimulationResult, units_of
 
 CSV_FORMAT = "%.12g"
 
@@ -98,8 +99,9 @@ def atomic_dir(target: Path) -> Iterator[Path]:
 def write_csv(path: Path, result: SimulationResult) -> None:
     """One header row, then one row per output sample taken before the run stopped."""
     valid = result.valid
-    cols = np.column_stack([result.channel(c)[valid] for c in CHANNELS])
-    np.savetxt(path, cols, fmt=CSV_FORMAT, delimiter=",", header=",".join(CHANNELS), comments="")
+    names = result.channels
+    cols = np.column_stack([result.channel(c)[valid] for c in names])
+    np.savetxt(path, cols, fmt=CSV_FORMAT, delimiter=",", header=",".join(names), comments="")
 
 
 def jsonable(x: Any) -> Any:
@@ -118,6 +120,7 @@ def jsonable(x: Any) -> Any:
 def run_summary(result: SimulationResult, metrics: RunMetrics, initial_state: np.ndarray) -> dict[str, Any]:
     st = result.status
     s = result.scenario
+    units = units_of(result)
     return jsonable({
         "status": st.status.value,
         "status_time": st.time,
@@ -126,17 +129,14 @@ def run_summary(result: SimulationResult, metrics: RunMetrics, initial_state: np
         "events": st.events,
         "metrics": metrics.as_dict(),
         "scenario": s.name,
-        "controller": s.controller.type.value,
+        "controller": controller_spec(type(s.controller)),
         "gains": s.controller.preset,
         "mode": s.engine.mode.value,
         "seed": s.initial.seed,
-        "initial_state": dict(zip(("y", "vy", "theta", "omega", "mu1_hat", "mu2_hat"),
-                                  [float(v) for v in initial_state])),
-        "certificate_failures": s.gain_warnings,
-        "trajectory_csv_units": {c: UNITS[c] for c in CHANNELS},
-        "engine": {"backend": backend_name(), "accepted_steps": int(result.counters[0, 0]),
-                   "rejected_steps": int(result.counters[0, 1]), "rhs_evaluations": int(result.counters[0, 2]),
-                   "jacobians": int(result.counters[0, 3])},
+        "initial_state": dict(zip(result.layout.names, [float(v) for v in initial_state])),
+        "warnings": s.gain_warnings,
+        "trajectory_csv_units": {c: units[c] for c in result.channels},
+        "engine": {"backend": backend_name(), **result.solver_stats(0)},
         "wallslide_version": __version__,
     })
 
@@ -177,13 +177,16 @@ def write_montecarlo(out: Path, mc: "MonteCarloResult", command: str) -> dict[st
     Nothing in these files depends on the machine or the number of workers, so the same command
     and seed give byte-identical files.
     """
-    from .montecarlo import METRIC_NAMES, quantile_summary
+    from .metrics import metric_names
+    from .montecarlo import quantile_summary
     from .plotting import plot_envelope, plot_histograms
 
     status_counts: dict[str, int] = {}
     for st in mc.status:
         status_counts[st.value] = status_counts.get(st.value, 0) + 1
-    metrics = {name: quantile_summary([getattr(m, name) for m in mc.metrics]) for name in METRIC_NAMES}
+    names = metric_names(mc.estimate_names)
+    flat = [m.as_dict() for m in mc.metrics]
+    metrics = {name: quantile_summary([f[name] for f in flat]) for name in names}
     summary = jsonable({
         "scenario": mc.base.name, "command": command, "runs": mc.n_runs, "seed": mc.seed,
         "vary": [{"key": v.key, "distribution": v.dist, "parameters": list(v.args), "text": v.text} for v in mc.varies],
@@ -194,12 +197,12 @@ def write_montecarlo(out: Path, mc: "MonteCarloResult", command: str) -> dict[st
     })
     env = mc.envelope()
     with atomic_dir(out) as tmp:
-        header = ["run", "seed", *[v.key for v in mc.varies], "status", "status_time", *METRIC_NAMES]
+        header = ["run", "seed", *[v.key for v in mc.varies], "status", "status_time", *names]
         lines = [",".join(header)]
         for k in range(mc.n_runs):
             m = mc.metrics[k]
             row = [str(k), str(mc.seeds[k]), *[_cell(x) for x in mc.drawn[k]], mc.status[k].value,
-                   _cell(mc.status_time[k]), *[_cell(getattr(m, name)) for name in METRIC_NAMES]]
+                   _cell(mc.status_time[k]), *[_cell(flat[k][name]) for name in names]]
             lines.append(",".join(row))
         (tmp / "runs.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
         cols = np.column_stack([mc.t, env["q05"], env["q50"], env["q95"], env["running"]])
@@ -209,13 +212,12 @@ def write_montecarlo(out: Path, mc: "MonteCarloResult", command: str) -> dict[st
         (tmp / "base_config.toml").write_text(
             dumps(mc.base, header=f"Base configuration of `{command}`.\nRun k replaces initial.seed by the seed in "
                                   "runs.csv and the --vary keys by the drawn values."), encoding="utf-8")
-        title = f"{mc.base.name}: {mc.base.controller.type.value} controller, gains '{mc.base.controller.preset}'"
+        title = f"{mc.base.name}: {mc.base.controller.label} controller, gains '{mc.base.controller.preset}'"
         fig, _ = plot_envelope(mc.t, env, mc.n_runs, title)
         fig.savefig(tmp / "envelope.png", dpi=130)
-        fig = plot_histograms({
-            f"max |y - y_d| after {summary['transient']:g} s": ([m.max_abs_y_error for m in mc.metrics], "m"),
-            "mu1_hat settle time": ([m.mu1_settle_time for m in mc.metrics], "s"),
-            "mu2_hat settle time": ([m.mu2_settle_time for m in mc.metrics], "s"),
-        }, f"{title} ({mc.n_runs} runs)")
+        columns = {f"max |y - y_d| after {summary['transient']:g} s": ([m.max_abs_y_error for m in mc.metrics], "m")}
+        for e in mc.estimate_names:
+            columns[f"{e} settle time"] = ([f[f"{e}_settle_time"] for f in flat], "s")
+        fig = plot_histograms(columns, f"{title} ({mc.n_runs} runs)")
         fig.savefig(tmp / "histograms.png", dpi=130)
     return summary

@@ -78,19 +78,23 @@ def plot_states(result: SimulationResult, axes: Sequence[Axes] | None = None) ->
     return fig, axs
 
 
-def plot_estimates(result: SimulationResult, ax: Axes | None = None, *, which: Sequence[str] = ("mu1_hat", "mu2_hat"),
+def plot_estimates(result: SimulationResult, ax: Axes | None = None, *, which: Sequence[str] | None = None,
                    labels: Sequence[str] | None = None, show_bounds: bool = True) -> tuple[Figure, Axes]:
-    """Friction estimates against the true mu0(t), with the projection's bounds (cf. Figs. 4, 6, 8)."""
+    """The controller's estimates (default: all of them) against the true mu0(t), with the
+    projection's bounds for a projected controller (cf. Figs. 4, 6, 8)."""
     created = ax is None
     fig, ax = _single_axes(ax)
     t = result.t
     names = {"mu1_hat": r"$\hat\mu_1$ (position channel)", "mu2_hat": r"$\hat\mu_2$ (attitude channel)"}
+    palette = [COLORS["mu1"], COLORS["mu2"], "#9467bd", "#8c564b", "#e377c2", "#17becf"]
+    which = tuple(result.estimate_names if which is None else which)
     for k, name in enumerate(which):
-        color = COLORS["mu1"] if name == "mu1_hat" else COLORS["mu2"]
-        ax.plot(t, result.channel(name), color=color, lw=1.2, label=(labels[k] if labels else names[name]))
+        color = COLORS["mu1"] if name == "mu1_hat" else COLORS["mu2"] if name == "mu2_hat" else palette[k % 6]
+        ax.plot(t, result.channel(name), color=color, lw=1.2,
+                label=(labels[k] if labels else names.get(name, name)))
     ax.step(t, result.mu0, where="post", color=COLORS["mu0"], lw=1.5, ls="--", label=r"true $\mu_0$")
-    if show_bounds:
-        pr = result.scenario.controller.projection
+    pr = result.scenario.controller.projection
+    if show_bounds and pr is not None:
         ax.axhline(pr.bound, color=COLORS["bound"], lw=1.0, ls=":", label=r"bound $B+\varsigma$")
         ax.axhline(-pr.bound, color=COLORS["bound"], lw=1.0, ls=":")
     ax.set_xlabel("time t [s]")
@@ -126,15 +130,15 @@ def plot_tracking_errors(result: SimulationResult, axes: Sequence[Axes] | None =
 def _title(result: SimulationResult) -> str:
     s = result.scenario
     ctl = s.controller
-    kind = "adaptive" if ctl.type.value == "adaptive" else "known friction"
-    return f"{s.name}: {kind} controller, gains '{ctl.preset}', {s.engine.mode.value} mode"
+    preset = f", gains '{ctl.preset}'" if ctl.preset else ""
+    return f"{s.name}: {ctl.label} controller{preset}, {s.engine.mode.value} mode"
 
 
 def standard_figures(result: SimulationResult) -> dict[str, Any]:
     """The figures ``wallslide run`` writes: name -> Figure."""
     figs: dict[str, Any] = {"states": plot_states(result)[0], "errors": plot_tracking_errors(result)[0]}
-    if result.scenario.controller.type.value == "adaptive":
-        figs["estimates"] = plot_estimates(result)[0]
+    if result.estimate_names:
+        figs["estimates"] = plot_estimates(result, which=result.estimate_names)[0]
     return figs
 
 

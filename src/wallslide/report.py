@@ -21,7 +21,7 @@ from .certify import format_certificate
 from .claims import BOUND_MARGIN, SETTLE_THETA, SETTLE_Y, SLIGHT_SURGE
 from .config import dumps
 from .outputs import jsonable
-from .control import EstimatorForm
+from .controllers import EstimatorForm
 from .plotting import plot_estimates, plot_states
 from .reproduce import PRESET_NAMES, SCENARIOS, Reproduction, Variant
 

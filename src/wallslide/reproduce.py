@@ -18,7 +18,7 @@ import numpy as np
 from .certify import Certificate, certify, lyapunov_matrices, lyapunov_v1
 from .claims import CLAIMS, Claim, bound_episodes, hover_window
 from .config import load
-from .control import EstimatorForm
+from .controllers import EstimatorForm
 from .engine import simulate_runs
 from .gains import PRESETS
 from .result import SimulationResult
@@ -43,7 +43,7 @@ VARIANTS = tuple(Variant(p, f) for f in (EstimatorForm.DERIVED, EstimatorForm.PR
 
 def variant_scenario(name: str, v: Variant) -> Scenario:
     s = load(name, gains=v.preset)
-    return replace(s, controller=replace(s.controller, form=v.form))
+    return replace(s, controller=replace(s.controller, estimator_form=v.form))
 
 
 @dataclass

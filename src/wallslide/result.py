@@ -1,12 +1,15 @@
 """The result of a simulation: time-major arrays with named accessors, the configuration, a status.
 
-States are stored as sampled by the engine; every derived channel (references, inputs, friction,
-normal force) is recomputed from them with the same public equation functions the controller and
-plant use, so what is written out is consistent with the model by construction.
+States are stored as sampled by the engine; the reference channels are recomputed from the
+scenario's trajectory, and the control channels (inputs, friction, normal force) by the engine's
+own kernels on demand (``derive``), so what is written out is consistent with the model by
+construction. Nothing here knows a particular controller: the state layout says which estimates a
+run carries.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 from functools import cached_property
@@ -15,33 +18,40 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .control import AdaptiveController, ControllerType
-from .dynamics import friction_force
-from .engine.layout import EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_TILT, N_EVENTS, STATE_NAMES, TERMINATING
+from .layout import (EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_MAX_STEPS, EV_NEWTON_FAILED, EV_STEP_COLLAPSED, EV_TILT,
+                     N_EVENTS, PLANT_STATES, PLANT_UNITS, STATS_FIELDS, TERMINATING, StateLayout)
 from .scenario import Scenario
 
 
 class Status(str, Enum):
-    """How a run went. Anything but ``completed`` means an assumption of the paper broke."""
+    """How a run went. Anything but ``completed`` means an assumption broke or the solver gave up."""
 
     COMPLETED = "completed"
-    DIVERGED = "diverged"  #: a state became non-finite or huge, or the integrator's step collapsed
+    DIVERGED = "diverged"  #: a state or the thrust became non-finite or larger than 1e8: the physics diverged
     TILT_OUT_OF_RANGE = "tilt_out_of_range"  #: theta left [0, pi/4] (Assumption 1); the run goes on
     CONTACT_LOST = "contact_lost"  #: N = u1 sin(theta) <= 0: the in-contact model no longer applies
-    DIVISOR_NONPOSITIVE = "divisor_nonpositive"  #: cos(theta) - mu f sin(theta) <= 0 in eq. (5)/(8)
+    DIVISOR_NONPOSITIVE = "divisor_nonpositive"  #: the controller's divisor (eq. (5)/(8)) reached 0
+    MAX_STEPS_REACHED = "max_steps_reached"  #: the integrator took engine.max_steps steps
+    STEP_SIZE_COLLAPSED = "step_size_collapsed"  #: the step size fell below engine.min_step
+    NEWTON_FAILED = "newton_failed"  #: fixed-step mode: Newton's iteration did not converge
 
 
 #: Status of each event code of the kernels (index = code).
-EVENT_STATUS = {EV_DIVERGED: Status.DIVERGED, EV_TILT: Status.TILT_OUT_OF_RANGE,
-                EV_CONTACT: Status.CONTACT_LOST, EV_DIVISOR: Status.DIVISOR_NONPOSITIVE}
+EVENT_STATUS = {EV_DIVERGED: Status.DIVERGED, EV_TILT: Status.TILT_OUT_OF_RANGE, EV_CONTACT: Status.CONTACT_LOST,
+                EV_DIVISOR: Status.DIVISOR_NONPOSITIVE, EV_MAX_STEPS: Status.MAX_STEPS_REACHED,
+                EV_STEP_COLLAPSED: Status.STEP_SIZE_COLLAPSED, EV_NEWTON_FAILED: Status.NEWTON_FAILED}
 assert len(EVENT_STATUS) == N_EVENTS
 
 _MESSAGES = {
     Status.COMPLETED: "completed",
-    Status.DIVERGED: "diverged",
+    Status.DIVERGED: "diverged (a state or the thrust became non-finite or exceeded 1e8)",
     Status.TILT_OUT_OF_RANGE: "tilt left [0, pi/4] (Assumption 1 broken)",
     Status.CONTACT_LOST: "contact lost (N = u1 sin(theta) <= 0)",
-    Status.DIVISOR_NONPOSITIVE: "divisor of eq. (8) reached 0",
+    Status.DIVISOR_NONPOSITIVE: "the controller's divisor (eq. (5)/(8)) reached 0",
+    Status.MAX_STEPS_REACHED: "the integrator reached engine.max_steps; raise it, or loosen engine.rtol/atol",
+    Status.STEP_SIZE_COLLAPSED: "the integrator's step fell below engine.min_step (the loop is too stiff or "
+                                "singular there); try digital mode, or check the gains and the model",
+    Status.NEWTON_FAILED: "Newton's iteration failed at the fixed step; use a smaller engine.fixed_step",
 }
 
 
@@ -76,31 +86,40 @@ class RunStatus:
         return cls(EVENT_STATUS[k_first], t_first, end, events)
 
 
-#: Columns of trajectory.csv, in order.
-CHANNELS = ("t", "y", "vy", "theta", "omega", "mu1_hat", "mu2_hat", "y_d", "vy_d", "ay_d", "theta_d",
-            "mu0", "u1", "u2", "v_rel", "normal_force", "friction_force", "mu")
+REFERENCE_CHANNELS = ("y_d", "vy_d", "ay_d", "theta_d", "mu0")
+#: derived by the engine's kernels, in the order of engine.kernels.N_CHANNELS
+CONTROL_CHANNELS = ("u1", "u2", "divisor", "v_rel", "normal_force", "friction_force", "mu")
+CSV_CONTROL_CHANNELS = ("u1", "u2", "v_rel", "normal_force", "friction_force", "mu", "divisor")
+UNITS = {"t": "s", **dict(zip(PLANT_STATES, PLANT_UNITS)), "y_d": "m", "vy_d": "m/s", "ay_d": "m/s^2",
+         "theta_d": "rad", "mu0": "1", "u1": "N", "u2": "N m", "v_rel": "m/s", "normal_force": "N",
+         "friction_force": "N", "mu": "1", "divisor": "1"}
 
-UNITS = {"t": "s", "y": "m", "vy": "m/s", "theta": "rad", "omega": "rad/s", "mu1_hat": "1", "mu2_hat": "1",
-         "y_d": "m", "vy_d": "m/s", "ay_d": "m/s^2", "theta_d": "rad", "mu0": "1", "u1": "N", "u2": "N m",
-         "v_rel": "m/s", "normal_force": "N", "friction_force": "N", "mu": "1"}
+
+def channels_of(layout: StateLayout) -> tuple[str, ...]:
+    """Columns of trajectory.csv for a state layout, in order."""
+    return ("t", *layout.names, *REFERENCE_CHANNELS, *CSV_CONTROL_CHANNELS)
 
 
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
     """Output of :func:`wallslide.simulate`.
 
-    ``t`` has shape (T,); ``states`` (T, 6) for one run or (T, N, 6) for a batch (time first, then
-    run). Accessors such as ``result.y`` or ``result.u1`` have shape (T,) or (T, N). Samples after a
-    run stopped (contact lost, divergence) are NaN.
+    ``t`` has shape (T,); ``states`` (T, n) for one run or (T, N, n) for a batch (time first, then
+    run), the state layout in ``layout``. Accessors such as ``result.y``, ``result.mu1_hat`` or
+    ``result.u1`` have shape (T,) or (T, N). Samples after a run stopped (contact lost,
+    divergence) are NaN.
     """
 
     t: NDArray[np.float64]
     states: NDArray[np.float64]
     scenarios: tuple[Scenario, ...]
+    layout: StateLayout
     event_times: NDArray[np.float64]  # (N, N_EVENTS), NaN where the event never happened
-    counters: NDArray[np.int64]  # (N, 4): accepted steps, rejected steps, rhs evaluations, jacobians
+    stats: NDArray[np.void]  # (N,) records: accepted_steps, rejected_steps, rhs_evaluations, jacobians
     batch: bool = False
     compute_seconds: float = 0.0
+    #: (T, N, n) states -> (T, N, len(CONTROL_CHANNELS)) derived channels (the engine's kernels)
+    derive: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
     _cache: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # --- configuration and status -------------------------------------------------------------
@@ -113,6 +132,15 @@ class SimulationResult:
     def n_runs(self) -> int:
         return len(self.scenarios)
 
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """Every channel by name (the columns of trajectory.csv)."""
+        return channels_of(self.layout)
+
+    @property
+    def estimate_names(self) -> tuple[str, ...]:
+        return self.layout.controller
+
     @cached_property
     def run_status(self) -> list[RunStatus]:
         return [RunStatus.from_events(self.event_times[i], s.duration) for i, s in enumerate(self.scenarios)]
@@ -124,115 +152,89 @@ class SimulationResult:
             raise AttributeError("a batch has one status per run: use result.run_status")
         return self.run_status[0]
 
+    def solver_stats(self, i: int = 0) -> dict[str, int]:
+        """Solver statistics of run ``i`` by name."""
+        return {name: int(self.stats[i][name]) for name in STATS_FIELDS}
+
     def run(self, i: int) -> "SimulationResult":
         """Run ``i`` of a batch as a single-run result."""
         if not self.batch:
             if i != 0:
                 raise IndexError(i)
             return self
-        return SimulationResult(self.t, self.states[:, i, :], (self.scenarios[i],), self.event_times[i:i + 1],
-                                self.counters[i:i + 1], False, self.compute_seconds)
+        if not 0 <= i < self.n_runs:
+            raise IndexError(f"run {i} of a batch of {self.n_runs}")
+        parent = self
 
-    # --- states --------------------------------------------------------------------------------
-    @property
-    def y(self) -> NDArray[np.float64]:
-        return self.states[..., 0]
+        def derive(_: NDArray[np.float64]) -> NDArray[np.float64]:
+            return parent._derived()[:, i:i + 1]
 
-    @property
-    def vy(self) -> NDArray[np.float64]:
-        return self.states[..., 1]
+        return SimulationResult(self.t, self.states[:, i, :], (self.scenarios[i],), self.layout,
+                                self.event_times[i:i + 1], self.stats[i:i + 1], False, self.compute_seconds, derive)
 
-    @property
-    def theta(self) -> NDArray[np.float64]:
-        return self.states[..., 2]
+    # --- channels --------------------------------------------------------------------------------
+    def _derived(self) -> NDArray[np.float64]:
+        """(T, N, len(CONTROL_CHANNELS)) control channels of every run."""
+        if "control" not in self._cache:
+            if self.derive is None:
+                raise ValueError("this result carries no engine to derive its control channels")
+            states = self.states if self.batch else self.states[:, None, :]
+            self._cache["control"] = self.derive(states)
+        return self._cache["control"]  # type: ignore[no-any-return]
 
-    @property
-    def omega(self) -> NDArray[np.float64]:
-        return self.states[..., 3]
-
-    @property
-    def mu1_hat(self) -> NDArray[np.float64]:
-        return self.channel("mu1_hat")
-
-    @property
-    def mu2_hat(self) -> NDArray[np.float64]:
-        return self.channel("mu2_hat")
-
-    # --- derived channels ----------------------------------------------------------------------
-    def _group(self, group: str) -> dict[str, NDArray[np.float64]]:
-        cache = self._cache
-        if group not in cache:
-            derive = {"reference": _reference_channels, "estimates": _estimate_channels,
-                      "control": _control_channels}[group]
-            if not self.batch:
-                cache[group] = derive(self.t, self.states, self.scenarios[0])
+    def _reference(self) -> dict[str, NDArray[np.float64]]:
+        if "reference" not in self._cache:
+            per_run = [_reference_channels(self.t, s) for s in self.scenarios]
+            if self.batch:
+                self._cache["reference"] = {k: np.stack([c[k] for c in per_run], axis=1) for k in per_run[0]}
             else:
-                per_run = [derive(self.t, self.states[:, i, :], s) for i, s in enumerate(self.scenarios)]
-                cache[group] = {k: np.stack([c[k] for c in per_run], axis=1) for k in per_run[0]}
-        return cache[group]  # type: ignore[no-any-return]
+                self._cache["reference"] = per_run[0]
+        return self._cache["reference"]  # type: ignore[no-any-return]
 
     def channel(self, name: str) -> NDArray[np.float64]:
-        """Any column of ``CHANNELS`` by name, e.g. ``result.channel("normal_force")``."""
+        """Any channel by name, e.g. ``result.channel("normal_force")``."""
         if name == "t":
             return self.t
-        if name in STATE_NAMES[:4]:
-            return self.states[..., STATE_NAMES.index(name)]
-        if name in ("mu1_hat", "mu2_hat"):
-            return self._group("estimates")[name]
+        if name in self.layout.names:
+            return self.states[..., self.layout.index(name)]
         if name in REFERENCE_CHANNELS:
-            return self._group("reference")[name]
+            return self._reference()[name]
         if name in CONTROL_CHANNELS:
-            return self._group("control")[name]
-        raise KeyError(name)
+            out = self._derived()[..., CONTROL_CHANNELS.index(name)]
+            return out if self.batch else out[:, 0]
+        raise KeyError(f"no channel '{name}' (channels: {', '.join(self.channels)})")
 
     def __getattr__(self, name: str) -> NDArray[np.float64]:
-        if name in CHANNELS:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        try:
             return self.channel(name)
-        raise AttributeError(name)
+        except KeyError as err:
+            raise AttributeError(str(err)) from None
+
+    @property
+    def estimates(self) -> NDArray[np.float64]:
+        """The controller's states, (T, k) or (T, N, k) (k = 0 for the known-friction controller)."""
+        return self.states[..., self.layout.estimates]
 
     @property
     def valid(self) -> NDArray[np.bool_]:
         """Mask of the samples up to the time the run stopped (shape of ``t`` or (T, N))."""
-        finite = np.all(np.isfinite(self.states[..., :4]), axis=-1)
+        finite = np.all(np.isfinite(self.states[..., self.layout.plant]), axis=-1)
         ends = np.array([st.end_time for st in self.run_status])
         before = self.t[:, None] <= ends[None, :] + 1e-12
         return finite & (before if self.batch else before[:, 0])
 
 
-REFERENCE_CHANNELS = ("y_d", "vy_d", "ay_d", "theta_d", "mu0")
-CONTROL_CHANNELS = ("u1", "u2", "v_rel", "normal_force", "friction_force", "mu")
-
-
-def _estimate_channels(t: NDArray[np.float64], states: NDArray[np.float64], scenario: Scenario) -> dict[
-        str, NDArray[np.float64]]:
-    """The estimates; NaN for the known-friction controller, which has none."""
-    if scenario.controller.type is ControllerType.KNOWN:
-        nan = np.full_like(t, np.nan)
-        return {"mu1_hat": nan, "mu2_hat": nan}
-    return {"mu1_hat": states[:, 4], "mu2_hat": states[:, 5]}
-
-
-def _reference_channels(t: NDArray[np.float64], states: NDArray[np.float64], scenario: Scenario) -> dict[
-        str, NDArray[np.float64]]:
+def _reference_channels(t: NDArray[np.float64], scenario: Scenario) -> dict[str, NDArray[np.float64]]:
     ref = scenario.trajectory.reference(t)
     mu0 = np.broadcast_to(scenario.plant.mu0(t), t.shape).astype(float)
     return {"y_d": np.asarray(ref.y_d), "vy_d": np.asarray(ref.v_d), "ay_d": np.asarray(ref.a_d),
             "theta_d": np.asarray(ref.theta_d), "mu0": mu0}
 
 
-def _control_channels(t: NDArray[np.float64], states: NDArray[np.float64], scenario: Scenario) -> dict[
-        str, NDArray[np.float64]]:
-    ref = scenario.trajectory.reference(t)
-    controller = scenario.controller.build()
-    x = states[:, :4]
-    with np.errstate(all="ignore"):
-        if isinstance(controller, AdaptiveController):
-            cmd = controller.evaluate(x, states[:, 4:], ref)
-        else:
-            cmd = controller.command(t, x, ref)
-        plant = scenario.plant.derivative(t, x, cmd.u1, cmd.u2)
-        ff = friction_force(plant.mu, cmd.u1, x[:, 2])
-    return {"u1": np.asarray(cmd.u1), "u2": np.asarray(cmd.u2),
-            "v_rel": np.asarray(plant.v_rel), "normal_force": np.asarray(plant.normal_force), "friction_force": ff,
-            "mu": np.asarray(plant.mu)}
-
+def units_of(result: SimulationResult) -> dict[str, str]:
+    """Unit of every channel of a result."""
+    ctl = result.scenario.controller
+    est_units = getattr(type(ctl), "estimate_units", None) or ("1",) * len(result.estimate_names)
+    return {**UNITS, **dict(zip(result.estimate_names, est_units))}

@@ -1,8 +1,9 @@
 """A scenario: everything that defines a simulation, as typed, validated, immutable objects.
 
 A :class:`Scenario` is what a TOML file (see :mod:`wallslide.config`) turns into, and what the engine
-consumes. Cross-checks between its parts (mu0 against the projection bound, the divisor of eq. (8),
-the initial estimates, the digital sampling grid) are made once, here, at construction.
+consumes. Cross-checks between its parts (the digital sampling grid, the initial tilt, and the
+controller's own: mu0 against the projection bound, the divisor of eq. (8), the initial estimates)
+are made once, here, at construction.
 """
 
 from __future__ import annotations
@@ -15,15 +16,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validate import ParameterError, require_finite, require_positive
-from .control import (AdaptiveController, ControllerModel, ControllerType, EstimatorForm,
-                      KnownFrictionController)
+from .controllers import AdaptiveController, Controller
 from .dynamics import WallContactPlant
-from .friction import Mu0Schedule
-from .gains import DEFAULT_PRESET, PRESETS, Gains
-from .projection import Projection
+from .layout import N_PLANT, StateLayout
 from .trajectories import Reference, Trajectory
 
 DEFAULT_SEED = 1
+MAX_SEED = 2**63  #: seeds lie in [0, MAX_SEED): TOML's integers are 64-bit
 MAX_OUTPUT_SAMPLES = 1e7  # per run: 1e7 samples x 6 states x 8 bytes = 480 MB
 MAX_SAMPLES = 1e9  # digital-mode controller samples per run
 
@@ -48,8 +47,9 @@ class InitialConditions:
 
     Each of y(0), v_y(0), theta(0), omega(0) is the desired value at t = 0 (y_d, v_d, theta_d, 0)
     plus an offset drawn uniformly from its range, unless a fixed value is given. The draws come
-    from ``numpy.random.default_rng(seed)`` in the order y, v_y, theta, omega. The estimates start
-    at fixed values (default 0: no prior knowledge of the wall).
+    from ``numpy.random.default_rng(seed)`` in the order y, v_y, theta, omega. The controller's
+    estimates start at fixed values: ``estimates`` maps names to values; an estimate not named
+    starts at the controller's default (0 for the paper's: no prior knowledge of the wall).
     """
 
     seed: int = DEFAULT_SEED
@@ -61,32 +61,46 @@ class InitialConditions:
     vy: float | None = None
     theta: float | None = None
     omega: float | None = None
-    mu1_hat: float = 0.0
-    mu2_hat: float = 0.0
+    estimates: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ParameterError("seed", self.seed, "must be a non-negative integer")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < MAX_SEED:
+            raise ParameterError("seed", self.seed, "must be an integer in [0, 2**63)")
         for key in ("y_offset", "vy_offset", "theta_offset", "omega_offset"):
             object.__setattr__(self, key, _range(key, getattr(self, key)))
         for key in ("y", "vy", "theta", "omega"):
             if getattr(self, key) is not None:
                 require_finite(key, getattr(self, key))
-        require_finite("mu1_hat", self.mu1_hat)
-        require_finite("mu2_hat", self.mu2_hat)
+        est = tuple((str(k), v) for k, v in (self.estimates.items() if isinstance(self.estimates, dict)
+                                              else self.estimates))
+        for k, v in est:
+            require_finite(k, v)
+        object.__setattr__(self, "estimates", tuple((k, float(v)) for k, v in est))
 
-    def draw(self, ref0: Reference, rng: np.random.Generator, size: int | None = None) -> NDArray[np.float64]:
-        """Initial state(s) ``(y, v_y, theta, omega, mu1_hat, mu2_hat)``: shape (6,) or (size, 6)."""
-        n = 1 if size is None else size
-        out = np.empty((n, 6))
+    def estimates_for(self, controller: Controller) -> tuple[float, ...]:
+        """Initial value of each of the controller's estimates, in its order."""
+        given = dict(self.estimates)
+        defaults = controller.initial_estimates()
+        return tuple(given.get(name, d) for name, d in zip(type(controller).estimates, defaults))
+
+    def draw(self, ref0: Reference, rng: np.random.Generator, controller: Controller,
+             size: int | None = None) -> NDArray[np.float64]:
+        """Initial state(s) ``(y, v_y, theta, omega, *estimates)``: shape (n,) or (size, n)."""
+        k = size if size is not None else 1
+        est = self.estimates_for(controller)
+        out = np.empty((k, N_PLANT + len(est)))
         desired = (float(ref0.y_d), float(ref0.v_d), float(ref0.theta_d), 0.0)
-        for k, (fixed, rng_range, base) in enumerate(zip(
+        for j, (fixed, rng_range, base) in enumerate(zip(
                 (self.y, self.vy, self.theta, self.omega),
                 (self.y_offset, self.vy_offset, self.theta_offset, self.omega_offset), desired)):
-            out[:, k] = fixed if fixed is not None else base + rng.uniform(rng_range[0], rng_range[1], size=n)
-        out[:, 4] = self.mu1_hat
-        out[:, 5] = self.mu2_hat
+            out[:, j] = fixed if fixed is not None else base + rng.uniform(rng_range[0], rng_range[1], size=k)
+        out[:, N_PLANT:] = est
         return out[0] if size is None else out
+
+
+#: tolerances the integrator is validated for (looser ones break the projection bound: docs/engine.md)
+RTOL_RANGE = (1e-13, 1e-4)
+ATOL_RANGE = (1e-15, 1e-4)
 
 
 @dataclass(frozen=True)
@@ -102,12 +116,20 @@ class EngineSettings:
     output_interval : float
         Spacing of the output samples, s (a multiple of 1/rate in digital mode).
     rtol, atol : float
-        Continuous mode: error tolerances of the integrator. At the defaults y stays within 3e-6 m
-        of a tight reference on the paper's scenarios, both gain presets, 20 seeds each (the target
-        is 1e-4 m; at rtol = 1e-6, atol = 1e-8 one seed of ``sine`` with the paper's gains reached
-        1.2e-4 m, at rtol = 1e-6, atol = 1e-9 the worst of them 1.0e-5 m).
+        Continuous mode: error tolerances of the integrator, in [1e-13, 1e-4] and [1e-15, 1e-4].
+        At the defaults y stays within 3e-6 m of a tight reference on the paper's scenarios, both
+        gain presets, 20 seeds each (the target is 1e-4 m; at rtol = 1e-6, atol = 1e-8 one seed of
+        ``sine`` with the paper's gains reached 1.2e-4 m, at rtol = 1e-6, atol = 1e-9 the worst of
+        them 1.0e-5 m).
     plant_substep : float
         Digital mode: longest RK4 sub-step of the plant between samples, s.
+    max_steps : int
+        Continuous mode: most integrator steps in a run (status ``max_steps_reached`` beyond).
+    newton_max_iterations : int
+        Continuous mode: Newton iterations per step before the step is retried smaller.
+    initial_step, max_step, min_step : float
+        Continuous mode: first trial step after each breakpoint, largest step, and the step below
+        which the run stops (status ``step_size_collapsed``), s.
     fixed_step : float or None
         Continuous mode, for verification only (e.g. measuring the integrator's order): take
         constant steps of this size with the error control off. Not available from files.
@@ -119,12 +141,31 @@ class EngineSettings:
     rtol: float = 6e-7
     atol: float = 1e-9
     plant_substep: float = 5e-4
+    max_steps: int = 20_000_000
+    newton_max_iterations: int = 6
+    initial_step: float = 1e-4
+    max_step: float = 0.1
+    min_step: float = 1e-12
     fixed_step: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", Mode(self.mode))
-        for key in ("rate", "output_interval", "rtol", "atol", "plant_substep"):
+        for key in ("rate", "output_interval", "rtol", "atol", "plant_substep", "initial_step", "max_step",
+                    "min_step"):
             require_positive(key, getattr(self, key))
+        for key, (lo, hi) in (("rtol", RTOL_RANGE), ("atol", ATOL_RANGE)):
+            if not lo <= getattr(self, key) <= hi:
+                raise ParameterError(key, getattr(self, key), f"must lie in [{lo:g}, {hi:g}]")
+        for key, lo in (("max_steps", 1), ("newton_max_iterations", 1)):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+                raise ParameterError(key, v, f"must be an integer >= {lo}")
+        if self.newton_max_iterations > 50:
+            raise ParameterError("newton_max_iterations", self.newton_max_iterations, "must be at most 50")
+        if not self.min_step < self.initial_step <= self.max_step:
+            raise ParameterError("initial_step", self.initial_step,
+                                 f"must satisfy min_step = {self.min_step:g} < initial_step <= max_step = "
+                                 f"{self.max_step:g}")
         if self.fixed_step is not None:
             require_positive("fixed_step", self.fixed_step)
         if self.mode is Mode.DIGITAL:
@@ -140,41 +181,20 @@ class EngineSettings:
 
 
 @dataclass(frozen=True)
-class ControllerSpec:
-    """Which controller, with which gains and which (possibly wrong) model of the vehicle and wall.
-
-    ``mu0`` is what the known-friction controller believes mu0 to be (by default, the truth);
-    the adaptive controller ignores it. ``preset`` records the gain preset the values came from.
-    """
-
-    type: ControllerType = ControllerType.ADAPTIVE
-    form: EstimatorForm = EstimatorForm.DERIVED
-    gains: Gains = field(default_factory=lambda: PRESETS[DEFAULT_PRESET][0])
-    projection: Projection = field(default_factory=lambda: PRESETS[DEFAULT_PRESET][1])
-    model: ControllerModel = ControllerModel()
-    mu0: Mu0Schedule = Mu0Schedule(values=(0.3,))
-    preset: str = DEFAULT_PRESET
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "type", ControllerType(self.type))
-        object.__setattr__(self, "form", EstimatorForm(self.form))
-
-    def build(self) -> AdaptiveController | KnownFrictionController:
-        """The controller object this specification describes."""
-        if self.type is ControllerType.ADAPTIVE:
-            return AdaptiveController(gains=self.gains, projection=self.projection, model=self.model, form=self.form)
-        return KnownFrictionController(gains=self.gains, mu0=self.mu0, model=self.model)
-
-
-@dataclass(frozen=True)
 class Scenario:
-    """A complete, validated simulation set-up (units: SI; angles in rad)."""
+    """A complete, validated simulation set-up (units: SI; angles in rad).
+
+    ``controller`` is any :class:`~wallslide.Controller` (the paper's two, or a plug-in); it holds
+    its gains and its own model of the vehicle and the wall. Cross-checks between the parts are made
+    here, at construction: the generic ones (durations, sampling, the initial tilt) and the
+    controller's own (:meth:`Controller.check`, e.g. mu0 against the projection bound).
+    """
 
     name: str
     duration: float
     plant: WallContactPlant
     trajectory: Trajectory
-    controller: ControllerSpec
+    controller: Controller = field(default_factory=AdaptiveController)
     initial: InitialConditions = InitialConditions()
     engine: EngineSettings = EngineSettings()
     description: str = ""
@@ -197,12 +217,6 @@ class Scenario:
                 raise ParameterError("scenario.duration", self.duration,
                                      f"must be a whole number of sample periods 1/rate = {1.0 / self.engine.rate:g} s "
                                      "in digital mode")
-        pr = self.controller.projection
-        bound = pr.B + pr.varsigma
-        if self.controller.type is ControllerType.ADAPTIVE and self.plant.mu0.max > pr.B:
-            raise ParameterError("friction.mu0", _scalar_or_list(self.plant.mu0.values),
-                                 f"exceeds the projection's B = {pr.B:g}; property 2 of the projection "
-                                 "(and the stability proof) then fails")
         theta_d0 = float(self.trajectory.reference(0.0).theta_d)
         ini = self.initial
         lo, hi = (ini.theta, ini.theta) if ini.theta is not None else (
@@ -213,33 +227,34 @@ class Scenario:
             raise ParameterError(key, value, f"theta(0) could be {lo if lo <= 0.0 else hi:.4g} rad "
                                              f"(theta_d(0) = {theta_d0:g}), outside (0, pi/4]: no contact or "
                                              "Assumption 1 broken from the start")
-        theta_max = self.trajectory.theta_d_max()
-        if self.controller.type is ControllerType.ADAPTIVE and bound * math.tan(theta_max) >= 1.0:
-            raise ParameterError("projection.B", pr.B,
-                                 f"(B + varsigma) tan(theta_max) = {bound:g} * tan({theta_max:g}) = "
-                                 f"{bound * math.tan(theta_max):.4g} >= 1: the divisor of eq. (8) can vanish")
-        if self.controller.type is ControllerType.KNOWN and self.controller.mu0.max * math.tan(theta_max) >= 1.0:
-            raise ParameterError("controller.model.mu0", _scalar_or_list(self.controller.mu0.values),
-                                 f"mu0 tan(theta_max) >= 1 with theta_max = {theta_max:g}: "
-                                 "the divisor of eq. (5) can vanish")
-        for key in ("mu1_hat", "mu2_hat"):
-            v = getattr(self.initial, key)
-            if self.controller.type is ControllerType.ADAPTIVE and abs(v) > bound:
-                raise ParameterError(f"initial.{key}", v,
-                                     f"lies outside the projection bound B + varsigma = {bound:g}")
+        known = set(type(self.controller).estimates)
+        for name, value in ini.estimates:
+            if name not in known:
+                raise ParameterError(f"initial.{name}", value,
+                                     f"is not an estimate of this controller (its estimates: "
+                                     f"{', '.join(sorted(known)) or 'none'})")
+        self.controller.check(self)
+
+    @property
+    def layout(self) -> StateLayout:
+        """The state vector of this scenario's runs: the plant's states, then the controller's."""
+        return StateLayout(type(self.controller).estimates)
 
     @property
     def gain_warnings(self) -> list[str]:
-        """Certificate conditions the gains fail (the run still goes ahead)."""
-        return self.controller.gains.certificate_failures()
+        """Conditions the controller's configuration fails that do not stop a run."""
+        return self.controller.warnings()
 
     def reference0(self) -> Reference:
         return self.trajectory.reference(0.0)
 
     def draw_initial_state(self, seed: int | None = None) -> NDArray[np.float64]:
         """The initial state drawn with ``seed`` (default: ``initial.seed``)."""
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
+                                 or not 0 <= seed < MAX_SEED):
+            raise ValueError(f"seed = {seed!r}: must be an integer in [0, 2**63)")
         rng = np.random.default_rng(self.initial.seed if seed is None else seed)
-        return self.initial.draw(self.reference0(), rng)
+        return self.initial.draw(self.reference0(), rng, self.controller)
 
     def output_times(self) -> NDArray[np.float64]:
         """Output sample times 0, dt, 2 dt, ... <= duration (s), rounded to 1e-12 s so that
@@ -247,7 +262,3 @@ class Scenario:
         dt = self.engine.output_interval
         n = int(math.floor(self.duration / dt + 1e-9))
         return np.minimum(np.round(np.arange(n + 1) * dt, 12), self.duration)
-
-
-def _scalar_or_list(values: tuple[float, ...]) -> float | list[float]:
-    return values[0] if len(values) == 1 else list(values)

@@ -2,36 +2,41 @@
 
 Array-first: the same compiled kernel integrates one initial state or many (leading axis = run),
 in parallel threads when numba is available. See :mod:`.continuous` and :mod:`.digital` for the two
-modes and :mod:`.layout` for how a scenario is packed for the kernels.
+modes, :mod:`.inputs` for how scenarios reach the kernels, and :mod:`.kernels` for how the kernels
+are specialised on a scenario's controller and friction laws.
 """
 
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
+from ..layout import N_EVENTS
 from ..result import SimulationResult
-from ..control import ControllerType
 from ..scenario import Mode, Scenario
-from . import continuous, digital
-from .layout import N_COUNTERS, N_EVENTS, N_STATE, PackedRuns, pack_runs
+from .inputs import new_stats, pack, solver_settings
+from .kernels import N_CHANNELS, Kernels, Parts, PythonFallbackWarning, compile_error, fall_back, kernels_for
 
-__all__ = ["simulate", "simulate_runs"]
+__all__ = ["PythonFallbackWarning", "simulate", "simulate_runs"]
 
 
 def simulate(scenario: Scenario, initial_state: ArrayLike | None = None, *, seed: int | None = None) -> SimulationResult:
-    """Simulate ``scenario`` from one initial state (shape (6,)) or a batch of them (shape (N, 6)).
+    """Simulate ``scenario`` from one initial state or a batch of them.
 
     Parameters
     ----------
     scenario : Scenario
         The set-up (plant, trajectory, controller, engine settings).
     initial_state : array, optional
-        ``(y, v_y, theta, omega, mu1_hat, mu2_hat)`` in m, m/s, rad, rad/s, 1, 1, or a stack of them.
+        ``(y, v_y, theta, omega, *estimates)`` in m, m/s, rad, rad/s and the estimates' units
+        (``scenario.layout.names`` gives the order), shape (n,), or a stack of them, shape (N, n).
         By default it is drawn from ``scenario.initial`` with ``seed`` (default ``scenario.initial.seed``).
+    seed : int, optional
+        Seed of the initial-state draw, in [0, 2**63).
 
     Returns
     -------
@@ -41,65 +46,97 @@ def simulate(scenario: Scenario, initial_state: ArrayLike | None = None, *, seed
     if initial_state is None:
         z0 = scenario.draw_initial_state(seed)
     else:
+        if seed is not None:
+            raise TypeError("give either initial_state or seed, not both")
         z0 = np.asarray(initial_state, dtype=float)
     batch = z0.ndim == 2
+    n = scenario.layout.size
+    if z0.ndim not in (1, 2) or z0.shape[-1] != n or (batch and z0.shape[0] == 0):
+        raise ValueError(f"initial_state must have shape ({n},) or (N, {n}) with N >= 1 (states "
+                         f"{', '.join(scenario.layout.names)}), got shape {np.shape(initial_state)}")
     z0 = np.atleast_2d(z0)
-    if z0.shape[1] != N_STATE:
-        raise ValueError(f"initial_state must have {N_STATE} entries per run, got shape {np.shape(initial_state)}")
-    check_initial_states(scenario, z0)
     result = simulate_runs([scenario] * z0.shape[0], z0)
     return result if batch else result.run(0)
 
 
-def check_initial_states(scenario: Scenario, z0: np.ndarray) -> None:
-    """Finite states, and estimates inside the projection bound (property 1 assumes it)."""
+def check_initial_states(scenario: Scenario, z0: NDArray[np.float64]) -> None:
+    """Finite states, and (for a projected controller) estimates inside the projection bound."""
     if not np.all(np.isfinite(z0)):
         raise ValueError("initial_state must be finite")
-    if scenario.controller.type is ControllerType.ADAPTIVE:
-        bound = scenario.controller.projection.bound
-        if np.any(np.abs(z0[:, 4:]) > bound):
-            raise ValueError(f"initial estimates {z0[np.any(np.abs(z0[:, 4:]) > bound, axis=1)][0, 4:].tolist()} lie "
-                             f"outside the projection bound B + varsigma = {bound:g}")
+    ctl = scenario.controller
+    if type(ctl).projected and ctl.projection is not None:
+        est = z0[:, scenario.layout.estimates]
+        bound = ctl.projection.bound
+        outside = np.any(np.abs(est) > bound, axis=1)
+        if np.any(outside):
+            raise ValueError(f"initial estimates {est[outside][0].tolist()} lie outside the projection bound "
+                             f"B + varsigma = {bound:g}")
 
 
 def simulate_runs(scenarios: Sequence[Scenario], z0: ArrayLike) -> SimulationResult:
-    """Simulate one run per scenario (they may differ in any parameter, but not in duration or engine).
-
-    Returns a batch result (T, N, ...).
-    """
+    """Simulate one run per scenario (they may differ in any parameter, but not in duration, engine
+    settings or the kinds of their parts). Returns a batch result (T, N, ...)."""
     scenarios = tuple(scenarios)
+    if not scenarios:
+        raise ValueError("simulate_runs needs at least one scenario")
     first = scenarios[0]
+    parts = Parts.of(first)
     for s in scenarios[1:]:
         if s.duration != first.duration or s.engine != first.engine:
             raise ValueError("all runs of a batch need the same duration and engine settings")
-    z0 = np.asarray(z0, dtype=float).reshape(len(scenarios), N_STATE)
+        if Parts.of(s) != parts:
+            raise ValueError("all runs of a batch need the same controller and friction laws")
+    layout = first.layout
+    z0 = np.asarray(z0, dtype=float).reshape(len(scenarios), layout.size)
     for s, z in zip(scenarios, z0):
         check_initial_states(s, z[None, :])
-    packed = pack_runs(list(scenarios), z0)
     t_out = first.output_times()
     start = time.perf_counter()
-    z_out, events, counters = _run_packed(packed, first, t_out)
+    ks = kernels_for(parts)
+    if ks.compiled:
+        try:
+            z_out, events, stats = _run(ks, scenarios, z0, first, t_out)
+        except compile_error() as err:  # a law numba cannot compile: the same code as plain Python
+            ks = fall_back(parts, err)
+    if not ks.compiled:
+        z_out, events, stats = _run(ks, scenarios, z0, first, t_out)
     elapsed = time.perf_counter() - start
-    return SimulationResult(t=t_out, states=np.moveaxis(z_out, 0, 1), scenarios=scenarios, event_times=events,
-                            counters=counters, batch=True, compute_seconds=elapsed)
+    return SimulationResult(t=t_out, states=np.moveaxis(z_out, 0, 1), scenarios=scenarios, layout=layout,
+                            event_times=events, stats=np.asarray(stats), batch=True, compute_seconds=elapsed,
+                            derive=_channel_function(ks, scenarios, t_out))
 
 
-def _run_packed(packed: PackedRuns, scenario: Scenario, t_out: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    n = packed.n_runs
-    z_out = np.full((n, t_out.shape[0], N_STATE), np.nan)
+def _run(ks: Kernels, scenarios: tuple[Scenario, ...], z0: NDArray[np.float64], scenario: Scenario,
+         t_out: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.void]]:
+    n = len(scenarios)
+    batch = pack(scenarios, z0, ks.compiled)
+    settings = solver_settings(scenario)
+    z_out = np.full((n, t_out.shape[0], z0.shape[1]), np.nan)
     events = np.full((n, N_EVENTS), np.nan)
-    counters = np.zeros((n, N_COUNTERS), dtype=np.int64)
-    args = (packed.z0, packed.params, packed.traj, packed.mu0p_times, packed.mu0p_values, packed.mu0c_times,
-            packed.mu0c_values)
+    stats = new_stats(n, ks.compiled)
     with np.errstate(all="ignore"):
         if scenario.engine.mode is Mode.CONTINUOUS:
-            continuous.run_batch(*args, t_out, float(scenario.duration), z_out, events, counters)
+            ks.run_continuous(batch, t_out, float(scenario.duration), settings, z_out, events, stats)
         else:
-            eng = scenario.engine
-            n_samples = int(round(scenario.duration * eng.rate))
-            stride = eng.stride
-            n_keep = min(t_out.shape[0], n_samples // stride + 1)
-            z_tmp = np.full((n, n_samples // stride + 1, N_STATE), np.nan)
-            digital.run_batch(*args, stride, n_samples, z_tmp, events, counters)
+            n_keep = min(t_out.shape[0], settings.n_samples // settings.stride + 1)
+            z_tmp = np.full((n, settings.n_samples // settings.stride + 1, z0.shape[1]), np.nan)
+            ks.run_digital(batch, settings, z_tmp, events, stats)
             z_out[:, :n_keep] = z_tmp[:, :n_keep]
-    return z_out, events, counters
+    return z_out, events, stats
+
+
+def _channel_function(ks: Kernels, scenarios: tuple[Scenario, ...], t_out: NDArray[np.float64]):  # type: ignore[no-untyped-def]
+    """The derived channels of the result's samples, computed on demand by the same kernels."""
+
+    def derive(states: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``states`` (T, N, n) -> channels (T, N, N_CHANNELS)."""
+        by_run = np.ascontiguousarray(np.moveaxis(states, 1, 0))
+        out = np.full(by_run.shape[:2] + (N_CHANNELS,), np.nan)
+        batch = pack(scenarios, by_run[:, 0], ks.compiled)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", PythonFallbackWarning)
+            ks.channels(batch, t_out, by_run, out)
+        return np.moveaxis(out, 0, 1)
+
+    return derive
+

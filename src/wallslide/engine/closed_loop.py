@@ -1,29 +1,83 @@
-"""The closed loop (plant + controller + estimators) as the kernels evaluate it.
+"""The closed loop (plant + controller + estimators) as the kernels evaluate it, for any parts.
 
-This module only composes the equation functions of :mod:`wallslide.dynamics`,
-:mod:`wallslide.control` and :mod:`wallslide.projection`; it holds no equation of its own.
+This module only composes the equation functions of the plant (:mod:`wallslide.dynamics`), the
+controller's law, the friction laws and the projection (:mod:`wallslide.projection`); it holds no
+equation of its own and knows no particular controller or friction law. Which ones run is decided
+once, by the :class:`System` the kernel is compiled with (see :mod:`.kernels`): its fields are
+functions, so numba specialises the code on them at compile time.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._jit import jitable
-from ..control import adaptive_control, known_friction_control, model_friction_shape
+from .._jit import jitable, jitable_inline
+from ..controllers import ModelView
 from ..dynamics import relative_velocity, sliding_dynamics
-from ..friction import magic_formula
-from ..projection import smooth_projection
-from ..trajectories import T_START, segment_reference
-from .layout import (
-    ADAPTIVE, C_A, C_C, C_E, C_G, C_J, C_M, C_R, EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_TILT, K2, K4,
-    KE1, KE2, KOM, KP, KTH, KV, MU1, MU2, OMEGA, P_A, P_C, P_E, P_G, P_J, P_M, P_R, PB, PEPS, PN, PRINTED,
-    PVS, SAME_FRICTION, THETA, VY, Y,
-)
+from ..layout import DIVERGENCE_LIMIT, EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_TILT, N_PLANT, OMEGA, THETA, VY, Y
+from ..projection import projected_euler_step, smooth_projection
+from ..trajectories import T_START, Reference, segment_reference
 
 TILT_MAX = math.pi / 4  # Assumption 1
-DIVERGENCE_LIMIT = 1e8  # any state beyond this magnitude counts as divergence
+
+
+class System(NamedTuple):
+    """What a kernel is specialised on (compile time): the functions of the closed loop's parts."""
+
+    law: Any  #: the controller's law(t, state, estimates, ref, model, gains) -> Command
+    estimates_of: Any  #: z -> the controller's estimates as a tuple
+    estimate_flow: Any  #: (rates, estimates, projection, dz): writes the estimates' derivatives into dz
+    estimate_step: Any  #: digital mode, (z, rates, dt, projection): updates the estimates in z
+    plant_shape: Any  #: the true wall's friction shape(v_rel, law)
+    model_shape: Any  #: the controller's model of it
+
+
+class Params(NamedTuple):
+    """One run's parameters (run time), as records read by field name (passed by reference)."""
+
+    vehicle: Any  #: the true vehicle (m, J, r, g)
+    friction: Any  #: the true wall's friction-law parameters
+    model_vehicle: Any  #: the controller's vehicle model
+    model_friction: Any  #: the controller's friction-law parameters
+    gains: Any  #: the controller's parameters
+    projection: Any  #: B, varsigma, epsilon, n (read only by projected controllers)
+    same_friction: Any  #: True when the model's friction (law, parameters, r) is the true one
+
+
+class Tables(NamedTuple):
+    """One run's time tables: the desired trajectory's segments and both mu0 schedules."""
+
+    traj: Any  #: segment table of the desired trajectory (S, SEGMENT_COLUMNS)
+    mu0p_times: Any  #: the wall's mu0 schedule: switch times (+inf padded) and values
+    mu0p_values: Any
+    mu0c_times: Any  #: the controller's believed mu0 schedule
+    mu0c_values: Any
+
+
+@jitable
+def tables_of(batch, i):  # type: ignore[no-untyped-def]
+    """Run ``i``'s time tables in a :class:`~wallslide.engine.inputs.Batch`."""
+    return Tables(batch.traj[i], batch.mu0p_times[i], batch.mu0p_values[i], batch.mu0c_times[i], batch.mu0c_values[i])
+
+
+@jitable
+def with_run(fn, system, batch, i, *args):  # type: ignore[no-untyped-def]
+    """``fn(system, params, tables, *args)`` for run ``i`` of a batch: the one place a run's records
+    are taken out of the batch (numba passes them on by reference but cannot return them)."""
+    params = Params(batch.vehicle[i], batch.friction[i], batch.model_vehicle[i], batch.model_friction[i],
+                    batch.gains[i], batch.projection[i], batch.same_friction[i])
+    return fn(system, params, tables_of(batch, i), *args)
+
+
+class Interval(NamedTuple):
+    """What stays constant between two breakpoints: the trajectory segment and both mu0 values."""
+
+    row: Any
+    mu0_plant: Any
+    mu0_model: Any
 
 
 @jitable
@@ -47,6 +101,13 @@ def schedule_value(times, values, t):  # type: ignore[no-untyped-def]
 
 
 @jitable
+def interval_at(tables, t):  # type: ignore[no-untyped-def]
+    """The :class:`Interval` in force at time ``t``."""
+    return Interval(tables.traj[segment_index(tables.traj, t)],
+                    schedule_value(tables.mu0p_times, tables.mu0p_values, t),
+                    schedule_value(tables.mu0c_times, tables.mu0c_values, t))
+
+
 @jitable
 def breakpoint_tolerance(t):  # type: ignore[no-untyped-def]
     """Breakpoints closer than this to each other count as one (e.g. 0.1 + 0.2 and 0.3)."""
@@ -54,51 +115,89 @@ def breakpoint_tolerance(t):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def next_breakpoint(traj, mu0p_times, mu0c_times, t, t_final):  # type: ignore[no-untyped-def]
+def next_breakpoint(tables, t, t_final):  # type: ignore[no-untyped-def]
     """First time after ``t`` (by more than the breakpoint tolerance) at which the right-hand side
     jumps, or ``t_final``."""
     after = t + breakpoint_tolerance(t)
     nxt = t_final
+    traj = tables.traj
     for j in range(1, traj.shape[0]):
         if after < traj[j, T_START] < nxt:
             nxt = traj[j, T_START]
-    for j in range(mu0p_times.shape[0]):
-        if after < mu0p_times[j] < nxt:
-            nxt = mu0p_times[j]
-    for j in range(mu0c_times.shape[0]):
-        if after < mu0c_times[j] < nxt:
-            nxt = mu0c_times[j]
+    for j in range(tables.mu0p_times.shape[0]):
+        if after < tables.mu0p_times[j] < nxt:
+            nxt = tables.mu0p_times[j]
+    for j in range(tables.mu0c_times.shape[0]):
+        if after < tables.mu0c_times[j] < nxt:
+            nxt = tables.mu0c_times[j]
     return nxt
 
 
+# --- estimates: how their rates enter the state -------------------------------------------------------
+# A kernel's System carries, per controller, ``estimates_of(z)`` (the estimates as a tuple),
+# ``estimate_flow(rates, estimates, projection, dz)`` and ``estimate_step(z, rates, dt, projection)``,
+# written out estimate by estimate by the kernel generator (see .kernels) from these single-estimate
+# rules, so that no tuple is indexed at run time.
 @jitable
-def control_inputs(t, z, p, row, mu0_ctrl):  # type: ignore[no-untyped-def]
-    """Controller at time ``t``: ``(u1, u2, divisor, x1, x2, f)`` with x1, x2 the unprojected laws
-    (14)-(15) and f the friction shape as the controller models it."""
-    y_d, v_d, a_d, theta_d = segment_reference(t, row)
-    p_err = z[Y] - y_d
-    v_err = z[VY] - v_d
-    theta_err = z[THETA] - theta_d
-    f = model_friction_shape(z[VY], z[OMEGA], p[C_R], p[C_A], p[C_C], p[C_E])
-    if p[ADAPTIVE] > 0.5:
-        u1, u2, divisor, x1, x2 = adaptive_control(
-            p_err, v_err, a_d, z[THETA], theta_err, z[OMEGA], f, z[MU1], z[MU2],
-            p[C_M], p[C_J], p[C_R], p[C_G], p[K2], p[K4], p[KP], p[KV], p[KTH], p[KOM], p[KE1], p[KE2],
-            p[PRINTED] > 0.5,
-        )
-        return u1, u2, divisor, x1, x2, f
-    u1, u2, divisor = known_friction_control(
-        p_err, v_err, a_d, z[THETA], theta_err, z[OMEGA], f, mu0_ctrl,
-        p[C_M], p[C_J], p[C_R], p[C_G], p[KP], p[KV], p[KTH], p[KOM],
-    )
-    return u1, u2, divisor, 0.0, 0.0, f
+def projected_rate(rate, estimate, projection):  # type: ignore[no-untyped-def]
+    """``mu_hat' = Proj(x, mu_hat)``, eqs. (12)-(13)."""
+    return smooth_projection(rate, estimate, projection.B, projection.varsigma, projection.epsilon, projection.n)
 
 
 @jitable
-def plant_derivative(z, u1, u2, mu0_plant, f_plant, p, dz):  # type: ignore[no-untyped-def]
+def plain_rate(rate, estimate, projection):  # type: ignore[no-untyped-def]
+    """Unprojected estimates: the derivative is the law's rate."""
+    return rate
+
+
+@jitable
+def projected_update(estimate, rate, dt, projection):  # type: ignore[no-untyped-def]
+    """Digital mode: :func:`~wallslide.projection.projected_euler_step` (implicit in the projection,
+    stays inside B + varsigma at any sampling period)."""
+    return projected_euler_step(estimate, rate, dt, projection.B, projection.varsigma, projection.epsilon,
+                                projection.n)
+
+
+@jitable
+def plain_update(estimate, rate, dt, projection):  # type: ignore[no-untyped-def]
+    """Digital mode, unprojected estimates: explicit Euler with the law held over the period."""
+    return estimate + dt * rate
+
+
+@jitable
+def plant_state(z):  # type: ignore[no-untyped-def]
+    """The plant's states ``(y, vy, theta, omega)`` as a tuple (what laws receive as ``state``)."""
+    return (z[Y], z[VY], z[THETA], z[OMEGA])
+
+
+# --- the loop ------------------------------------------------------------------------------------------
+@jitable_inline
+def control(system, t, z, estimates, params, iv):  # type: ignore[no-untyped-def]
+    """The controller at time ``t``: ``(command, f_model)``, the latter the friction shape as the
+    controller models it (shared with the plant when the model's friction is the true one).
+
+    Inlined by numba into its callers: as a call, returning the command costs a quarter of a
+    right-hand side."""
+    y_d, v_d, a_d, theta_d = segment_reference(t, iv.row)
+    mv = params.model_vehicle
+    f = system.model_shape(relative_velocity(z[VY], z[OMEGA], mv.r), params.model_friction)
+    model = ModelView(mv.m, mv.J, mv.r, mv.g, iv.mu0_model, f)
+    cmd = system.law(t, plant_state(z), estimates, Reference(y_d, v_d, a_d, theta_d), model, params.gains)
+    return cmd, f
+
+
+@jitable
+def plant_friction_shape(system, z, params):  # type: ignore[no-untyped-def]
+    """The true wall's f(v_rel) at the true contact-point velocity."""
+    return system.plant_shape(relative_velocity(z[VY], z[OMEGA], params.vehicle.r), params.friction)
+
+
+@jitable
+def plant_derivative(z, u1, u2, mu0_plant, f_plant, vehicle, dz):  # type: ignore[no-untyped-def]
     """Eq. (1) with the true vehicle, mu = mu0 f; writes dz[Y:OMEGA+1]."""
     mu = mu0_plant * f_plant
-    dy, dvy, dth, dom = sliding_dynamics(z[VY], z[THETA], z[OMEGA], u1, u2, mu, p[P_M], p[P_J], p[P_R], p[P_G])
+    dy, dvy, dth, dom = sliding_dynamics(z[VY], z[THETA], z[OMEGA], u1, u2, mu, vehicle.m, vehicle.J, vehicle.r,
+                                         vehicle.g)
     dz[Y] = dy
     dz[VY] = dvy
     dz[THETA] = dth
@@ -106,26 +205,15 @@ def plant_derivative(z, u1, u2, mu0_plant, f_plant, p, dz):  # type: ignore[no-u
 
 
 @jitable
-def plant_friction_shape(z, p):  # type: ignore[no-untyped-def]
-    """The true wall's f(v_rel) of eq. (2) at the true contact-point velocity."""
-    return magic_formula(relative_velocity(z[VY], z[OMEGA], p[P_R]), p[P_A], p[P_C], p[P_E])
-
-
-@jitable
-def closed_loop_derivative(t, z, p, row, mu0_plant, mu0_ctrl, dz, aux):  # type: ignore[no-untyped-def]
+def closed_loop_derivative(system, t, z, params, iv, dz, aux):  # type: ignore[no-untyped-def]
     """Right-hand side of the continuous closed loop; ``aux`` receives ``(u1, divisor)``."""
-    u1, u2, divisor, x1, x2, f_ctrl = control_inputs(t, z, p, row, mu0_ctrl)
-    # the controller's friction model is usually the true one: then f is the same number
-    f_plant = f_ctrl if p[SAME_FRICTION] > 0.5 else plant_friction_shape(z, p)
-    plant_derivative(z, u1, u2, mu0_plant, f_plant, p, dz)
-    if p[ADAPTIVE] > 0.5:
-        dz[MU1] = smooth_projection(x1, z[MU1], p[PB], p[PVS], p[PEPS], int(p[PN]))
-        dz[MU2] = smooth_projection(x2, z[MU2], p[PB], p[PVS], p[PEPS], int(p[PN]))
-    else:
-        dz[MU1] = 0.0
-        dz[MU2] = 0.0
-    aux[0] = u1
-    aux[1] = divisor
+    estimates = system.estimates_of(z)
+    cmd, f_model = control(system, t, z, estimates, params, iv)
+    f_plant = f_model if params.same_friction else plant_friction_shape(system, z, params)
+    plant_derivative(z, cmd.u1, cmd.u2, iv.mu0_plant, f_plant, params.vehicle, dz)
+    system.estimate_flow(cmd.estimate_rates, estimates, params.projection, dz)
+    aux[0] = cmd.u1
+    aux[1] = cmd.divisor
 
 
 @jitable
@@ -149,7 +237,7 @@ def record_events(t, z, u1, divisor, events):  # type: ignore[no-untyped-def]
         if np.isnan(events[EV_CONTACT]):
             events[EV_CONTACT] = t
         stop = True
-    if divisor <= 0.0:
+    if not (divisor > 0.0):
         if np.isnan(events[EV_DIVISOR]):
             events[EV_DIVISOR] = t
         stop = True
@@ -157,11 +245,48 @@ def record_events(t, z, u1, divisor, events):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def event_margin(k, t, z, p, row, mu0_ctrl):  # type: ignore[no-untyped-def]
+def event_margin(system, k, t, z, params, iv):  # type: ignore[no-untyped-def]
     """Signed margin of assumption ``k`` at (t, z): positive while it holds (for locating crossings)."""
     if k == EV_TILT:
         return min(z[THETA], TILT_MAX - z[THETA])
-    u1, _, divisor, _, _, _ = control_inputs(t, z, p, row, mu0_ctrl)
+    cmd, _ = control(system, t, z, system.estimates_of(z), params, iv)
     if k == EV_CONTACT:
-        return u1 * np.sin(z[THETA])
-    return divisor
+        return cmd.u1 * np.sin(z[THETA])
+    return cmd.divisor
+
+
+@jitable
+def run_channels(system, params, tables, t, states, out):  # type: ignore[no-untyped-def]
+    """:func:`output_channels` of every finite sample of one run (``states`` (T, n), ``out`` (T, 7))."""
+    for k in range(states.shape[0]):
+        if np.isfinite(states[k, 0]):
+            output_channels(system, params, tables, t[k], states[k], out[k])
+
+
+@jitable
+def rhs(system, params, tables, t, z, row, mu0_plant, mu0_model):  # type: ignore[no-untyped-def]
+    """The closed loop's derivative at (t, z) with the pieces of one interval (for scipy)."""
+    dz = np.empty(z.shape[0])
+    aux = np.empty(2)
+    closed_loop_derivative(system, t, z, params, Interval(row, mu0_plant, mu0_model), dz, aux)
+    return dz
+
+
+@jitable
+def output_channels(system, params, tables, t, z, out):  # type: ignore[no-untyped-def]
+    """The derived channels at one output sample: u1, u2, divisor, v_rel, N, friction force, mu.
+
+    Evaluated with the pieces in force at ``t`` (right-continuous), as the engine integrated them.
+    """
+    iv = interval_at(tables, t)
+    cmd, f_model = control(system, t, z, system.estimates_of(z), params, iv)
+    f_plant = f_model if params.same_friction else plant_friction_shape(system, z, params)
+    mu = iv.mu0_plant * f_plant
+    s = np.sin(z[THETA])
+    out[0] = cmd.u1
+    out[1] = cmd.u2
+    out[2] = cmd.divisor
+    out[3] = relative_velocity(z[VY], z[OMEGA], params.vehicle.r)
+    out[4] = cmd.u1 * s
+    out[5] = -mu * cmd.u1 * s
+    out[6] = mu

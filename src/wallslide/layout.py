@@ -1,0 +1,101 @@
+"""Where everything sits in the engine's arrays: the one place that says so.
+
+Every other module reads states, estimates, events and solver statistics through the names here;
+no bare index (``4:``, ``6``) appears anywhere else. This module imports nothing of the package, so
+the engine, the result and the outputs can all depend on it without a cycle.
+
+State vector of a run (last axis), in the paper's names and units::
+
+    y (m), vy (m/s), theta (rad), omega (rad/s)      the plant, eq. (1)        PLANT_STATES
+    <controller states>                              e.g. mu1_hat, mu2_hat     Controller.estimates
+
+The plant's four states come first and always in this order; a controller may carry any number
+of states of its own (its estimates; zero for the known-friction controller), stored after them.
+:class:`StateLayout` describes one scenario's vector.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: The plant's states in contact (eq. (1)): height, vertical velocity, tilt, angular velocity.
+PLANT_STATES = ("y", "vy", "theta", "omega")
+PLANT_UNITS = ("m", "m/s", "rad", "rad/s")
+Y, VY, THETA, OMEGA = range(4)
+N_PLANT = len(PLANT_STATES)
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """The state vector of one scenario: the plant's states, then the controller's.
+
+    Attributes
+    ----------
+    controller : tuple of str
+        Names of the controller's own states (its estimates), stored after the plant's.
+    """
+
+    controller: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        names = PLANT_STATES + tuple(self.controller)
+        if len(set(names)) != len(names):
+            raise ValueError(f"state names must be unique, got {names}")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """All state names, in storage order."""
+        return PLANT_STATES + tuple(self.controller)
+
+    @property
+    def size(self) -> int:
+        return N_PLANT + len(self.controller)
+
+    @property
+    def plant(self) -> slice:
+        """The plant's states ``(y, vy, theta, omega)``."""
+        return slice(0, N_PLANT)
+
+    @property
+    def estimates(self) -> slice:
+        """The controller's states (empty slice when it has none)."""
+        return slice(N_PLANT, N_PLANT + len(self.controller))
+
+    @property
+    def n_estimates(self) -> int:
+        return len(self.controller)
+
+    def index(self, name: str) -> int:
+        """Position of a state by name; ``KeyError`` naming the known states otherwise."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"no state '{name}' (states: {', '.join(self.names)})") from None
+
+
+# --- events: the first time each broken assumption or solver failure is seen ----------------------
+# Codes index the per-run event-time array (NaN = never happened).
+EV_DIVERGED = 0  #: a state or the thrust became non-finite or larger than DIVERGENCE_LIMIT
+EV_TILT = 1  #: theta left [0, pi/4] (Assumption 1); the run goes on
+EV_CONTACT = 2  #: N = u1 sin(theta) <= 0: the in-contact model no longer applies
+EV_DIVISOR = 3  #: the controller's divisor (cos(theta) - mu f sin(theta) in eq. (5)/(8)) reached 0
+EV_MAX_STEPS = 4  #: the integrator took engine.max_steps steps without reaching the end
+EV_STEP_COLLAPSED = 5  #: the step size fell below engine.min_step (the problem became too stiff or singular)
+EV_NEWTON_FAILED = 6  #: fixed-step verification mode: Newton's iteration did not converge
+EVENT_NAMES = ("diverged", "tilt_out_of_range", "contact_lost", "divisor_nonpositive", "max_steps_reached",
+               "step_size_collapsed", "newton_failed")
+N_EVENTS = len(EVENT_NAMES)
+#: events after which the run stops (the in-contact model no longer applies, or the solver gave up)
+TERMINATING = (EV_DIVERGED, EV_CONTACT, EV_DIVISOR, EV_MAX_STEPS, EV_STEP_COLLAPSED, EV_NEWTON_FAILED)
+#: events the engine locates inside a step (the assumption holds at the start and fails at the end)
+LOCATED = (EV_TILT, EV_CONTACT, EV_DIVISOR)
+
+#: magnitude beyond which a state or the thrust counts as diverged
+DIVERGENCE_LIMIT = 1e8
+
+# --- solver statistics: one record per run -----------------------------------------------------------
+STATS_DTYPE = np.dtype([("accepted_steps", np.int64), ("rejected_steps", np.int64),
+                        ("rhs_evaluations", np.int64), ("jacobians", np.int64)], align=True)
+STATS_FIELDS = tuple(STATS_DTYPE.names or ())
