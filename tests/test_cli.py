@@ -103,7 +103,7 @@ BAD_CASES = [
     (("# kp = 5.0", "kv = -2.0"), (), "gains.kv = -2.0: must be >= 0"),
     (None, ("run", "sine", "--seed", "abc"), "--seed = 'abc': must be a non-negative integer"),
     (None, ("run", "sine", "--seed", "-4"), "--seed = '-4': must be a non-negative integer"),
-    (None, ("run", "sine", "--gains", "fast"), "argument --gains: invalid choice: 'fast'"),
+    (None, ("run", "sine", "--gains", "fast"), "gains.preset = \"fast\": must be one of"),
 ]
 
 

@@ -70,7 +70,7 @@ BAD = [
     (("[engine]", "[engin]"), "unknown key 'engin' (did you mean 'engine'?)"),
     (('type = "sine"', 'type = "zigzag"'), 'trajectory.type = "zigzag": must be one of sine, constant_velocity, piecewise'),
     (('preset = "certified"', 'preset = "fast"'), 'gains.preset = "fast": must be one of'),
-    (("seed = 1 ", "seed = -3 "), "initial.seed = -3: must be a non-negative integer"),
+    (("seed = 1 ", "seed = -3 "), "initial.seed = -3: must be an integer in [0, 2**63)"),
     (("y_offset = [-0.2, 0.2]", "y_offset = [0.2, -0.2]"), "initial.y_offset = [0.2, -0.2]: needs [low, high]"),
     (("mu1_hat = 0.0", "mu1_hat = 0.7"), "initial.mu1_hat = 0.7: lies outside the projection bound"),
     (("output_interval = 0.01", "output_interval = 0.0015\nmode = \"digital\""), None),
@@ -164,4 +164,4 @@ def test_controller_schedule_needs_values() -> None:
 
 def test_adaptive_controller_ignores_its_mu0_belief() -> None:
     text = sine_text().replace("# [controller.model]", "[controller.model]\nmu0 = 0.6\n#")
-    assert config.loads(text).controller.mu0.values == (0.6,)
+    assert config.loads(text).controller.model.mu0.values == (0.6,)

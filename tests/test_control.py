@@ -8,8 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import wallslide as ws
-from wallslide.control import (adaptive_control, known_friction_control, model_friction_shape, mu2_law,
-                               mu2_law_printed)
+from wallslide.controllers.adaptive import mu2_law, mu2_law_printed
 from wallslide.trajectories import Reference
 
 G = ws.PRESETS["certified"][0]
@@ -29,10 +28,12 @@ def v2_dot(p_err, v_err, a_d, theta, theta_d, omega, mu1, mu2, mu0, k1, k3, prin
     g = G
     theta_err = theta - theta_d
     v_y = v_err + 0.4  # any v_d: the derivative only depends on the errors and v_rel
-    f = model_friction_shape(v_y, omega, VEH.r, LAW.A, LAW.C, LAW.E)
-    u1, u2, div, x1, x2 = adaptive_control(p_err, v_err, a_d, theta, theta_err, omega, f, mu1, mu2,
-                                           VEH.m, VEH.J, VEH.r, VEH.g, g.k2, g.k4, g.kp, g.kv,
-                                           g.k_theta, g.k_omega, g.ke1, g.ke2, printed)
+    y_d = 2.0
+    form = ws.EstimatorForm.PRINTED if printed else ws.EstimatorForm.DERIVED
+    ctrl = ws.AdaptiveController(gains=g, estimator_form=form)
+    cmd = ctrl.command(0.0, [y_d + p_err, v_y, theta, omega], [mu1, mu2], Reference(y_d, v_y - v_err, a_d, theta_d))
+    u1, u2 = cmd.u1, cmd.u2
+    x1, x2 = cmd.estimate_rates
     mu = mu0 * ws.magic_formula(ws.relative_velocity(v_y, omega, VEH.r), LAW.A, LAW.C, LAW.E)
     _, dvy, _, dom = ws.sliding_dynamics(v_y, theta, omega, u1, u2, mu, VEH.m, VEH.J, VEH.r, VEH.g)
     dv_err = dvy - a_d
@@ -57,7 +58,7 @@ def test_derivation_consistent_estimators_cancel_the_friction_terms(x) -> None: 
 
 
 def test_printed_eq15_does_not_cancel() -> None:
-    """The printed (15) (theta instead of theta_err, no 1/J) leaves a residue: NOTES.md item 1."""
+    """The printed (15) (theta instead of theta_err, no 1/J) leaves a residue: docs/paper-errata.md item 1."""
     args = (0.1, -0.2, 0.0, 0.35, 0.3, 0.4, 0.2, 0.1, 0.3, 2.0, 5.0)
     good = v2_dot(*args)
     bad = v2_dot(*args, printed=True)
@@ -74,33 +75,60 @@ def test_printed_and_derived_forms_differ_by_theta_d_and_J() -> None:
 
 
 def test_adaptive_with_exact_estimates_equals_known_friction() -> None:
-    f = model_friction_shape(0.6, 0.1, VEH.r, LAW.A, LAW.C, LAW.E)
-    args = (0.05, -0.1, 0.2, 0.32, 0.02, 0.1, f)
-    known = known_friction_control(*args, 0.3, VEH.m, VEH.J, VEH.r, VEH.g, G.kp, G.kv, G.k_theta, G.k_omega)
-    adapt = adaptive_control(*args, 0.3, 0.3, VEH.m, VEH.J, VEH.r, VEH.g, G.k2, G.k4,
-                             G.kp, G.kv, G.k_theta, G.k_omega, G.ke1, G.ke2, False)
-    assert adapt[:3] == pytest.approx(known, rel=1e-15)
+    """Eqs. (8)-(9) with mu1_hat = mu2_hat = mu0 are eqs. (5)-(6)."""
+    ref = Reference(1.0, 0.4, 0.2, 0.3)
+    x = [1.05, 0.3, 0.32, 0.1]
+    known = ws.KnownFrictionController(model=ws.ControllerModel(mu0=ws.Mu0Schedule((0.3,)))).command(0.0, x, (), ref)
+    adapt = ws.AdaptiveController().command(0.0, x, [0.3, 0.3], ref)
+    assert adapt[:3] == pytest.approx(known[:3], rel=1e-15)
+    assert known.estimate_rates == ()
 
 
 def test_controller_classes_hover() -> None:
     ref = Reference(1.0, 0.0, 0.0, 0.3)
-    out = ws.AdaptiveController().evaluate([1.0, 0.0, 0.3, 0.0], [0.3, 0.3], ref)
-    assert float(out.u1) == pytest.approx(VEH.m * VEH.g / math.cos(0.3), rel=1e-14)
-    assert float(out.u2) == 0.0 and float(out.mu1_hat_rate) == 0.0 and float(out.mu2_hat_rate) == 0.0
-    cmd = ws.KnownFrictionController().command(0.0, np.array([[1.0, 0.0, 0.3, 0.0]] * 3), ref)
-    assert cmd.u1.shape == (3,)
+    ctrl = ws.AdaptiveController()
+    cmd = ctrl.command(0.0, [1.0, 0.0, 0.3, 0.0], [0.3, 0.3], ref)
+    assert float(cmd.u1) == pytest.approx(VEH.m * VEH.g / math.cos(0.3), rel=1e-14)
+    assert float(cmd.u2) == 0.0
+    np.testing.assert_array_equal(ctrl.estimate_derivatives(cmd, [0.3, 0.3]), [0.0, 0.0])
+    batch = ws.KnownFrictionController().command(0.0, np.array([[1.0, 0.0, 0.3, 0.0]] * 3), (), ref)
+    assert batch.u1.shape == (3,)
+
+
+def test_estimate_derivatives_are_the_projected_laws() -> None:
+    """Eqs. (12)-(13): mu_hat' = Proj(x, mu_hat) with the law x of (14)-(15)."""
+    ctrl = ws.AdaptiveController()
+    ref = Reference(1.0, 0.5, 0.0, 0.3)
+    est = [0.495, -0.2]
+    cmd = ctrl.command(0.0, [1.1, 0.1, 0.31, 0.2], est, ref)
+    rates = ctrl.estimate_derivatives(cmd, est)
+    pr = ctrl.projection
+    assert rates[0] == pytest.approx(pr(cmd.estimate_rates[0], est[0]), rel=1e-15)
+    assert rates[1] == pytest.approx(cmd.estimate_rates[1], rel=1e-15)  # inside B: untouched
+    assert abs(rates[0]) < abs(cmd.estimate_rates[0])  # bent back in the boundary layer
 
 
 def test_controller_uses_its_own_model() -> None:
     ref = Reference(1.0, 0.0, 0.0, 0.3)
     heavy = ws.ControllerModel(vehicle=ws.Vehicle(m=1.2))
-    u1 = ws.AdaptiveController(model=heavy).evaluate([1.0, 0.0, 0.3, 0.0], [0.3, 0.3], ref).u1
+    u1 = ws.AdaptiveController(model=heavy).command(0.0, [1.0, 0.0, 0.3, 0.0], [0.3, 0.3], ref).u1
     assert float(u1) == pytest.approx(1.2 * 9.81 / math.cos(0.3), rel=1e-14)
+
+
+def test_bad_calls_name_the_argument() -> None:
+    ctrl = ws.AdaptiveController()
+    ref = Reference(1.0, 0.0, 0.0, 0.3)
+    with pytest.raises(ValueError, match="state must have 4 entries"):
+        ctrl.command(0.0, [3.4, 0.5, 0.31], [0.0, 0.0], ref)
+    with pytest.raises(ValueError, match="estimates must have 2 entries"):
+        ctrl.command(0.0, [3.4, 0.5, 0.31, 0.0], [0.0, 0.0, 0.0], ref)
+    with pytest.raises(TypeError, match="needs the reference"):
+        ctrl.command(0.0, [3.4, 0.5, 0.31, 0.0], [0.0, 0.0])
 
 
 def test_gain_certificate() -> None:
     assert ws.certificate_failures(ws.PRESETS["certified"][0]) == []
     fails = ws.certificate_failures(ws.PRESETS["paper"][0])
     assert fails == ["k2 < kv: k2 = 10 is not below kv = 2"]
-    with pytest.raises(ws._validate.ParameterError, match="kp = -1.0"):
+    with pytest.raises(ws.ParameterError, match="kp = -1.0"):
         ws.Gains(kp=-1.0)

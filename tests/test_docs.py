@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-MODULES = ["wallslide", "wallslide.dynamics", "wallslide.control"]
+MODULES = ["wallslide", "wallslide.dynamics", "wallslide.controllers.adaptive", "wallslide.controllers.known_friction"]
 
 
 @pytest.mark.parametrize("name", MODULES)

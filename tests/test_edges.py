@@ -31,7 +31,7 @@ def test_nothing_after_a_stop_is_kept_or_measured() -> None:
     assert not np.any(r.valid & (r.t > st.end_time))
     assert np.isnan(r.y[r.t > st.end_time + 0.01]).all()
     m = ws.run_metrics(r)
-    assert m.mu1_settle_time is None and m.mu2_settle_time is None  # the run did not reach its end
+    assert m.settle_time("mu1_hat") is None and m.settle_time("mu2_hat") is None  # the run did not reach its end
     c = next(c for c in claims.CLAIMS if c.id == "S1-position")
     assert c.measure(r) == claims.NOT_MEASURABLE
 

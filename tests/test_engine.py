@@ -73,7 +73,7 @@ def test_continuous_mode_matches_a_tight_reference(name: str, preset: str) -> No
 def test_batch_and_single_runs_agree() -> None:
     s = scenario("piecewise")
     rng = np.random.default_rng(3)
-    z0 = np.stack([s.initial.draw(s.reference0(), rng) for _ in range(4)])
+    z0 = np.stack([s.initial.draw(s.reference0(), rng, s.controller) for _ in range(4)])
     batch = ws.simulate(s, z0)
     assert batch.states.shape == (s.output_times().size, 4, 6)
     for i in range(4):
@@ -128,8 +128,8 @@ def test_sine_reproduces_the_paper_claims_with_certified_gains() -> None:
     r = ws.simulate(ws.load_scenario("sine"))
     m = ws.run_metrics(r)
     assert m.max_abs_y_error <= 0.1
-    assert m.mu1_settle_time is not None and m.mu1_settle_time <= 3.0
-    assert m.mu2_settle_time is not None and m.mu2_settle_time <= 3.0
+    assert m.settle_time("mu1_hat") is not None and m.settle_time("mu1_hat") <= 3.0
+    assert m.settle_time("mu2_hat") is not None and m.settle_time("mu2_hat") <= 3.0
 
 
 def test_contact_loss_stops_the_run() -> None:
@@ -151,9 +151,9 @@ def test_tilt_out_of_range_is_reported_and_the_run_goes_on() -> None:
 
 def test_vanishing_divisor_is_reported() -> None:
     s = shortened(scenario("sine"), 1.0)
-    s = replace(s, controller=replace(s.controller, type=ws.ControllerType.KNOWN,
-                                      mu0=ws.Mu0Schedule((1.2,))))
-    r = ws.simulate(s, [3.0, 0.5, 0.78, 0.0, 0.0, 0.0])  # cos - 1.2 f sin < 0 near the peak of f
+    s = replace(s, controller=ws.KnownFrictionController(model=ws.ControllerModel(mu0=ws.Mu0Schedule((1.2,)))),
+                initial=replace(s.initial, estimates=()))  # the known-friction controller has no estimates
+    r = ws.simulate(s, [3.0, 0.5, 0.78, 0.0])  # cos - 1.2 f sin < 0 near the peak of f
     assert r.status.events["divisor_nonpositive"] is not None
     assert r.status.end_time < 1.0
 

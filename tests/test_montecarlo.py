@@ -113,7 +113,7 @@ def test_montecarlo_outputs_are_deterministic_whatever_the_workers_and_replay_ex
     rows = _read_runs(a)
     assert [row["run"] for row in rows] == [str(k) for k in range(6)]
     assert set(rows[0]) >= {"run", "seed", "friction.mu0", "controller.model.m", "status", "max_abs_y_error",
-                            "max_abs_theta_error", "mu1_settle_time", "mu2_settle_time", "max_abs_mu_hat"}
+                            "max_abs_theta_error", "mu1_hat_settle_time", "mu2_hat_settle_time", "max_abs_estimate"}
     assert len({row["friction.mu0"] for row in rows}) == 6
     summary = json.loads((a / "summary.json").read_text())
     assert summary["runs"] == 6 and sum(summary["status_counts"].values()) == 6
@@ -127,7 +127,7 @@ def test_montecarlo_outputs_are_deterministic_whatever_the_workers_and_replay_ex
     assert wallslide("run", rep / "config.toml", "--out", again, "--no-figures").returncode == 0
     rerun = json.loads((again / "summary.json").read_text())
     row = rows[4]
-    for name in ("max_abs_y_error", "max_abs_theta_error", "mu1_settle_time", "mu2_settle_time", "max_abs_mu_hat"):
+    for name in ("max_abs_y_error", "max_abs_theta_error", "mu1_hat_settle_time", "mu2_hat_settle_time", "max_abs_estimate"):
         recorded = float(row[name]) if row[name] else None
         assert replay["metrics"][name] == recorded, name
         assert rerun["metrics"][name] == recorded, name
