@@ -104,6 +104,8 @@ class Certificate:
     M1: NDArray[np.float64] | None = None
     M2: NDArray[np.float64] | None = None
     block_rates: dict[str, dict[str, float]] = field(default_factory=dict)
+    #: False when the inequalities hold but the numbers overflow or underflow double precision
+    computable: bool = True
 
     @property
     def error_rate(self) -> float | None:
@@ -132,10 +134,48 @@ class Certificate:
 
 
 def certify(g: Gains) -> Certificate:
-    """Check the certificate conditions and, if they hold, choose k1, k3 > 0 maximising the rate."""
+    """Check the certificate conditions and, if they hold, choose k1, k3 > 0 maximising the rate.
+
+    The certificate is given only if every number of it is finite and M1, M2 are numerically
+    positive definite; gains so large or small that double precision cannot represent the
+    computation (e.g. kp = 1e308) get none, with the reason in ``failures``."""
     failures = certificate_failures(g)
     if failures:
         return Certificate(g, False, failures)
+    try:
+        with np.errstate(all="ignore"):
+            cert = _optimal_certificate(g)
+            problem = _numerical_problem(cert)
+    except (ArithmeticError, ValueError) as err:  # OverflowError, ZeroDivisionError, math domain error
+        kind = {OverflowError: "overflow", ZeroDivisionError: "division by zero"}.get(type(err), "math error")
+        problem = f"{kind} ({err})"
+    if problem is not None:
+        return Certificate(g, False, [f"numerical: {problem}: these gains are out of the range in which the "
+                                      "certificate can be computed in double precision"], computable=False)
+    return cert
+
+
+def _numerical_problem(c: Certificate) -> str | None:
+    """The first number of a computed certificate that is not finite, or not positive where it must be."""
+    assert c.M1 is not None and c.M2 is not None
+    scalars = {"k1": c.k1, "k3": c.k3, "rate": c.rate, "position block rate": c.block_rates["position"]["rate"],
+               "attitude block rate": c.block_rates["attitude"]["rate"],
+               "position block k1": c.block_rates["position"]["k1"], "attitude block k3": c.block_rates["attitude"]["k3"]}
+    for name, value in scalars.items():
+        if value is None or not math.isfinite(value):
+            return f"{name} = {value} is not finite"
+        if value <= 0:
+            return f"{name} = {value:.6g} is not positive"
+    for name, m in (("M1", c.M1), ("M2", c.M2)):
+        if not np.all(np.isfinite(m)):
+            return f"{name} has entries that are not finite"
+        eig = np.linalg.eigvalsh(m)
+        if not np.all(eig > 0):
+            return f"{name} is not positive definite in floating point (eigenvalues {', '.join(f'{e:.6g}' for e in eig)})"
+    return None
+
+
+def _optimal_certificate(g: Gains) -> Certificate:
     # per-block optima (the sharper bound) ...
     c1 = g.kp + g.k2 * (g.kv - g.k2)  # cancels the position cross term
     c3 = g.k_theta + g.k4 * (g.k_omega - g.k4)
@@ -167,7 +207,11 @@ def format_certificate(c: Certificate) -> str:
     lines = [f"gains: k2 = {g.k2:g}, k4 = {g.k4:g}, kp = {g.kp:g}, kv = {g.kv:g}, "
              f"k_theta = {g.k_theta:g}, k_omega = {g.k_omega:g}"]
     if not c.certified:
-        lines.append("NOT CERTIFIED: no k1, k3 > 0 make -dV1/dt positive definite (NOTES.md item 5):")
+        if c.computable:
+            lines.append("NOT CERTIFIED: no k1, k3 > 0 make -dV1/dt positive definite (NOTES.md item 5):")
+        else:
+            lines.append("NOT CERTIFIED: 0 < k2 < kv, kp > 0, 0 < k4 < k_omega, k_theta > 0 hold, but no certificate "
+                         "can be computed:")
         lines += [f"  failed: {f}" for f in c.failures]
         return "\n".join(lines)
     assert c.M1 is not None and c.M2 is not None and c.rate is not None

@@ -1,13 +1,18 @@
 """The ``wallslide`` command line.
 
 Every bad input ends with one line ``wallslide: error: ...`` naming the key and the value, exit
-status 2, no traceback, and no output directory created or changed.
+status 2, no traceback, and no output directory created or changed. SIGTERM is handled as Ctrl-C
+(clean up, one line, exit status 143; 130 for Ctrl-C). A closed or full standard output is not an
+error of the work: it is reported in one line and the exit status is the command's.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import os
+import re
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -16,6 +21,9 @@ from typing import Any, NoReturn
 from .config import BUILTIN, ConfigError
 
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130  # 128 + SIGINT
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+SEED_LIMIT = 2**63  #: seeds are in [0, 2**63): a TOML integer, and what config.toml records
 
 
 class _Parser(argparse.ArgumentParser):
@@ -25,22 +33,43 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"wallslide: error: {message}\n")
 
 
-def _integer(name: str, minimum: int) -> Callable[[str], int]:
-    """An argparse type: a decimal integer >= ``minimum``, refused in one line naming ``name``."""
+_DIGITS = re.compile(r"[0-9]+")
+
+
+def _integer(name: str, minimum: int, limit: int | None = None) -> Callable[[str], int]:
+    """An argparse type: plain ASCII decimal digits (no sign, spaces, underscores or other
+    scripts' digits) of a value in [``minimum``, ``limit``), refused in one line naming ``name``."""
     kind = "a positive integer" if minimum == 1 else "a non-negative integer"
 
     def parse(text: str) -> int:
+        if not _DIGITS.fullmatch(text):
+            hint = ""
+            try:
+                int(text, 10)  # what Python would take: ' 7 ', '+5', '1_000', other scripts' digits
+                hint = ", written with the digits 0-9 only (no sign, space or underscore)"
+            except ValueError:
+                pass
+            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be {kind}{hint}")
+        too_large = argparse.ArgumentTypeError(f"{name} = {_short(text)}: must be below 2**63")
+        if limit is not None and len(text.lstrip("0")) > len(str(limit)):
+            raise too_large
         try:
             value = int(text, 10)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be {kind}") from None
+        except ValueError:  # more digits than int() converts
+            raise argparse.ArgumentTypeError(f"{name} = {_short(text)}: is too large") from None
         if value < minimum:
             raise argparse.ArgumentTypeError(f"{name} = {text!r}: must be {kind}")
+        if limit is not None and value >= limit:
+            raise too_large
         return value
     return parse
 
 
-_seed = _integer("--seed", 0)
+def _short(text: str) -> str:
+    return repr(text) if len(text) <= 40 else f"'{text[:20]}...' ({len(text)} digits)"
+
+
+_seed = _integer("--seed", 0, SEED_LIMIT)
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -74,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="run Section 5 with both gain presets and check every claim of the paper")
     p.add_argument("--out", type=Path, help="output directory (default: a new out/reproduce[-k])")
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
-    p.add_argument("--seeds", type=_integer("--seeds", 1), default=20,
+    p.add_argument("--seeds", type=_integer("--seeds", 1, SEED_LIMIT), default=20,
                    help="initial states per configuration for the spread of each claim (default 20)")
 
     p = sub.add_parser("montecarlo", help="many runs with random initial states and drawn parameters")
@@ -108,16 +137,15 @@ def _warn(message: str) -> None:
     sys.stderr.write(f"wallslide: warning: {message}\n")
 
 
-def _resolve_out(args: argparse.Namespace, default_name: str) -> Path:
-    from .outputs import check_output_dir, default_dir_name, fresh_default_dir
+def _reserve_out(args: argparse.Namespace, name: str, suffix: str = "") -> Any:
+    """Check ``--out`` (or choose the default out/NAME[-k]) and hold it for this process (a context
+    manager giving the :class:`~wallslide.outputs.Reservation`) before any work."""
+    from .outputs import default_dir_name, reserve_default, reserve_output
 
     if args.out is None:
-        out = fresh_default_dir(Path("out") / default_dir_name(default_name))
-        check_output_dir(out, False)
-        return out
+        return reserve_default(Path("out") / default_dir_name(name, suffix))
     inputs = (Path(args.scenario),) if getattr(args, "scenario", None) else ()
-    check_output_dir(args.out, args.force, inputs)
-    return args.out
+    return reserve_output(args.out, args.force, inputs)
 
 
 def _load(args: argparse.Namespace) -> Any:
@@ -132,13 +160,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .outputs import write_run
 
     scenario = _load(args)
-    out = _resolve_out(args, scenario.name)
-    failures = scenario.gain_warnings
-    if failures:
-        _warn("these gains fail the stability certificate of NOTES.md item 5 (the run goes ahead): "
-              + "; ".join(failures))
-    result = simulate(scenario)
-    summary = write_run(out, result, figures=not args.no_figures)
+    with _reserve_out(args, scenario.name) as res:
+        failures = scenario.gain_warnings
+        if failures:
+            _warn("these gains fail the stability certificate of NOTES.md item 5 (the run goes ahead): "
+                  + "; ".join(failures))
+        result = simulate(scenario)
+        summary = write_run(res.path, result, figures=not args.no_figures, reservation=res)
+    out = res.path
     m = summary["metrics"]
     rows = [
         ("scenario", f"{scenario.name} ({scenario.controller.type.value} controller, gains '{scenario.controller.preset}',"
@@ -160,30 +189,32 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_certify(args: argparse.Namespace) -> int:
-    import json
-
     from .certify import certify, format_certificate
     from .config import load_gains
+    from .outputs import dumps_json
 
     gains = load_gains(args.gains)
     cert = certify(gains)
     if args.json:
-        print(json.dumps(cert.as_dict(), indent=2))
+        sys.stdout.write(dumps_json(cert.as_dict()))
     else:
         print(format_certificate(cert))
     return 0 if cert.certified else 1
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    from ._resources import check_memory
     from .outputs import atomic_dir
     from .report import _fmt, write_reproduction
-    from .reproduce import reproduce
+    from .reproduce import estimate_memory, reproduce
 
-    out = _resolve_out(args, "reproduce")
-    rep = reproduce(n_seeds=args.seeds)
-    command = "wallslide reproduce" + (f" --seeds {args.seeds}" if args.seeds != 20 else "")
-    with atomic_dir(out) as tmp:
-        write_reproduction(rep, tmp, command)
+    check_memory(f"--seeds = {args.seeds}", estimate_memory(args.seeds))
+    with _reserve_out(args, "reproduce") as res:
+        rep = reproduce(n_seeds=args.seeds)
+        command = "wallslide reproduce" + (f" --seeds {args.seeds}" if args.seeds != 20 else "")
+        with atomic_dir(res.path, reservation=res) as tmp:
+            write_reproduction(rep, tmp, command)
+    out = res.path
     width = max(len(c["id"]) for c in rep.claims)
     print(f"{'claim':<{width}}  {'gains':<9}  {'(15)':<7}  result  measured (seed 1)   seeds passing")
     for c in rep.claims:
@@ -198,7 +229,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     from . import config
     from ._jit import set_threads
-    from .montecarlo import build_run, parse_vary, run_montecarlo
+    from ._resources import check_memory
+    from .montecarlo import build_run, estimate_memory, parse_vary, run_montecarlo
     from .outputs import write_montecarlo, write_run
 
     scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode)
@@ -214,15 +246,16 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         if args.replay >= args.runs:
             raise ConfigError(f"--replay = {args.replay}: the study has runs 0 to {args.runs - 1}")
         run, drawn = build_run(base_doc, varies, seed, args.replay)
-        out = _resolve_out(args, f"{scenario.name}-run-{args.replay}")
         from .engine import simulate
 
-        summary = write_run(out, simulate(run))
+        with _reserve_out(args, scenario.name, f"-run-{args.replay}") as res:
+            summary = write_run(res.path, simulate(run), reservation=res)
+        out = res.path
         print(f"run {args.replay} of the study (seed {run.initial.seed}"
               + "".join(f", {k} = {x!r}" for k, x in zip(keys, drawn)) + f"): {summary['message']}")
         print(f"written to {out}")
         return 0
-    out = _resolve_out(args, f"{scenario.name}-montecarlo")
+    check_memory(f"--runs = {args.runs}", estimate_memory(scenario, args.runs))
     tty = sys.stderr.isatty()
 
     def progress(done: int, total: int) -> None:
@@ -233,13 +266,15 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
                 sys.stderr.write("\n")
             sys.stderr.flush()
 
-    start = time.perf_counter()
-    mc = run_montecarlo(scenario, args.runs, seed, varies, progress)
-    elapsed = time.perf_counter() - start
-    command = "wallslide montecarlo " + " ".join(
-        [args.scenario, f"--runs {args.runs}", f"--seed {seed}"] + [f"--vary '{v.text}'" for v in varies]
-        + [f"--{k} {getattr(args, k)}" for k in ("controller", "gains", "mode") if getattr(args, k)])
-    summary = write_montecarlo(out, mc, command)
+    with _reserve_out(args, scenario.name, "-montecarlo") as res:
+        start = time.perf_counter()
+        mc = run_montecarlo(scenario, args.runs, seed, varies, progress)
+        elapsed = time.perf_counter() - start
+        command = "wallslide montecarlo " + " ".join(
+            [args.scenario, f"--runs {args.runs}", f"--seed {seed}"] + [f"--vary '{v.text}'" for v in varies]
+            + [f"--{k} {getattr(args, k)}" for k in ("controller", "gains", "mode") if getattr(args, k)])
+        summary = write_montecarlo(res.path, mc, command, reservation=res)
+    out = res.path
     counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items())
     y = summary["metrics"]["max_abs_y_error"]
     print(f"{args.runs} runs of {scenario.name} in {elapsed:.2f} s: {counts}")
@@ -275,7 +310,89 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 }
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C's KeyboardInterrupt so that every clean-up runs."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise Terminated()
+
+
+class _GuardedStdout:
+    """Standard output that records its first write error (EPIPE, ENOSPC, EBADF, ...) instead of
+    raising it in the middle of a command whose work is done: see :func:`main`."""
+
+    def __init__(self, stream: Any) -> None:
+        self.stream = stream
+        self.error: OSError | None = None
+
+    def write(self, text: str) -> int:
+        if self.error is None:
+            try:
+                self.stream.write(text)
+            except OSError as err:
+                self.error = err
+        return len(text)
+
+    def flush(self) -> None:
+        if self.error is None:
+            try:
+                self.stream.flush()
+            except OSError as err:
+                self.error = err
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.stream, name)
+
+
+def _ensure_standard_fds() -> None:
+    """A closed stdin, stdout or stderr is opened on /dev/null, so that no file of ours gets its
+    number (and what is printed goes nowhere instead of into it)."""
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            null = os.open(os.devnull, os.O_RDWR)
+            if null != fd:
+                os.dup2(null, fd)
+                os.close(null)
+    if sys.stdout is None:
+        sys.stdout = open(os.devnull, "w", encoding="utf-8")
+    if sys.stderr is None:
+        sys.stderr = open(os.devnull, "w", encoding="utf-8")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    _ensure_standard_fds()
+    in_main_thread = _is_main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main_thread else None
+    guard = _GuardedStdout(sys.stdout)
+    sys.stdout = guard  # type: ignore[assignment]
+    try:
+        status = _main(argv)
+        guard.flush()
+    finally:
+        sys.stdout = guard.stream
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
+    if guard.error is not None:
+        if guard.stream is sys.__stdout__:  # nothing more may reach it, not even at exit
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, guard.stream.fileno())
+            os.close(null)
+        if guard.error.errno != errno.EPIPE:  # e.g. `wallslide show sine | head`: stop quietly
+            sys.stderr.write(f"wallslide: warning: could not write to standard output ({guard.error.strerror})"
+                             + ("; the outputs are written" if status == 0 else "") + "\n")
+    return status
+
+
+def _is_main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -284,13 +401,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return COMMANDS[args.command](args)
     except ConfigError as err:
         _fail(str(err))
+    except Terminated:
+        sys.stderr.write("wallslide: terminated (SIGTERM)\n")
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         sys.stderr.write("wallslide: interrupted\n")
-        return 130
-    except BrokenPipeError:  # e.g. `wallslide show sine | head`: stop quietly
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 0
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -30,6 +30,8 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import os
+import stat
 import tomllib
 from dataclasses import replace
 from importlib import resources
@@ -139,13 +141,15 @@ def _check_type(dotted: str, value: Any, kind: str) -> Any:
     return value
 
 
-def _show(value: Any) -> str:
+def _show(value: Any, depth: int = 0) -> str:
     if isinstance(value, str):
         return json.dumps(value)
     if isinstance(value, float):
         return repr(value)
     if isinstance(value, list):
-        return "[" + ", ".join(_show(v) for v in value) + "]"
+        if depth >= 3 or len(value) > 20:  # a value in a message, not a dump: deep or long lists cut short
+            return "[...]"
+        return "[" + ", ".join(_show(v, depth + 1) for v in value) + "]"
     if isinstance(value, dict):
         return "{...}"
     return repr(value)
@@ -267,13 +271,23 @@ def loads(text: str, *, source: str = "", **overrides: Any) -> Scenario:
     ``overrides`` (``controller``, ``gains``, ``mode``, ``seed``: the command line's) are applied to
     the document before the physics is checked, so a combination is judged as a whole.
     """
+    doc = _parse_toml(text, source)
     try:
-        doc = tomllib.loads(text)
+        validate_document(doc)
+        return scenario_from_dict(apply_overrides(doc, **overrides), source=source)
+    except RecursionError:
+        raise ConfigError(f"{source or 'the scenario'}: nested too deeply to check") from None
+
+
+def _parse_toml(text: str, source: str) -> dict[str, Any]:
+    """``tomllib.loads`` with one-line errors, also for nesting too deep for the parser."""
+    where = f"{source}: " if source else ""
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        where = f"{source}: " if source else ""
         raise ConfigError(f"{where}malformed TOML: {err}") from None
-    validate_document(doc)
-    return scenario_from_dict(apply_overrides(doc, **overrides), source=source)
+    except RecursionError:
+        raise ConfigError(f"{where}malformed TOML: arrays or inline tables nested too deeply") from None
 
 
 def apply_overrides(doc: dict[str, Any], *, controller: str | None = None, gains: str | None = None,
@@ -311,8 +325,12 @@ def load(name_or_path: str | Path, **overrides: Any) -> Scenario:
     return loads(text, source=source, **overrides)
 
 
+MAX_FILE_BYTES = 2**20  #: a scenario or gains file is at most 1 MiB (the built-ins are about 3 KiB)
+
+
 def read_source(name_or_path: str | Path) -> tuple[str, str]:
-    """``(text, source)`` of a built-in scenario name or a file path."""
+    """``(text, source)`` of a built-in scenario name or a file path: a regular file of at most
+    MAX_FILE_BYTES (not a device, FIFO or socket, which could block or never end)."""
     if str(name_or_path) in BUILTIN:
         return builtin_text(str(name_or_path)), str(name_or_path)
     path = Path(name_or_path)
@@ -321,9 +339,41 @@ def read_source(name_or_path: str | Path) -> tuple[str, str]:
     if path.is_dir():
         raise ConfigError(f"'{name_or_path}' is a directory, not a scenario file")
     try:
-        return path.read_text(encoding="utf-8"), str(path)
-    except (OSError, UnicodeDecodeError) as err:
+        mode = path.stat().st_mode
+    except OSError as err:
+        raise ConfigError(f"cannot read '{name_or_path}': {err.strerror}") from None
+    if not stat.S_ISREG(mode):  # a device, a FIFO: not even opened
+        raise ConfigError(f"'{name_or_path}' is not a regular file ({_file_kind(mode)})")
+    try:  # non-blocking: had it become a FIFO meanwhile, opening it must not wait for a writer
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as err:
+        raise ConfigError(f"cannot read '{name_or_path}': {err.strerror}") from None
+    with os.fdopen(fd, "rb") as fh:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise ConfigError(f"'{name_or_path}' is not a regular file ({_file_kind(info.st_mode)})")
+        if info.st_size > MAX_FILE_BYTES:
+            raise ConfigError(f"'{name_or_path}' is {info.st_size} bytes; a scenario or gains file may be at "
+                              f"most {MAX_FILE_BYTES} (1 MiB)")
+        try:
+            data = fh.read(MAX_FILE_BYTES + 1)
+        except OSError as err:
+            raise ConfigError(f"cannot read '{name_or_path}': {err.strerror}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ConfigError(f"'{name_or_path}' is more than {MAX_FILE_BYTES} bytes (it grew while read); a "
+                          "scenario or gains file may be at most 1 MiB")
+    try:
+        return data.decode("utf-8"), str(path)
+    except UnicodeDecodeError as err:
         raise ConfigError(f"cannot read '{name_or_path}': {err}") from None
+
+
+def _file_kind(mode: int) -> str:
+    for test, kind in ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a regular file"
 
 
 def load_gains(name_or_path: str | Path) -> Gains:
@@ -332,13 +382,13 @@ def load_gains(name_or_path: str | Path) -> Gains:
     if str(name_or_path) in PRESETS:
         return PRESETS[str(name_or_path)][0]
     path = Path(name_or_path)
-    if not path.is_file():
+    if not path.exists() or path.is_dir():
         raise ConfigError(f"--gains = '{name_or_path}': neither a preset ({', '.join(PRESETS)}) nor a file")
-    text, source = read_source(path)
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{source}: malformed TOML: {err}") from None
+        text, source = read_source(path)
+    except ConfigError as err:
+        raise ConfigError(f"--gains: {err}") from None
+    doc = _parse_toml(text, source)
     if "scenario" in doc:
         return loads(text, source=source).controller.gains
     others = [k for k in doc if k not in ("gains", "projection")]

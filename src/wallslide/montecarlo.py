@@ -32,7 +32,7 @@ from .config import ConfigError, all_keys, scenario_from_dict, scenario_to_dict
 from .engine import simulate_runs
 from .metrics import RunMetrics, run_metrics
 from .result import Status
-from .scenario import Scenario
+from .scenario import Mode, Scenario
 
 #: sections whose keys cannot vary between runs of one batch
 FIXED_SECTIONS = ("engine",)
@@ -46,6 +46,15 @@ METRIC_NAMES = ("max_abs_y_error", "max_abs_theta_error", "mu1_settle_time", "mu
                 "final_mu1_error", "final_mu2_error")
 ENVELOPE_QUANTILES = (0.05, 0.5, 0.95)
 CHUNK = 64
+#: memory at the peak of a study, for :func:`estimate_memory`: per run and output sample, y - y_d
+#: kept as float32 (4 bytes) plus, while the envelope is computed, a float64 copy, its sorted copy
+#: and two masks (18); per run and sample of a chunk being simulated, its states (48, twice that
+#: in digital mode) and the channels derived for its metrics (about 150); per run, its scenario,
+#: metrics, status and row of runs.csv; and the interpreter, kernels and figures
+BYTES_PER_SAMPLE_KEPT = 24
+BYTES_PER_SAMPLE_CHUNK = 200
+BYTES_PER_RUN = 4096
+BYTES_FIXED = 256 * 2**20
 
 
 @dataclass(frozen=True)
@@ -282,6 +291,14 @@ def run_montecarlo(base: Scenario, n_runs: int, seed: int, varies: Sequence[Vary
     drawn = np.array([d for _, d in runs], dtype=object).reshape(n_runs, len(varies))
     return MonteCarloResult(base, list(varies), seed, [s.initial.seed for s in scenarios], drawn, status,
                             status_time, metrics, t, y_err)
+
+
+def estimate_memory(base: Scenario, n_runs: int) -> int:
+    """Bytes that :func:`run_montecarlo` and writing its files need at the peak, about (from the
+    counts alone: runs x output samples x bytes kept per sample, see BYTES_PER_SAMPLE_KEPT)."""
+    samples = math.floor(base.duration / base.engine.output_interval + 1e-9) + 1
+    chunk = min(n_runs, CHUNK) * samples * (BYTES_PER_SAMPLE_CHUNK + (48 if base.engine.mode is Mode.DIGITAL else 0))
+    return n_runs * (samples * BYTES_PER_SAMPLE_KEPT + BYTES_PER_RUN) + chunk + BYTES_FIXED
 
 
 def quantile_summary(values: Sequence[float | None]) -> dict[str, Any]:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,7 +19,7 @@ from ._jit import backend_name
 from .certify import format_certificate
 from .claims import BOUND_MARGIN, SETTLE_THETA, SETTLE_Y, SLIGHT_SURGE
 from .config import dumps
-from .outputs import jsonable
+from .outputs import dumps_json
 from .control import EstimatorForm
 from .plotting import plot_estimates, plot_states
 from .reproduce import PRESET_NAMES, SCENARIOS, Reproduction, Variant
@@ -252,11 +251,11 @@ def render_html(blocks: list[Block], folder: Path) -> str:
 def write_reproduction(rep: Reproduction, folder: Path, command: str) -> None:
     """Write everything into ``folder`` (which must exist and be empty)."""
     figures = write_figures(rep, folder)
-    (folder / "claims.json").write_text(json.dumps(jsonable(rep.claims), indent=2) + "\n", encoding="utf-8")
+    (folder / "claims.json").write_text(dumps_json(rep.claims), encoding="utf-8")
     extra = {"certificates": {p: c.as_dict() for p, c in rep.certificates.items()},
              "diagnosis": rep.diagnosis.values, "n_seeds": rep.n_seeds, "wallslide_version": __version__,
              "backend": backend_name(), "command": command}
-    (folder / "summary.json").write_text(json.dumps(jsonable(extra), indent=2) + "\n", encoding="utf-8")
+    (folder / "summary.json").write_text(dumps_json(extra), encoding="utf-8")
     configs = folder / "configs"
     configs.mkdir()
     for (name, v), runs in rep.runs.items():

@@ -26,6 +26,10 @@ from .scenario import Scenario
 
 SCENARIOS = ("sine", "piecewise", "texture")
 PRESET_NAMES = ("certified", "paper")
+#: memory kept per run and output sample, for :func:`estimate_memory`: the states (6 float64) and
+#: the channels derived from them for the claims (measured: about 90 bytes in all)
+BYTES_PER_SAMPLE = 128
+BYTES_FIXED = 256 * 2**20  # the interpreter, the kernels, the figures
 
 
 @dataclass(frozen=True)
@@ -167,6 +171,13 @@ class Reproduction:
     claims: list[dict[str, Any]]
     certificates: dict[str, Certificate]
     diagnosis: Diagnosis
+
+
+def estimate_memory(n_seeds: int) -> int:
+    """Bytes that :func:`reproduce` keeps at the end, about: every run of every variant and
+    scenario is kept, seeds x variants x output samples x BYTES_PER_SAMPLE."""
+    samples = sum(load(name).output_times().size for name in SCENARIOS)
+    return n_seeds * len(VARIANTS) * samples * BYTES_PER_SAMPLE + BYTES_FIXED
 
 
 def reproduce(n_seeds: int = 20) -> Reproduction:

@@ -67,6 +67,8 @@ class InitialConditions:
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ParameterError("seed", self.seed, "must be a non-negative integer")
+        if self.seed >= 2**63:  # a TOML integer is 64-bit signed; config.toml must be able to record it
+            raise ParameterError("seed", self.seed, "must be below 2**63")
         for key in ("y_offset", "vy_offset", "theta_offset", "omega_offset"):
             object.__setattr__(self, key, _range(key, getattr(self, key)))
         for key in ("y", "vy", "theta", "omega"):
