@@ -325,6 +325,7 @@ class _GuardedStdout:
     def __init__(self, stream: Any) -> None:
         self.stream = stream
         self.error: OSError | None = None
+        self.command: str | None = None
 
     def write(self, text: str) -> int:
         if self.error is None:
@@ -369,7 +370,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     guard = _GuardedStdout(sys.stdout)
     sys.stdout = guard  # type: ignore[assignment]
     try:
-        status = _main(argv)
+        status = _main(argv, guard)
         guard.flush()
     finally:
         sys.stdout = guard.stream
@@ -381,8 +382,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             os.dup2(null, guard.stream.fileno())
             os.close(null)
         if guard.error.errno != errno.EPIPE:  # e.g. `wallslide show sine | head`: stop quietly
+            written = status == 0 and guard.command in ("run", "reproduce", "montecarlo")
             sys.stderr.write(f"wallslide: warning: could not write to standard output ({guard.error.strerror})"
-                             + ("; the outputs are written" if status == 0 else "") + "\n")
+                             + ("; the outputs are written" if written else "") + "\n")
     return status
 
 
@@ -392,9 +394,10 @@ def _is_main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def _main(argv: Sequence[str] | None) -> int:
+def _main(argv: Sequence[str] | None, guard: _GuardedStdout) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    guard.command = args.command
     if args.command is None:
         _fail(f"a command is needed: one of {', '.join(COMMANDS)} (see wallslide --help)")
     try:
