@@ -475,3 +475,18 @@ def test_a_seed_in_range_round_trips_through_config_toml() -> None:
     s = config.loads(config.builtin_text("sine"), seed=2**63 - 1)
     again = config.loads(config.dumps(s))
     assert again.initial.seed == 2**63 - 1 and again == s
+
+
+def test_a_replaced_directory_stranded_by_a_killed_writer_is_put_back(tmp_path: Path,
+                                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """Killed (SIGKILL, power loss) between moving the old output aside and renaming the new one
+    into place: the next writer puts the old one back instead of deleting it."""
+    gone = dead_pid()
+    old = tmp_path / f".wallslide-{_key('r')}.old-{gone}-abc123"
+    old.mkdir()
+    (old / "keep.txt").write_text("previous results")
+    (tmp_path / f".wallslide-{_key('r')}.tmp-{gone}-abc123").mkdir()  # the new output, never renamed
+    code, _, err = cli(capsys, "run", "sine", "--out", tmp_path / "r", "--no-figures")
+    assert code == 2
+    one_error(err, f"--out = '{tmp_path / 'r'}': directory exists and is not empty")
+    assert entries(tmp_path) == ["r"] and (tmp_path / "r" / "keep.txt").read_text() == "previous results"

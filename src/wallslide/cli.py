@@ -369,23 +369,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main_thread else None
     guard = _GuardedStdout(sys.stdout)
     sys.stdout = guard  # type: ignore[assignment]
+    status: int | None = None
     try:
         status = _main(argv, guard)
+    finally:  # also after SystemExit (--help, --version, errors)
         guard.flush()
-    finally:
         sys.stdout = guard.stream
         if in_main_thread:
             signal.signal(signal.SIGTERM, previous)
-    if guard.error is not None:
-        if guard.stream is sys.__stdout__:  # nothing more may reach it, not even at exit
-            null = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(null, guard.stream.fileno())
-            os.close(null)
-        if guard.error.errno != errno.EPIPE:  # e.g. `wallslide show sine | head`: stop quietly
-            written = status == 0 and guard.command in ("run", "reproduce", "montecarlo")
-            sys.stderr.write(f"wallslide: warning: could not write to standard output ({guard.error.strerror})"
-                             + ("; the outputs are written" if written else "") + "\n")
+        if guard.error is not None:
+            _stdout_failed(guard, status)
     return status
+
+
+def _stdout_failed(guard: _GuardedStdout, status: int | None) -> None:
+    if guard.stream is sys.__stdout__:  # nothing more may reach it, not even at exit
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, guard.stream.fileno())
+        os.close(null)
+    assert guard.error is not None
+    if guard.error.errno != errno.EPIPE:  # e.g. `wallslide show sine | head`: stop quietly
+        written = status == 0 and guard.command in ("run", "reproduce", "montecarlo")
+        sys.stderr.write(f"wallslide: warning: could not write to standard output ({guard.error.strerror})"
+                         + ("; the outputs are written" if written else "") + "\n")
 
 
 def _is_main_thread() -> bool:

@@ -300,10 +300,13 @@ def _discard(path: Path) -> None:
                 pass
 
 
-def _clean_stale(parent: Path, own_key: str) -> None:
+def _clean_stale(parent: Path, own_key: str, target: Path) -> None:
     """Remove temporaries of ours left in ``parent`` by writers that are gone (killed, or a
-    machine that went down): those of our own target (we hold its lock, so nobody else is
-    writing it), and others whose writer's pid is dead and whose lock nobody holds."""
+    machine that went down): those of our own ``target`` (we hold its lock, so nobody else is
+    writing it), and others whose writer's pid is dead and whose lock nobody holds.
+
+    One is not removed but put back: a replaced directory moved aside (``.old-``) when the
+    target itself is missing, i.e. its writer was killed between the two renames."""
     try:
         names = os.listdir(parent)
     except OSError:
@@ -317,6 +320,13 @@ def _clean_stale(parent: Path, own_key: str) -> None:
         lock_name = f".wallslide-{key}.lock"
         debris = [parent / name for name, _ in entries if name != lock_name]
         if key == own_key:
+            olds = sorted(p for p in debris if ".old-" in p.name)
+            if olds and not os.path.lexists(target):
+                try:
+                    os.rename(olds[0], target)
+                    debris.remove(olds[0])
+                except OSError:
+                    pass
             for path in debris:
                 _discard(path)
             continue
@@ -403,8 +413,8 @@ def reserve_output(path: Path, force: bool = False, inputs: tuple[Path, ...] = (
         raise
     done = False
     try:
+        _clean_stale(target.parent, key, target)
         check_output_dir(path, force, inputs)  # again: it may have changed before we held it
-        _clean_stale(target.parent, key)
         yield Reservation(path, target, force, lock)
         done = True
     finally:
