@@ -20,7 +20,7 @@ from wallslide.certify import certify
 from wallslide.cli import build_parser, main
 from wallslide.config import ConfigError
 from wallslide.gains import Gains
-from wallslide.outputs import (OutputBusy, OutputExists, _key, atomic_dir, dumps_json, reserve_output)
+from wallslide.outputs import OutputExists, _key, atomic_dir, dumps_json, reserve_output
 
 from .test_edges import stopping_scenario
 

@@ -147,7 +147,8 @@ def certify(g: Gains) -> Certificate:
             cert = _optimal_certificate(g)
             problem = _numerical_problem(cert)
     except (ArithmeticError, ValueError) as err:  # OverflowError, ZeroDivisionError, math domain error
-        kind = {OverflowError: "overflow", ZeroDivisionError: "division by zero"}.get(type(err), "math error")
+        kind = ("overflow" if isinstance(err, OverflowError) else
+                "division by zero" if isinstance(err, ZeroDivisionError) else "math error")
         problem = f"{kind} ({err})"
     if problem is not None:
         return Certificate(g, False, [f"numerical: {problem}: these gains are out of the range in which the "

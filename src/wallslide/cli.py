@@ -383,10 +383,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _stdout_failed(guard: _GuardedStdout, status: int | None) -> None:
-    if guard.stream is sys.__stdout__:  # nothing more may reach it, not even at exit
-        null = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(null, guard.stream.fileno())
-        os.close(null)
+    real = sys.__stdout__
+    if real is not None and guard.stream is real:  # nothing more may reach it, not even at exit
+        try:
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, real.fileno())
+            os.close(null)
+        except (OSError, ValueError):
+            pass
     assert guard.error is not None
     if guard.error.errno != errno.EPIPE:  # e.g. `wallslide show sine | head`: stop quietly
         written = status == 0 and guard.command in ("run", "reproduce", "montecarlo")
