@@ -57,7 +57,7 @@ def test_derivation_consistent_estimators_cancel_the_friction_terms(x) -> None: 
 
 
 def test_printed_eq15_does_not_cancel() -> None:
-    """The printed (15) (theta instead of theta_err, no 1/J) leaves a residue: NOTES.md item 1."""
+    """The printed (15) (theta instead of theta_err, no 1/J) leaves a residue: docs/paper-errata.md#e1."""
     args = (0.1, -0.2, 0.0, 0.35, 0.3, 0.4, 0.2, 0.1, 0.3, 2.0, 5.0)
     good = v2_dot(*args)
     bad = v2_dot(*args, printed=True)

@@ -30,7 +30,7 @@ def errors(r: ws.SimulationResult) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_known_friction_closed_loop_is_the_linear_error_dynamics() -> None:
-    """NOTES.md item 5: y~'' + kv y~' + kp y~ = 0 and theta~'' + k_omega theta~' + k_theta theta~ = 0."""
+    """docs/paper-errata.md#e5: y~'' + kv y~' + kp y~ = 0 and theta~'' + k_omega theta~' + k_theta theta~ = 0."""
     s = shortened(known_friction(scenario("sine", rtol=1e-10, atol=1e-12)), 8.0)
     r = ws.simulate(s)
     pos, att = errors(r)

@@ -25,7 +25,7 @@ def test_f_is_odd_and_bounded(v: float, p: tuple[float, float, float]) -> None:
 def test_f_zero_at_zero_and_known_values() -> None:
     law = MagicFormula()
     assert law(0.0) == 0.0
-    # f(1 m/s) = 0.915 for the dry-road set (NOTES.md), by hand:
+    # f(1 m/s) = 0.915 for the dry-road set (docs/paper-errata.md#unspecified), by hand:
     x = 10.0
     expected = math.sin(1.9 * math.atan(x - 0.97 * (x - math.atan(x))))
     assert law(1.0) == pytest.approx(expected, rel=1e-15)

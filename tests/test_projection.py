@@ -31,7 +31,7 @@ def test_property1_points_inward_on_the_bound(x: float, sign: float) -> None:
 
 @given(x=laws, s=estimates, s_true=st.floats(-P.B, P.B))
 def test_property2(x: float, s: float, s_true: float) -> None:
-    """(s_true - s) Proj(x, s) >= (s_true - s) x whenever |s_true| <= B (NOTES.md item 4)."""
+    """(s_true - s) Proj(x, s) >= (s_true - s) x whenever |s_true| <= B (docs/paper-errata.md#e4)."""
     lhs = (s_true - s) * proj(x, s)
     rhs = (s_true - s) * x
     assert lhs >= rhs - 1e-12 * max(1.0, abs(rhs))

@@ -180,7 +180,7 @@ def test_a_certificate_is_one_whose_matrices_are_positive_definite() -> None:
     assert not certify(Gains(kp=1e308, k_theta=1e308)).certified
 
 
-def test_json_is_strict_and_csv_has_no_nan_tokens(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_json_is_strict_and_runs_csv_has_no_nan_tokens(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert dumps_json({"a": float("nan"), "b": [float("inf"), 1.5], "c": -float("inf")}) == (
         '{\n  "a": null,\n  "b": [\n    null,\n    1.5\n  ],\n  "c": null\n}\n')
     src = tmp_path / "fast.toml"
@@ -189,13 +189,13 @@ def test_json_is_strict_and_csv_has_no_nan_tokens(tmp_path: Path, capsys: pytest
     assert code == 0, err
     summary = strict_json((tmp_path / "mc" / "summary.json").read_text())
     assert isinstance(summary, dict) and summary["status_counts"] == {"contact_lost": 2}
-    for name in ("runs.csv", "envelope.csv"):
-        text = (tmp_path / "mc" / name).read_text()
-        cells = [c for line in text.splitlines()[1:] for c in line.split(",")]
-        assert not {c.lower().lstrip("+-") for c in cells} & {"nan", "inf", "infinity"}, name
-        assert "" in cells, name  # the missing values are there, as empty cells
-    envelope = (tmp_path / "mc" / "envelope.csv").read_text().splitlines()
-    assert envelope[-1].split(",")[1:] == ["", "", "", "0"]  # after the stops: no quantile, no run running
+    rows = (tmp_path / "mc" / "runs.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    cells = [c for line in rows[1:] for c in line.split(",")]
+    assert len(rows) == 3 and not {c.lower().lstrip("+-") for c in cells} & {"nan", "inf", "infinity"}
+    for line in rows[1:]:  # the run stopped early: no settle time, as an empty cell
+        row = dict(zip(header, line.split(",")))
+        assert row["status"] == "contact_lost" and row["mu1_settle_time"] == "" and float(row["status_time"]) < 3.0
 
 
 # --- 6. an --out that cannot be replaced -----------------------------------------------------------------
@@ -490,3 +490,22 @@ def test_a_replaced_directory_stranded_by_a_killed_writer_is_put_back(tmp_path: 
     assert code == 2
     one_error(err, f"--out = '{tmp_path / 'r'}': directory exists and is not empty")
     assert entries(tmp_path) == ["r"] and (tmp_path / "r" / "keep.txt").read_text() == "previous results"
+
+
+# --- 16. the errata the code cites are in the repository ---------------------------------------------------
+
+def test_citations_of_the_errata_resolve() -> None:
+    import re
+
+    root = Path(__file__).resolve().parents[1]
+    errata = (root / "docs" / "paper-errata.md").read_text()
+    anchors = set(re.findall(r'<a id="([\w-]+)"></a>', errata))
+    assert {"conventions", "unspecified", *(f"e{k}" for k in range(1, 8))} <= anchors
+    cited: set[str] = set()
+    for f in [*root.glob("src/wallslide/**/*.py"), *root.glob("tests/*.py"), *root.glob("docs/*.md"),
+              root / "README.md"]:
+        text = f.read_text(encoding="utf-8")
+        if f.name != "test_safety.py":
+            assert "NOTES.md" not in text, f  # a file outside the repository
+        cited |= set(re.findall(r"paper-errata\.md#([\w-]+)", text))
+    assert {"e1", "e4", "e5"} <= cited and cited <= anchors

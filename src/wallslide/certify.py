@@ -11,7 +11,7 @@ derivative after Proposition 1 are quadratic forms::
 
 k1 and k3 appear only here, not in the control law, so they are free. M1 > 0 iff k1, k3 > 0, and a
 pair (k1, k3) making M2 > 0 exists iff ``0 < k2 < kv``, ``kp > 0``, ``0 < k4 < k_omega``,
-``k_theta > 0`` (NOTES.md item 5; the choice k1 = kp + k2 (kv - k2) cancels c_p). Then
+``k_theta > 0`` (docs/paper-errata.md#e5; the choice k1 = kp + k2 (kv - k2) cancels c_p). Then
 ``dV1/dt <= -rate V1`` with ``rate = lambda_min(M2) / lambda_max(M1)``: V1 decays at least like
 ``exp(-rate t)`` and the error norm like ``exp(-rate t / 2)``. :func:`certify` chooses k1, k3 to
 maximise that rate, and also reports the sharper per-block rate (each block is its own Lyapunov
@@ -209,7 +209,7 @@ def format_certificate(c: Certificate) -> str:
              f"k_theta = {g.k_theta:g}, k_omega = {g.k_omega:g}"]
     if not c.certified:
         if c.computable:
-            lines.append("NOT CERTIFIED: no k1, k3 > 0 make -dV1/dt positive definite (NOTES.md item 5):")
+            lines.append("NOT CERTIFIED: no k1, k3 > 0 make -dV1/dt positive definite (docs/paper-errata.md#e5):")
         else:
             lines.append("NOT CERTIFIED: 0 < k2 < kv, kp > 0, 0 < k4 < k_omega, k_theta > 0 hold, but no certificate "
                          "can be computed:")

@@ -163,7 +163,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     with _reserve_out(args, scenario.name) as res:
         failures = scenario.gain_warnings
         if failures:
-            _warn("these gains fail the stability certificate of NOTES.md item 5 (the run goes ahead): "
+            _warn("these gains fail the stability certificate of docs/paper-errata.md#e5 (the run goes ahead): "
                   + "; ".join(failures))
         result = simulate(scenario)
         summary = write_run(res.path, result, figures=not args.no_figures, reservation=res)

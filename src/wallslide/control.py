@@ -15,7 +15,7 @@ and the estimators, each projected with its own law (12)-(13)::
                                          / (k_e1 (cos(theta) - mu1_hat f sin(theta)))     (14)
     mu2_hat' = Proj(x2, mu2_hat),  x2 = (omega + k4 theta_err) u1 f sin(theta) r / (k_e2 J)  (15)
 
-Eq. (15) is used in the form that the derivation of V2' actually requires (NOTES.md item 1):
+Eq. (15) is used in the form that the derivation of V2' actually requires (docs/paper-errata.md#e1):
 ``theta_err`` where the paper prints theta, and the factor 1/J that the paper drops. The printed
 form, ``x2 = (omega + k4 theta) u1 f sin(theta) r / k_e2``, is available as
 ``EstimatorForm.PRINTED`` for comparison; it is never the default. Eq. (13) prints

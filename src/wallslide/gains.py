@@ -4,7 +4,7 @@ Table 1 of the paper gives k2 = 10, k4 = 3, kp = 5, kv = 2, k_theta = 30, k_omeg
 k_e2 = 0.1 (and the projection's B = 0.49, varsigma = 0.01, epsilon = 0.01, n = 4, see
 :class:`wallslide.projection.Projection`).
 
-The certificate (NOTES.md item 5): with the Lyapunov function V1 of eq. (4), ``-dV1/dt`` is positive
+The certificate (docs/paper-errata.md#e5): with the Lyapunov function V1 of eq. (4), ``-dV1/dt`` is positive
 definite for some k1, k3 > 0 exactly when ``0 < k2 < kv`` (position part) and ``0 < k4 < k_omega``
 (attitude part), with kp, k_theta > 0. Table 1 has k2 = 10 > kv = 2, so the printed gains fail the
 position part; the ``certified`` preset is Table 1 with k2 = 1.0.
@@ -43,7 +43,7 @@ class Gains:
         require_positive("ke2", self.ke2)
 
     def certificate_failures(self) -> list[str]:
-        """The conditions of NOTES.md item 5 that these gains violate (empty when certified)."""
+        """The conditions of docs/paper-errata.md#e5 that these gains violate (empty when certified)."""
         return certificate_failures(self)
 
 

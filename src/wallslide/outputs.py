@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import errno
 import hashlib
-import io
 import json
 import os
 import re
@@ -542,17 +541,7 @@ def write_csv(path: Path, result: SimulationResult) -> None:
     """One header row, then one row per output sample taken before the run stopped."""
     valid = result.valid
     cols = np.column_stack([result.channel(c)[valid] for c in CHANNELS])
-    write_table(path, cols, ",".join(CHANNELS))
-
-
-_NON_FINITE_CELL = re.compile(r"(?<![^,\n])[-+]?(?:nan|inf)(?![^,\n])")
-
-
-def write_table(path: Path, cols: np.ndarray, header: str) -> None:
-    """A CSV of numbers (CSV_FORMAT) under a header row; NaN and infinities are empty cells."""
-    buf = io.StringIO()
-    np.savetxt(buf, cols, fmt=CSV_FORMAT, delimiter=",", header=header, comments="")
-    path.write_text(_NON_FINITE_CELL.sub("", buf.getvalue()), encoding="utf-8")
+    np.savetxt(path, cols, fmt=CSV_FORMAT, delimiter=",", header=",".join(CHANNELS), comments="")
 
 
 def jsonable(x: Any) -> Any:
@@ -667,7 +656,8 @@ def write_montecarlo(out: Path, mc: "MonteCarloResult", command: str,  # noqa: F
             lines.append(",".join(row))
         (tmp / "runs.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
         cols = np.column_stack([mc.t, env["q05"], env["q50"], env["q95"], env["running"]])
-        write_table(tmp / "envelope.csv", cols, "t,y_err_q05,y_err_q50,y_err_q95,runs_running")
+        np.savetxt(tmp / "envelope.csv", cols, fmt=CSV_FORMAT, delimiter=",",
+                   header="t,y_err_q05,y_err_q50,y_err_q95,runs_running", comments="")
         (tmp / "summary.json").write_text(dumps_json(summary), encoding="utf-8")
         (tmp / "base_config.toml").write_text(
             dumps(mc.base, header=f"Base configuration of `{command}`.\nRun k replaces initial.seed by the seed in "

@@ -8,7 +8,7 @@
 ``|s| <= B`` the law passes unchanged; between B and B + varsigma it is bent back smoothly (class C^n),
 so that an estimate that starts inside ``|s| <= B + varsigma`` stays there (property 1). Property 2,
 printed as "s_tilde Proj(x, s) >= s_tilde mu", means ``(s_true - s) Proj(x, s) >= (s_true - s) x``
-whenever ``|s_true| <= B`` (NOTES.md item 4).
+whenever ``|s_true| <= B`` (docs/paper-errata.md#e4).
 
 Numerical note: near ``|s| = B + varsigma`` the correction grows like ``(s^2 - B^2)^(n+1)``, so the
 estimator equations are stiff there (d Proj/ds reaches -1e4 to -1e5 1/s in the paper's scenarios).

@@ -1,7 +1,7 @@
 """Desired trajectories along the wall: height y_d(t), its rates v_d and a_d, and the tilt theta_d(t).
 
 The trajectory lies on the wall (its horizontal component is fixed; the paper prints ``e2`` where
-``e1`` is meant, NOTES.md). The desired angular velocity is 0 and theta_d is piecewise constant.
+``e1`` is meant, docs/paper-errata.md#conventions). The desired angular velocity is 0 and theta_d is piecewise constant.
 
 Every trajectory is stored as a table of segments, one row per time interval
 ``[t_start, t_end)``, on which, with ``tau = t - t_start``,
