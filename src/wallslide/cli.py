@@ -204,11 +204,12 @@ def cmd_certify(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from ._resources import check_memory
-    from .outputs import atomic_dir
-    from .report import _fmt, write_reproduction
     from .reproduce import estimate_memory, reproduce
 
     check_memory(f"--seeds = {args.seeds}", estimate_memory(args.seeds))
+    from .outputs import atomic_dir
+    from .report import _fmt, write_reproduction
+
     with _reserve_out(args, "reproduce") as res:
         rep = reproduce(n_seeds=args.seeds)
         command = "wallslide reproduce" + (f" --seeds {args.seeds}" if args.seeds != 20 else "")
