@@ -20,7 +20,8 @@ from wallslide.certify import certify
 from wallslide.cli import build_parser, main
 from wallslide.config import ConfigError
 from wallslide.gains import Gains
-from wallslide.outputs import OutputExists, _key, atomic_dir, dumps_json, reserve_output
+from wallslide._outdir import _key
+from wallslide.outputs import OutputExists, atomic_dir, dumps_json, reserve_output
 
 from .test_edges import stopping_scenario
 
@@ -256,7 +257,7 @@ def test_a_final_rename_that_fails_leaves_nothing_and_is_one_line(tmp_path: Path
                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
     import errno
 
-    from wallslide import outputs
+    from wallslide import _outdir
 
     out = tmp_path / "o"
     out.mkdir()
@@ -267,7 +268,7 @@ def test_a_final_rename_that_fails_leaves_nothing_and_is_one_line(tmp_path: Path
         if ".tmp-" in str(src):
             raise OSError(errno.EBUSY, "Device or resource busy")
         real_rename(src, dst)  # type: ignore[arg-type]
-    monkeypatch.setattr(outputs.os, "rename", rename)
+    monkeypatch.setattr(_outdir.os, "rename", rename)
     code, stdout, err = cli(capsys, "run", "sine", "--out", out, "--force", "--no-figures")
     assert code == 2 and stdout == ""
     one_error(err, f"--out = '{out}'", "cannot put the outputs in place (Device or resource busy)")
