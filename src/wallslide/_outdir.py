@@ -159,6 +159,14 @@ def check_output_dir(path: Path, force: bool, inputs: tuple[Path, ...] = ()) -> 
     ``force``), a directory that cannot be replaced (a mount point, immutable, or with files that
     cannot be deleted), and, even with ``force``, a symbolic link, the current directory, one of
     its parents, or a directory holding one of the ``inputs``."""
+    try:
+        _check_output_dir(path, force, inputs)
+    except (OSError, RuntimeError) as err:  # e.g. a parent that cannot be searched, a symlink loop
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        raise OutputError(f"--out = '{_show(path)}': cannot check it ({reason})") from None
+
+
+def _check_output_dir(path: Path, force: bool, inputs: tuple[Path, ...]) -> None:
     shown = _show(path)
     _check_lengths(path)
     if path.is_symlink():
@@ -167,7 +175,8 @@ def check_output_dir(path: Path, force: bool, inputs: tuple[Path, ...] = ()) -> 
             raise OutputError(f"--out = '{shown}': is a symbolic link to '{_show(dest)}'; --force does not replace "
                               "a directory through a link (give the directory itself)")
         if not path.exists():
-            raise OutputError(f"--out = '{shown}': is a symbolic link to '{_show(dest)}', which does not exist")
+            raise OutputError(f"--out = '{shown}': is a symbolic link to '{_show(dest)}', which does not resolve "
+                              "to an existing directory")
     if path.exists() and not path.is_dir():
         raise OutputError(f"--out = '{shown}': exists and is not a directory")
     ancestor = path.resolve().parent
