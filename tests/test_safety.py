@@ -83,7 +83,7 @@ def test_concurrent_writers_in_two_processes_and_sigterm_cleans_up(tmp_path: Pat
                                                                    capsys: pytest.CaptureFixture[str]) -> None:
     lock = tmp_path / f".wallslide-{_key('same')}.lock"
     env = dict(os.environ, PYTHONWARNINGS="ignore")
-    first = subprocess.Popen([sys.executable, "-m", "wallslide", "montecarlo", "sine", "--runs", "20000", "--out",
+    first = subprocess.Popen([sys.executable, "-m", "wallslide", "montecarlo", "sine", "--runs", "5000", "--out",
                               "same"], cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for _ in range(1200):  # the lock is taken before the first simulation
