@@ -19,7 +19,7 @@ Eq. (15) is used in the form that the derivation of V2' actually requires (docs/
 ``theta_err`` where the paper prints theta, and the factor 1/J that the paper drops. The printed
 form, ``x2 = (omega + k4 theta) u1 f sin(theta) r / k_e2``, is available as
 ``EstimatorForm.PRINTED`` for comparison; it is never the default. Eq. (13) prints
-``Proj(mu1_hat', mu2_hat)``; ``Proj(mu2_hat', mu2_hat)`` is meant and used (item 2).
+``Proj(mu1_hat', mu2_hat)``; ``Proj(mu2_hat', mu2_hat)`` is meant and used (docs/paper-errata.md#e2).
 
 Everything the controller needs of the vehicle and the wall (m, J, r, g, A, C, E) comes from its own
 :class:`ControllerModel`, never from the plant, so model mismatch is explicit.
