@@ -351,8 +351,8 @@ def test_a_full_stdout_is_not_a_crash(tmp_path: Path) -> None:
         pytest.skip("no /dev/full")
     with open("/dev/full", "w") as full:
         r = subprocess.run([sys.executable, "-m", "wallslide", "run", "sine", "--out", tmp_path / "o", "--no-figures"],
-                           stdout=full, stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONWARNINGS="ignore"),
-                           timeout=600)
+                           stdout=full, stderr=subprocess.PIPE, text=True, timeout=600,
+                           env=dict(os.environ, PYTHONWARNINGS="ignore"))
     assert r.returncode == 0
     assert r.stderr.strip().splitlines() == [
         "wallslide: warning: could not write to standard output (No space left on device); the outputs are written"]

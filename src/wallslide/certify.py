@@ -159,9 +159,9 @@ def certify(g: Gains) -> Certificate:
 def _numerical_problem(c: Certificate) -> str | None:
     """The first number of a computed certificate that is not finite, or not positive where it must be."""
     assert c.M1 is not None and c.M2 is not None
-    scalars = {"k1": c.k1, "k3": c.k3, "rate": c.rate, "position block rate": c.block_rates["position"]["rate"],
-               "attitude block rate": c.block_rates["attitude"]["rate"],
-               "position block k1": c.block_rates["position"]["k1"], "attitude block k3": c.block_rates["attitude"]["k3"]}
+    pos, att = c.block_rates["position"], c.block_rates["attitude"]
+    scalars = {"k1": c.k1, "k3": c.k3, "rate": c.rate, "position block rate": pos["rate"],
+               "attitude block rate": att["rate"], "position block k1": pos["k1"], "attitude block k3": att["k3"]}
     for name, value in scalars.items():
         if value is None or not math.isfinite(value):
             return f"{name} = {value} is not finite"
@@ -172,16 +172,22 @@ def _numerical_problem(c: Certificate) -> str | None:
             return f"{name} has entries that are not finite"
         eig = np.linalg.eigvalsh(m)
         if not np.all(eig > 0):
-            return f"{name} is not positive definite in floating point (eigenvalues {', '.join(f'{e:.6g}' for e in eig)})"
+            values = ", ".join(f"{e:.6g}" for e in eig)
+            return f"{name} is not positive definite in floating point (eigenvalues {values})"
     return None
 
 
 def _optimal_certificate(g: Gains) -> Certificate:
+    """k1, k3 maximising the rate, per block and jointly, and the matrices they give (no checks)."""
     # per-block optima (the sharper bound) ...
     c1 = g.kp + g.k2 * (g.kv - g.k2)  # cancels the position cross term
     c3 = g.k_theta + g.k4 * (g.k_omega - g.k4)
     k1_b, r_p = _maximise_1d(lambda k: block_rate(k, g.k2, g.kp, g.kv), c1)
     k3_b, r_a = _maximise_1d(lambda k: block_rate(k, g.k4, g.k_theta, g.k_omega), c3)
+    blocks = {"position": {"k1": k1_b, "rate": r_p}, "attitude": {"k3": k3_b, "rate": r_a}}
+    if not all(math.isfinite(v) for v in (k1_b, r_p, k3_b, r_a)):  # no joint optimum either: stop here
+        m1, m2 = lyapunov_matrices(g, k1_b, k3_b)
+        return Certificate(g, True, [], k1=k1_b, k3=k3_b, rate=math.nan, M1=m1, M2=m2, block_rates=blocks)
     # ... and the joint optimum of lambda_min(M2) / lambda_max(M1): alternate 1-D maximisations
     k1, k3 = k1_b, k3_b
     for _ in range(30):
@@ -193,7 +199,6 @@ def _optimal_certificate(g: Gains) -> Certificate:
             break
     rate = joint_rate(g, k1, k3)
     m1, m2 = lyapunov_matrices(g, k1, k3)
-    blocks = {"position": {"k1": k1_b, "rate": r_p}, "attitude": {"k3": k3_b, "rate": r_a}}
     return Certificate(g, True, [], k1=k1, k3=k3, rate=rate, M1=m1, M2=m2, block_rates=blocks)
 
 
