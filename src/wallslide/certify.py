@@ -11,7 +11,7 @@ derivative after Proposition 1 are quadratic forms::
 
 k1 and k3 appear only here, not in the control law, so they are free. M1 > 0 iff k1, k3 > 0, and a
 pair (k1, k3) making M2 > 0 exists iff ``0 < k2 < kv``, ``kp > 0``, ``0 < k4 < k_omega``,
-``k_theta > 0`` (NOTES.md item 5; the choice k1 = kp + k2 (kv - k2) cancels c_p). Then
+``k_theta > 0`` (docs/paper-errata.md#e5; the choice k1 = kp + k2 (kv - k2) cancels c_p). Then
 ``dV1/dt <= -rate V1`` with ``rate = lambda_min(M2) / lambda_max(M1)``: V1 decays at least like
 ``exp(-rate t)`` and the error norm like ``exp(-rate t / 2)``. :func:`certify` chooses k1, k3 to
 maximise that rate, and also reports the sharper per-block rate (each block is its own Lyapunov
@@ -104,6 +104,8 @@ class Certificate:
     M1: NDArray[np.float64] | None = None
     M2: NDArray[np.float64] | None = None
     block_rates: dict[str, dict[str, float]] = field(default_factory=dict)
+    #: False when the inequalities hold but the numbers overflow or underflow double precision
+    computable: bool = True
 
     @property
     def error_rate(self) -> float | None:
@@ -132,15 +134,60 @@ class Certificate:
 
 
 def certify(g: Gains) -> Certificate:
-    """Check the certificate conditions and, if they hold, choose k1, k3 > 0 maximising the rate."""
+    """Check the certificate conditions and, if they hold, choose k1, k3 > 0 maximising the rate.
+
+    The certificate is given only if every number of it is finite and M1, M2 are numerically
+    positive definite; gains so large or small that double precision cannot represent the
+    computation (e.g. kp = 1e308) get none, with the reason in ``failures``."""
     failures = certificate_failures(g)
     if failures:
         return Certificate(g, False, failures)
+    try:
+        with np.errstate(all="ignore"):
+            cert = _optimal_certificate(g)
+            problem = _numerical_problem(cert)
+    except (ArithmeticError, ValueError) as err:  # OverflowError, ZeroDivisionError, math domain error
+        kind = ("overflow" if isinstance(err, OverflowError) else
+                "division by zero" if isinstance(err, ZeroDivisionError) else "math error")
+        problem = f"{kind} ({err})"
+    if problem is not None:
+        return Certificate(g, False, [f"numerical: {problem}: these gains are out of the range in which the "
+                                      "certificate can be computed in double precision"], computable=False)
+    return cert
+
+
+def _numerical_problem(c: Certificate) -> str | None:
+    """The first number of a computed certificate that is not finite, or not positive where it must be."""
+    assert c.M1 is not None and c.M2 is not None
+    pos, att = c.block_rates["position"], c.block_rates["attitude"]
+    scalars = {"k1": c.k1, "k3": c.k3, "rate": c.rate, "position block rate": pos["rate"],
+               "attitude block rate": att["rate"], "position block k1": pos["k1"], "attitude block k3": att["k3"]}
+    for name, value in scalars.items():
+        if value is None or not math.isfinite(value):
+            return f"{name} = {value} is not finite"
+        if value <= 0:
+            return f"{name} = {value:.6g} is not positive"
+    for name, m in (("M1", c.M1), ("M2", c.M2)):
+        if not np.all(np.isfinite(m)):
+            return f"{name} has entries that are not finite"
+        eig = np.linalg.eigvalsh(m)
+        if not np.all(eig > 0):
+            values = ", ".join(f"{e:.6g}" for e in eig)
+            return f"{name} is not positive definite in floating point (eigenvalues {values})"
+    return None
+
+
+def _optimal_certificate(g: Gains) -> Certificate:
+    """k1, k3 maximising the rate, per block and jointly, and the matrices they give (no checks)."""
     # per-block optima (the sharper bound) ...
     c1 = g.kp + g.k2 * (g.kv - g.k2)  # cancels the position cross term
     c3 = g.k_theta + g.k4 * (g.k_omega - g.k4)
     k1_b, r_p = _maximise_1d(lambda k: block_rate(k, g.k2, g.kp, g.kv), c1)
     k3_b, r_a = _maximise_1d(lambda k: block_rate(k, g.k4, g.k_theta, g.k_omega), c3)
+    blocks = {"position": {"k1": k1_b, "rate": r_p}, "attitude": {"k3": k3_b, "rate": r_a}}
+    if not all(math.isfinite(v) for v in (k1_b, r_p, k3_b, r_a)):  # no joint optimum either: stop here
+        m1, m2 = lyapunov_matrices(g, k1_b, k3_b)
+        return Certificate(g, True, [], k1=k1_b, k3=k3_b, rate=math.nan, M1=m1, M2=m2, block_rates=blocks)
     # ... and the joint optimum of lambda_min(M2) / lambda_max(M1): alternate 1-D maximisations
     k1, k3 = k1_b, k3_b
     for _ in range(30):
@@ -152,7 +199,6 @@ def certify(g: Gains) -> Certificate:
             break
     rate = joint_rate(g, k1, k3)
     m1, m2 = lyapunov_matrices(g, k1, k3)
-    blocks = {"position": {"k1": k1_b, "rate": r_p}, "attitude": {"k3": k3_b, "rate": r_a}}
     return Certificate(g, True, [], k1=k1, k3=k3, rate=rate, M1=m1, M2=m2, block_rates=blocks)
 
 
@@ -167,7 +213,11 @@ def format_certificate(c: Certificate) -> str:
     lines = [f"gains: k2 = {g.k2:g}, k4 = {g.k4:g}, kp = {g.kp:g}, kv = {g.kv:g}, "
              f"k_theta = {g.k_theta:g}, k_omega = {g.k_omega:g}"]
     if not c.certified:
-        lines.append("NOT CERTIFIED: no k1, k3 > 0 make -dV1/dt positive definite (NOTES.md item 5):")
+        if c.computable:
+            lines.append("NOT CERTIFIED: no k1, k3 > 0 make -dV1/dt positive definite (docs/paper-errata.md#e5):")
+        else:
+            lines.append("NOT CERTIFIED: 0 < k2 < kv, kp > 0, 0 < k4 < k_omega, k_theta > 0 hold, but no certificate "
+                         "can be computed:")
         lines += [f"  failed: {f}" for f in c.failures]
         return "\n".join(lines)
     assert c.M1 is not None and c.M2 is not None and c.rate is not None

@@ -2,18 +2,14 @@
 
 Output directories are written whole or not at all: everything goes to a temporary sibling
 directory that replaces the target only at the end. An existing non-empty directory is never
-written into unless ``force`` is given.
+written into unless ``force`` is given, and one process at a time writes a directory (see
+:mod:`wallslide._outdir`).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import re
-import shutil
-import tempfile
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -21,79 +17,14 @@ import numpy as np
 
 from . import __version__
 from ._jit import backend_name
-from .config import ConfigError, dumps
+from ._outdir import (OutputBusy, OutputError, OutputExists, Reservation, atomic_dir, check_output_dir,  # noqa: F401
+                      default_dir_name, fresh_default_dir, reserve_default, reserve_output)
+from .config import dumps
 from .controllers import controller_spec
 from .metrics import RunMetrics, run_metrics
 from .result import SimulationResult, units_of
 
 CSV_FORMAT = "%.12g"
-
-
-def check_output_dir(path: Path, force: bool, inputs: tuple[Path, ...] = ()) -> None:
-    """Refuse, before any work: a path that is a file or lies under one, a place that cannot be
-    written, an existing non-empty directory (unless ``force``), and, even with ``force``, the
-    current directory, one of its parents, or a directory holding one of the ``inputs``."""
-    if path.exists() and not path.is_dir():
-        raise ConfigError(f"--out = '{path}': exists and is not a directory")
-    ancestor = path.resolve().parent
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise ConfigError(f"--out = '{path}': '{ancestor}' is not a directory")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise ConfigError(f"--out = '{path}': cannot create it ('{ancestor}' is not writable)")
-    if path.is_dir() and any(path.iterdir()):
-        if not force:
-            raise ConfigError(f"--out = '{path}': directory exists and is not empty (use --force to replace it)")
-        target = path.resolve()
-        cwd = Path.cwd().resolve()
-        if target == cwd or target in cwd.parents:
-            raise ConfigError(f"--out = '{path}': is the current directory or one of its parents; "
-                              "--force would delete it")
-        for item in inputs:
-            if item.exists() and target in item.resolve().parents:
-                raise ConfigError(f"--out = '{path}': holds the input '{item}'; --force would delete it")
-
-
-def default_dir_name(name: str) -> str:
-    """A scenario name made safe as one directory name (no separators, no '..', never empty)."""
-    safe = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
-    return safe or "scenario"
-
-
-def fresh_default_dir(base: Path) -> Path:
-    """``base`` if it is free, else ``base-2``, ``base-3``, ... (the default --out never overwrites)."""
-    if not base.exists() or (base.is_dir() and not any(base.iterdir())):
-        return base
-    k = 2
-    while True:
-        cand = base.with_name(f"{base.name}-{k}")
-        if not cand.exists():
-            return cand
-        k += 1
-
-
-@contextmanager
-def atomic_dir(target: Path) -> Iterator[Path]:
-    """Yield a temporary directory that replaces ``target`` if the block succeeds (else vanishes)."""
-    target = target.resolve()
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the result is an ordinary directory
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    old = None
-    if target.exists():
-        old = target.with_name(f".{target.name}.old-{tmp.name[-8:]}")
-        target.rename(old)
-    tmp.rename(target)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def write_csv(path: Path, result: SimulationResult) -> None:
@@ -112,9 +43,17 @@ def jsonable(x: Any) -> Any:
         return {k: jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
     if isinstance(x, np.generic):
         return jsonable(x.item())
     return x
+
+
+def dumps_json(x: Any) -> str:
+    """Strict JSON text (non-finite numbers as null, never NaN or Infinity tokens), indented, with
+    a final newline: what every JSON file and ``--json`` output of wallslide is."""
+    return json.dumps(jsonable(x), indent=2, allow_nan=False) + "\n"
 
 
 def run_summary(result: SimulationResult, metrics: RunMetrics, initial_state: np.ndarray) -> dict[str, Any]:
@@ -142,17 +81,19 @@ def run_summary(result: SimulationResult, metrics: RunMetrics, initial_state: np
 
 
 def write_run(out: Path, result: SimulationResult, *, figures: bool = True,
-              extra: Callable[[Path], None] | None = None) -> dict[str, Any]:
-    """Write a single run's outputs into ``out`` (atomically). Returns the summary dictionary."""
+              extra: Callable[[Path], None] | None = None,
+              reservation: Reservation | None = None) -> dict[str, Any]:
+    """Write a single run's outputs into ``out`` (atomically; into the reserved directory if a
+    ``reservation`` is given, see :func:`atomic_dir`). Returns the summary dictionary."""
     metrics = run_metrics(result)
     z0 = result.states[0]
     summary = run_summary(result, metrics, z0)
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, reservation=reservation) as tmp:
         write_csv(tmp / "trajectory.csv", result)
         header = (f"Full resolved configuration written by wallslide {__version__}.\n"
                   f"`wallslide run {out / 'config.toml'}` reproduces this run exactly.")
         (tmp / "config.toml").write_text(dumps(result.scenario, header=header), encoding="utf-8")
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        (tmp / "summary.json").write_text(dumps_json(summary), encoding="utf-8")
         if figures:
             from .plotting import standard_figures
 
@@ -166,12 +107,13 @@ def write_run(out: Path, result: SimulationResult, *, figures: bool = True,
 def _cell(v: Any) -> str:
     if v is None:
         return ""
-    if isinstance(v, float):
-        return "" if not np.isfinite(v) else repr(v)
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v)) if np.isfinite(v) else ""
     return str(v)
 
 
-def write_montecarlo(out: Path, mc: "MonteCarloResult", command: str) -> dict[str, Any]:  # noqa: F821
+def write_montecarlo(out: Path, mc: "MonteCarloResult", command: str,  # noqa: F821
+                     reservation: Reservation | None = None) -> dict[str, Any]:
     """runs.csv, envelope.csv, summary.json, base_config.toml and figures of a Monte Carlo study.
 
     Nothing in these files depends on the machine or the number of workers, so the same command
@@ -196,7 +138,7 @@ def write_montecarlo(out: Path, mc: "MonteCarloResult", command: str) -> dict[st
         "wallslide_version": __version__,
     })
     env = mc.envelope()
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, reservation=reservation) as tmp:
         header = ["run", "seed", *[v.key for v in mc.varies], "status", "status_time", *names]
         lines = [",".join(header)]
         for k in range(mc.n_runs):
@@ -208,7 +150,7 @@ def write_montecarlo(out: Path, mc: "MonteCarloResult", command: str) -> dict[st
         cols = np.column_stack([mc.t, env["q05"], env["q50"], env["q95"], env["running"]])
         np.savetxt(tmp / "envelope.csv", cols, fmt=CSV_FORMAT, delimiter=",",
                    header="t,y_err_q05,y_err_q50,y_err_q95,runs_running", comments="")
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        (tmp / "summary.json").write_text(dumps_json(summary), encoding="utf-8")
         (tmp / "base_config.toml").write_text(
             dumps(mc.base, header=f"Base configuration of `{command}`.\nRun k replaces initial.seed by the seed in "
                                   "runs.csv and the --vary keys by the drawn values."), encoding="utf-8")

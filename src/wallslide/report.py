@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,8 +19,8 @@ from ._jit import backend_name
 from .certify import format_certificate
 from .claims import BOUND_MARGIN, SETTLE_THETA, SETTLE_Y, SLIGHT_SURGE
 from .config import dumps
-from .outputs import jsonable
 from .controllers import EstimatorForm
+from .outputs import dumps_json
 from .plotting import plot_estimates, plot_states
 from .reproduce import PRESET_NAMES, SCENARIOS, Reproduction, Variant
 
@@ -126,9 +125,9 @@ def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> li
         Block("h2", "Summary"),
         Block("table", ["gains", "eq. (15)", "claims passed (seed 1)", "failed"], _summary_rows(rep.claims)),
         Block("h2", "Why the paper's gains fail"),
-        Block("p", f"The stability certificate of Proposition 1 needs 0 < k2 < kv (NOTES.md item 5). Table 1 has "
-                   f"k2 = 10 and kv = 2: `wallslide certify --gains paper` reports '{paper.failures[0]}'. The "
-                   f"(2,2) entry of M2, kv - k2 = {dp['kv_minus_k2']:g}, is negative, so -dV1/dt is indefinite for "
+        Block("p", f"The stability certificate of Proposition 1 needs 0 < k2 < kv (docs/paper-errata.md#e5). "
+                   f"Table 1 has k2 = 10 and kv = 2: `wallslide certify --gains paper` reports "
+                   f"'{paper.failures[0]}'. The (2,2) entry of M2, kv - k2 = {dp['kv_minus_k2']:g}, is negative, so -dV1/dt is indefinite for "
                    f"every k1: the proof gives no guarantee, and V2 of eq. (7) is not a Lyapunov function."),
         Block("p", f"The runs show what that costs. In `sine` with the paper's gains, mu1_hat (the position-channel "
                    f"estimate, eq. (14), driven by v_err + k2 p_err) does not settle: after the first 3 s it "
@@ -152,9 +151,9 @@ def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> li
                    "stays acceptable: the bounded, wrong estimate acts as a bounded disturbance."),
         Block("img", "sine_mu1_presets.png", figures["sine_mu1_presets.png"]),
         Block("h2", "The printed eq. (15)"),
-        Block("p", f"As printed, (15) uses theta instead of theta - theta_d and drops 1/J (NOTES.md item 1). Sliding "
-                   f"at theta_d = {pc['theta_d']:g} rad with theta = theta_d, its law is k4 theta u1 f sin(theta) r / "
-                   f"k_e2, not zero, so mu2_hat is pushed away from mu0: in `sine` it ends at "
+        Block("p", f"As printed, (15) uses theta instead of theta - theta_d and drops 1/J (docs/paper-errata.md#e1). "
+                   f"Sliding at theta_d = {pc['theta_d']:g} rad with theta = theta_d, its law is "
+                   f"k4 theta u1 f sin(theta) r / k_e2, not zero, so mu2_hat is pushed away from mu0: in `sine` it ends at "
                    f"{pc['final_mu2_hat']:.3f} (certified gains) and {pp['final_mu2_hat']:.3f} (paper gains) "
                    f"against mu0 = {pc['mu0']:g}, held only by the projection."),
         Block("img", "sine_mu2_forms.png", figures["sine_mu2_forms.png"]),
@@ -252,11 +251,11 @@ def render_html(blocks: list[Block], folder: Path) -> str:
 def write_reproduction(rep: Reproduction, folder: Path, command: str) -> None:
     """Write everything into ``folder`` (which must exist and be empty)."""
     figures = write_figures(rep, folder)
-    (folder / "claims.json").write_text(json.dumps(jsonable(rep.claims), indent=2) + "\n", encoding="utf-8")
+    (folder / "claims.json").write_text(dumps_json(rep.claims), encoding="utf-8")
     extra = {"certificates": {p: c.as_dict() for p, c in rep.certificates.items()},
              "diagnosis": rep.diagnosis.values, "n_seeds": rep.n_seeds, "wallslide_version": __version__,
              "backend": backend_name(), "command": command}
-    (folder / "summary.json").write_text(json.dumps(jsonable(extra), indent=2) + "\n", encoding="utf-8")
+    (folder / "summary.json").write_text(dumps_json(extra), encoding="utf-8")
     configs = folder / "configs"
     configs.mkdir()
     for (name, v), runs in rep.runs.items():
