@@ -429,7 +429,10 @@ def _main(argv: Sequence[str] | None, guard: _GuardedStdout) -> int:
         _fail(f"a command is needed: one of {', '.join(COMMANDS)} (see wallslide --help)")
     try:
         with warnings.catch_warnings():  # library warnings as one line each, for this command only
+            from .engine import PythonFallbackWarning
+
             warnings.showwarning = _notice
+            warnings.simplefilter("default", PythonFallbackWarning)  # shown even under PYTHONWARNINGS=ignore
             return COMMANDS[args.command](args)
     except ConfigError as err:
         _fail(str(err))

@@ -228,7 +228,23 @@ class Controller:
 
     def check(self, scenario: Any) -> None:
         """Raise :class:`~wallslide.ParameterError` if ``scenario`` breaks an assumption of this law.
-        The base class checks that a projected controller's initial estimates lie inside the bound."""
+
+        The base class calls the law once at the desired initial state (one line, a
+        :class:`~wallslide.PluginError`, if it fails or returns something that is not a
+        :class:`Command` with one rate per estimate), and checks that a projected controller's
+        initial estimates lie inside the bound."""
+        ref0 = scenario.reference0()
+        x0 = (float(ref0.y_d), float(ref0.v_d), float(ref0.theta_d), 0.0)
+        where = f"controller {controller_spec(type(self))}"
+        try:
+            with np.errstate(all="ignore"):
+                cmd = self.command(0.0, x0, scenario.initial.estimates_for(self), ref0)
+        except PluginError:
+            raise
+        except Exception as err:  # a user's law: whatever it raised, one line
+            raise PluginError(f"{where}: its law failed at the desired initial state: {type(err).__name__}: "
+                              f"{err}") from None
+        check_command(self, cmd, where)
         if type(self).projected:
             assert self.projection is not None
             bound = self.projection.bound
