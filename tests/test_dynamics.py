@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from wallslide import (MagicFormula, Mu0Schedule, Vehicle, WallContactPlant, friction_force, normal_force,
-                       relative_velocity, sliding_dynamics)
+from wallslide import (MagicFormula, Mu0Schedule, SmoothedCoulomb, Vehicle, WallContactPlant, friction_force,
+                       normal_force, relative_velocity, sliding_dynamics)
 from wallslide._validate import ParameterError
 
 
@@ -31,12 +31,24 @@ def test_plant_uses_eq2_with_contact_point_velocity() -> None:
     assert d.normal_force == pytest.approx(10.0 * math.sin(0.3))
 
 
-@given(u1=st.floats(0.0, 50.0), theta=st.floats(0.0, math.pi / 4), mu=st.floats(0.0, 1.0))
-def test_friction_opposes_sliding_and_scales_with_normal_force(u1: float, theta: float, mu: float) -> None:
-    """friction = -mu N e2: against upward slip (mu > 0 for v_rel > 0), magnitude mu N."""
-    N = normal_force(u1, theta)
-    assert N >= 0.0
-    assert friction_force(mu, u1, theta) == pytest.approx(-mu * N)
+LAWS = [MagicFormula(), MagicFormula(A=3.0, C=1.2, E=-0.5), SmoothedCoulomb(), SmoothedCoulomb(v_s=0.2)]
+
+
+@given(v_y=st.floats(-3.0, 3.0), omega=st.floats(-5.0, 5.0), u1=st.floats(0.1, 50.0),
+       theta=st.floats(0.01, math.pi / 4), mu0=st.floats(0.01, 0.5), k=st.integers(0, len(LAWS) - 1))
+def test_friction_opposes_sliding_for_every_law(v_y: float, omega: float, u1: float, theta: float, mu0: float,
+                                                k: int) -> None:
+    """For every law, through the plant: sign(mu) = sign(v_rel), |mu| <= mu0, and the friction force on the
+    contact point opposes its slip, so friction never does positive work."""
+    plant = WallContactPlant(law=LAWS[k], mu0=Mu0Schedule((mu0,)))
+    d = plant.derivative(0.0, [1.0, v_y, theta, omega], u1, 0.0)
+    v_rel = v_y - plant.vehicle.r * omega
+    assert d.v_rel == v_rel
+    assert np.sign(d.mu) == np.sign(v_rel)
+    assert abs(d.mu) <= mu0 * (1 + 1e-12)
+    force = friction_force(d.mu, u1, theta)
+    assert force * v_rel <= 0.0
+    assert abs(force) == pytest.approx(abs(d.mu) * d.normal_force, rel=1e-12)
 
 
 def test_hover_is_an_equilibrium_without_slip() -> None:

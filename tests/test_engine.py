@@ -2,6 +2,8 @@
 
 from dataclasses import replace
 
+import math
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
@@ -150,12 +152,23 @@ def test_tilt_out_of_range_is_reported_and_the_run_goes_on() -> None:
 
 
 def test_vanishing_divisor_is_reported() -> None:
-    s = shortened(scenario("sine"), 1.0)
+    """The known-friction controller believing mu0 = 1.2: as the climb makes f grow, the divisor of eq. (5),
+    cos(theta) - 1.2 f sin(theta), falls from 0.76 to 0 in 2.5 ms and u1 grows as its inverse. The run
+    stops with divisor_nonpositive (not 'diverged', not a solver failure) where the divisor reaches 0."""
+    s = shortened(scenario("sine"), 0.01)
     s = replace(s, controller=ws.KnownFrictionController(model=ws.ControllerModel(mu0=ws.Mu0Schedule((1.2,)))),
-                initial=replace(s.initial, estimates=()))  # the known-friction controller has no estimates
-    r = ws.simulate(s, [3.0, 0.5, 0.78, 0.0])  # cos - 1.2 f sin < 0 near the peak of f
-    assert r.status.events["divisor_nonpositive"] is not None
-    assert r.status.end_time < 1.0
+                initial=replace(s.initial, estimates=()),  # the known-friction controller has no estimates
+                engine=replace(s.engine, output_interval=1e-4))
+    r = ws.simulate(s, [3.0, 0.0, 0.7, 0.0])
+    st = r.status
+    assert st.status is ws.Status.DIVISOR_NONPOSITIVE and st.end_time == st.time
+    assert [k for k, v in st.events.items() if v is not None] == ["divisor_nonpositive"]
+    d, t = r.divisor[r.valid], r.t[r.valid]
+    assert d[0] == pytest.approx(math.cos(0.7), rel=1e-12)  # f(0) = 0 at rest
+    assert np.all(np.diff(d) < 0) and np.all(d > 0) and d[-1] < 0.05
+    assert 0.002 < st.time < 0.003 and 0.0 <= st.time - t[-1] <= 1e-4
+    t_cross = t[-1] - d[-1] * (t[-1] - t[-2]) / (d[-1] - d[-2])  # linear extrapolation of the last samples
+    assert abs(t_cross - st.time) < 2e-5
 
 
 def test_without_numba_the_same_code_runs_as_plain_python() -> None:

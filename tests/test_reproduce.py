@@ -71,11 +71,30 @@ def test_settle_measurements_on_a_known_signal() -> None:
     assert ws.metrics.settle_time(t, np.zeros_like(t), 0.05) == 0.0
 
 
-def test_bound_episodes_and_hover_window() -> None:
+def _hand_built(s: ws.Scenario, mu1: np.ndarray, mu2: np.ndarray) -> ws.SimulationResult:
+    """A result with states given by hand (the plant's held at the reference), for the measurements."""
+    t = s.output_times()
+    ref = s.trajectory.reference(t)
+    states = np.column_stack([ref.y_d, ref.v_d, ref.theta_d, np.zeros_like(t), mu1, mu2])
+    return ws.SimulationResult(t, states, (s,), s.layout, np.full((1, len(ws.result.EVENT_STATUS)), np.nan),
+                               np.zeros(1, ws.layout.STATS_DTYPE))
+
+
+def test_bound_episodes_on_a_hand_built_signal() -> None:
+    """Three separate visits near B + varsigma = 0.5 (two by mu1_hat, one by mu2_hat overlapping neither),
+    one more that stays 0.006 short of it (outside BOUND_MARGIN = 0.005): three episodes."""
+    s = ws.load_scenario("piecewise")
+    t = s.output_times()
+    mu1 = np.where((t >= 2) & (t < 3), 0.499, 0.2) + np.where((t >= 20) & (t < 21), -0.7, 0.0)  # -0.5 too
+    mu2 = np.where((t >= 30) & (t < 30.5), 0.4955, 0.3) + np.where((t >= 35) & (t < 36), 0.194, 0.0)  # 0.494
+    r = _hand_built(s, mu1, mu2)
+    assert claims.bound_episodes(r) == 3
+    assert claims.reaches_bound_twice(r) == claims.Measurement(3.0, False)
+    # touching at the very first sample counts as an episode
+    r0 = _hand_built(s, np.where(t < 1, 0.5, 0.0), np.zeros_like(t))
+    assert claims.bound_episodes(r0) == 1
+
+
+def test_hover_window() -> None:
     r = ws.simulate(with_overrides(ws.load_scenario("piecewise"), gains="certified"))
     assert claims.hover_window(r) == (10.0, 15.0)
-    n = claims.bound_episodes(r)
-    bound = r.scenario.controller.projection.bound
-    at = np.max(np.abs(r.states[:, 4:]), axis=1) >= bound - claims.BOUND_MARGIN
-    assert n == np.count_nonzero(np.diff(at.astype(int)) == 1) + int(at[0])
-    assert n >= 1

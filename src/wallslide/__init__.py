@@ -26,7 +26,7 @@ True
 
 from __future__ import annotations
 
-__version__ = "0.2.0"
+from ._version import __version__
 
 from ._jit import jitable
 from ._validate import ParameterError

@@ -87,7 +87,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="wallslide", description="Wall-contact sliding control of a 2D caged quadrotor "
                      "(Bai et al.): simulate the paper's scenarios, check its claims, explore.")
-    from . import __version__
+    from ._version import __version__
 
     parser.add_argument("--version", action="version", version=f"wallslide {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)

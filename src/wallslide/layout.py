@@ -94,6 +94,9 @@ LOCATED = (EV_TILT, EV_CONTACT, EV_DIVISOR)
 
 #: magnitude beyond which a state or the thrust counts as diverged
 DIVERGENCE_LIMIT = 1e8
+#: a step-size collapse with the controller's divisor below this is the law's singularity at divisor = 0
+#: (u1 grows as 1/divisor: 1000 times its nominal value here), reported as divisor_nonpositive
+DIVISOR_SINGULAR = 1e-3
 
 # --- solver statistics: one record per run -----------------------------------------------------------
 STATS_DTYPE = np.dtype([("accepted_steps", np.int64), ("rejected_steps", np.int64),

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from ._jit import backend_name
 from ._outdir import (OutputBusy, OutputError, OutputExists, Reservation, atomic_dir, check_output_dir,  # noqa: F401
                       default_dir_name, fresh_default_dir, reserve_default, reserve_output)

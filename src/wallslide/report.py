@@ -14,7 +14,7 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
-from . import __version__
+from ._version import __version__
 from ._jit import backend_name
 from .certify import format_certificate
 from .claims import BOUND_MARGIN, SETTLE_THETA, SETTLE_Y, SLIGHT_SURGE

@@ -28,7 +28,7 @@ from .._jit import jitable
 from .._validate import ParameterError
 from ..gains import DEFAULT_PRESET, PRESETS, Gains
 from ..layout import OMEGA, THETA, VY, Y
-from . import Command, Controller
+from .base import Command, Controller
 from .known_friction import thrust, torque
 
 

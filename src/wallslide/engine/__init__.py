@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 import warnings
+from dataclasses import replace
 from collections.abc import Sequence
 
 import numpy as np
@@ -45,6 +46,8 @@ def simulate(scenario: Scenario, initial_state: ArrayLike | None = None, *, seed
     """
     if initial_state is None:
         z0 = scenario.draw_initial_state(seed)
+        if seed is not None:  # the result records the seed that drew its initial state
+            scenario = replace(scenario, initial=replace(scenario.initial, seed=seed))
     else:
         if seed is not None:
             raise TypeError("give either initial_state or seed, not both")

@@ -29,7 +29,7 @@ import numpy as np
 
 from .._jit import jitable
 from ..layout import EV_CONTACT, EV_DIVISOR, EV_MAX_STEPS, EV_NEWTON_FAILED, EV_STEP_COLLAPSED, EV_TILT, LOCATED
-from ..layout import TERMINATING, THETA
+from ..layout import DIVISOR_SINGULAR, TERMINATING, THETA
 from .closed_loop import breakpoint_tolerance, closed_loop_derivative, interval_at, next_breakpoint, record_events
 from .radau import (E1, E2, E3, EPS, MAX_FACTOR, MIN_FACTOR, collocation_polynomial, factor, first_tilt_excursion,
                     initial_guess, locate_crossing, lu_solve, make_workspace, newton, predict_factor, refresh_jacobian,
@@ -123,10 +123,14 @@ def integrate_run(system, params, tables, z0, t_out, t_final, settings, z_out, e
             en = 0.0
             safety = 0.9
             t_new = t
+            singular = False  # a stage of a failed attempt met the divisor at or below 0
             # try the step [t, t + h], smaller until its error estimate is accepted
             while not accepted:
                 if h < settings.min_step:
-                    events[EV_STEP_COLLAPSED] = t
+                    # the step collapsed; at a singularity of the law it is the law's divisor that broke
+                    singular = singular or aux[1] < DIVISOR_SINGULAR
+                    events[EV_DIVISOR if singular else EV_STEP_COLLAPSED] = t
+                    blank_after_stop(t, t_out, k_out, z_out, events)
                     return
                 t_new = t + h
                 if t_new >= t_b - 1e-12 * max(1.0, abs(t_b)):
@@ -141,9 +145,10 @@ def integrate_run(system, params, tables, z0, t_out, t_final, settings, z_out, e
                     if lu_h != h:
                         factor(jac, h, lu_r, piv_r, lu_c, piv_c)
                         lu_h = h
-                    converged, n_iter, rate = newton(system, t, z, h, Z, W, F, dW, scale, newton_tol, max_iter,
-                                                     lu_r, piv_r, lu_c, piv_c, params, iv, zs, aux_s, f_r, f_c)
+                    converged, n_iter, rate, hit = newton(system, t, z, h, Z, W, F, dW, scale, newton_tol, max_iter,
+                                                          lu_r, piv_r, lu_c, piv_c, params, iv, zs, aux_s, f_r, f_c)
                     stats.rhs_evaluations += 3 * n_iter
+                    singular = singular or hit
                     if not converged:
                         if current_jac:
                             break

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
+from .._version import __version__
 from .._jit import HAVE_NUMBA, as_jitable, compile_kernel, jitable, package_digest, prange
 from ..controllers import Controller, controller_spec
 from ..layout import N_PLANT

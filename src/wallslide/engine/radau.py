@@ -183,10 +183,13 @@ def newton(system, t, z, h, Z, W, F, dW, scale, tol, max_iterations, lu_r, piv_r
            zs, aux_s, f_r, f_c):
     """Simplified Newton iterations for the collocation system of the step [t, t + h].
 
-    Returns ``(converged, iterations, rate)`` (rate < 0 when undefined). ``Z`` holds the initial
-    guess on entry and the stage increments on exit.
+    Returns ``(converged, iterations, rate, singular)`` (rate < 0 when undefined); ``singular`` is
+    True when a stage met the controller's divisor at or below 0 (the law is undefined there: the
+    step cannot converge across it). ``Z`` holds the initial guess on entry and the stage increments
+    on exit.
     """
     n = z.shape[0]
+    singular = False
     m_real = MU_REAL / h
     m_complex = MU_COMPLEX / h
     for k in range(3):
@@ -203,6 +206,8 @@ def newton(system, t, z, h, Z, W, F, dW, scale, tol, max_iterations, lu_r, piv_r
             for i in range(n):
                 zs[i] = z[i] + Z[s_, i]
             closed_loop_derivative(system, t + c * h, zs, params, iv, F[s_], aux_s)
+            if not (aux_s[1] > 0.0):
+                singular = True
             for i in range(n):
                 if not (abs(F[s_, i]) < math.inf):
                     finite = False
@@ -234,7 +239,7 @@ def newton(system, t, z, h, Z, W, F, dW, scale, tol, max_iterations, lu_r, piv_r
             converged = True
             break
         dw_norm_old = dw_norm
-    return converged, it, rate
+    return converged, it, rate, singular
 
 
 @jitable

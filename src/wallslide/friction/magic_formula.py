@@ -18,7 +18,7 @@ import numpy as np
 
 from .._jit import jitable
 from .._validate import ParameterError, require_finite, require_positive
-from . import FrictionLaw
+from .base import FrictionLaw
 
 FloatOrArray = Any
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from .._jit import jitable
 from .._validate import require_positive
-from . import FrictionLaw
+from .base import FrictionLaw
 
 
 @jitable
