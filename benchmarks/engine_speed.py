@@ -63,9 +63,11 @@ from numpy.typing import NDArray
 
 import wallslide as ws
 from wallslide import _jit
-from wallslide.engine.closed_loop import closed_loop_derivative, schedule_value, segment_index
-from wallslide.engine.layout import CNT_RHS, N_STATE, Y, pack_runs
+from wallslide.engine.closed_loop import interval_at, tables_of
+from wallslide.engine.inputs import pack
+from wallslide.engine.kernels import Parts, python_kernels
 from wallslide.engine.reference import reference_solution
+from wallslide.layout import Y
 
 SCENARIO = "piecewise"
 BATCH_SIZE = 256
@@ -246,22 +248,19 @@ def python_control_competitor(problem: Problem, repeats: int) -> Competitor:
     """python-control ``nlsys`` / ``input_output_response`` (RK45) on the same closed loop, in one sweep."""
     import control
 
-    packed = pack_runs([problem.scenario], problem.z0.reshape(1, N_STATE))
-    p, traj = packed.params[0], packed.traj[0]
-    mp_t, mp_v = packed.mu0p_times[0], packed.mu0p_values[0]
-    mc_t, mc_v = packed.mu0c_times[0], packed.mu0c_values[0]
+    s = problem.scenario
+    n = s.layout.size
+    rhs = python_kernels(Parts.of(s)).rhs  # the engine's closed loop as plain Python
+    batch = pack([s], problem.z0.reshape(1, n), compiled=False)
+    tables = tables_of(batch, 0)
     calls = [0]
 
     def updfcn(t: float, x: NDArray[np.float64], u: NDArray[np.float64], params: dict[str, Any]) -> NDArray[np.float64]:
         calls[0] += 1
-        row = traj[segment_index(traj, t)]
-        dz = np.empty(N_STATE)
-        aux = np.empty(2)
-        closed_loop_derivative(t, x, p, row, float(schedule_value(mp_t, mp_v, t)),
-                               float(schedule_value(mc_t, mc_v, t)), dz, aux)
-        return dz
+        iv = interval_at(tables, t)
+        return rhs(batch, 0, t, x, iv.row, float(iv.mu0_plant), float(iv.mu0_model))
 
-    system = control.nlsys(updfcn, None, states=N_STATE, inputs=0, outputs=N_STATE, name="wallslide")
+    system = control.nlsys(updfcn, None, states=n, inputs=0, outputs=n, name="wallslide")
 
     def integrate(rtol: float, atol: float) -> tuple[NDArray[np.float64], int]:
         calls[0] = 0
@@ -297,7 +296,7 @@ def engine_single_competitors(problem: Problem, repeats: int) -> list[Competitor
             return result
 
         def measure(result: ws.SimulationResult, kernel: list[float] = kernel) -> Measured:
-            return Measured(float(result.counters[0, CNT_RHS]), height_error(result.y, problem.y_ref),
+            return Measured(float(result.solver_stats(0)["rhs_evaluations"]), height_error(result.y, problem.y_ref),
                             f"kernel alone {format_seconds(statistics.median(kernel))} (median)")
 
         label = f"{threads} thread{'s' if threads > 1 else ''}{' (default)' if threads == default else ''}"
@@ -312,7 +311,7 @@ def engine_single_competitors(problem: Problem, repeats: int) -> list[Competitor
 def engine_batch_competitors(problem: Problem, repeats: int, n_references: int) -> list[Competitor]:
     """``ws.simulate(s, Z0)`` for ``BATCH_SIZE`` drawn initial states, with 1 thread, 2 threads, the default count."""
     s = problem.scenario
-    z0 = s.initial.draw(s.reference0(), np.random.default_rng(BATCH_SEED), size=BATCH_SIZE)
+    z0 = s.initial.draw(s.reference0(), np.random.default_rng(BATCH_SEED), s.controller, size=BATCH_SIZE)
     # accuracy: the first few runs of the batch against their own tight references
     y_refs = [reference_solution(s, z, **REFERENCE).states[:, Y] for z in z0[:n_references]]
     default = numba_threads()
@@ -320,7 +319,7 @@ def engine_batch_competitors(problem: Problem, repeats: int, n_references: int) 
     def measure(result: ws.SimulationResult) -> Measured:
         error = max(height_error(result.y[:, i], y_ref) for i, y_ref in enumerate(y_refs))
         completed = sum(st.message == "completed" for st in result.run_status)
-        return Measured(float(result.counters[:, CNT_RHS].mean()), error,
+        return Measured(float(result.stats["rhs_evaluations"].mean()), error,
                         f"{completed}/{BATCH_SIZE} runs completed; error over runs 0-{n_references - 1} "
                         "vs their own references; RHS evals: mean per run")
 
@@ -336,6 +335,77 @@ def engine_batch_competitors(problem: Problem, repeats: int, n_references: int) 
                                       run, measure, runs_per_call=BATCH_SIZE))
     _jit.set_threads(default)
     return competitors
+
+
+# --- a baseline: the engine of another commit, timed in the same rounds -----------------------------------------
+
+def load_baseline(src: Path) -> Any:
+    """Import another commit's ``src/wallslide`` as the package ``wallslide_baseline``.
+
+    The tree is copied once to ``~/.cache/wallslide/baseline-<digest>/`` (so numba caches its kernels
+    there between benchmark runs), and its one absolute reference to its own package (the built-in
+    scenario files) is pointed at the copy.
+    """
+    import hashlib
+    import importlib
+
+    files = sorted(p for p in src.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in files)).hexdigest()[:16]
+    root = Path.home() / ".cache" / "wallslide" / f"baseline-{digest}"
+    pkg = root / "wallslide_baseline"
+    if not pkg.exists():
+        shutil.copytree(src, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+        for path in pkg.rglob("*.py"):
+            text = path.read_text()
+            if '"wallslide.scenarios"' in text:
+                path.write_text(text.replace('"wallslide.scenarios"', '"wallslide_baseline.scenarios"'))
+    sys.path.insert(0, str(root))
+    return importlib.import_module("wallslide_baseline")
+
+
+def _draw(ws_: Any, s: Any, size: int) -> NDArray[np.float64]:
+    rng = np.random.default_rng(BATCH_SEED)
+    try:
+        return s.initial.draw(s.reference0(), rng, s.controller, size=size)  # type: ignore[no-any-return]
+    except TypeError:  # before the open core: no controller argument
+        return s.initial.draw(s.reference0(), rng, size=size)  # type: ignore[no-any-return]
+
+
+def _rhs_count(result: Any) -> float:
+    if hasattr(result, "stats"):
+        return float(np.mean(result.stats["rhs_evaluations"]))
+    return float(np.mean(result.counters[:, 2]))  # before the open core: column 2 of the counters
+
+
+def baseline_competitors(base: Any, problem: Problem, repeats: int) -> tuple[list[Competitor], list[Competitor]]:
+    """(baseline, current) engine competitors on the same problem: one run with the default thread count
+    and with 1 thread, and the batch of BATCH_SIZE with the default count, both packages alike."""
+    pairs: tuple[list[Competitor], list[Competitor]] = ([], [])
+    default = numba_threads()
+    for k, (pkg, label) in enumerate(((base, "baseline"), (ws, "current"))):
+        s = pkg.load_scenario(SCENARIO)
+        z0 = problem.z0[: s.draw_initial_state().shape[0]]
+        z_batch = _draw(pkg, s, BATCH_SIZE)
+        pkg.simulate(s, z0)
+        pkg.simulate(s, z_batch)
+
+        def one(threads: int, pkg: Any = pkg, s: Any = s, z0: Any = z0) -> Any:
+            pkg._jit.set_threads(threads)
+            out = pkg.simulate(s, z0)
+            pkg._jit.set_threads(default)
+            return out
+
+        def measure(result: Any) -> Measured:
+            return Measured(_rhs_count(result), height_error(np.asarray(result.y), problem.y_ref))
+
+        pairs[k].append(Competitor(f"{label} engine, one run, {default} threads", pkg.__version__, repeats,
+                                   lambda one=one: one(default), measure))
+        pairs[k].append(Competitor(f"{label} engine, one run, 1 thread", pkg.__version__, repeats,
+                                   lambda one=one: one(1), measure))
+        pairs[k].append(Competitor(f"{label} engine, batch of {BATCH_SIZE}, {default} threads", pkg.__version__,
+                                   repeats, lambda pkg=pkg, s=s, z=z_batch: pkg.simulate(s, z),
+                                   lambda r: Measured(_rhs_count(r)), runs_per_call=BATCH_SIZE))
+    return pairs
 
 
 def process_competitors(out_dir: str, repeats: int) -> list[Competitor]:
@@ -502,6 +572,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="few repeats, to check that the script works")
     parser.add_argument("--markdown", action="store_true", help="print the results as Markdown")
+    parser.add_argument("--baseline", type=Path, metavar="SRC",
+                        help="another commit's src/wallslide directory: time its engine against this one, in the "
+                             "same rounds, and print before/after ratios (e.g. from `git worktree add /tmp/base "
+                             "COMMIT`, then --baseline /tmp/base/src/wallslide)")
+    parser.add_argument("--engine-only", action="store_true",
+                        help="only the engine rows (and the baseline's): no scipy, python-control or processes")
     args = parser.parse_args(argv)
     if args.quick:
         repeats = Repeats(slow=1, engine=3, process=1, batch_references=2)
@@ -515,22 +591,44 @@ def main(argv: list[str] | None = None) -> int:
         progress("preparing the engine (warm-up, batch references)")
         engine, *engine_1 = engine_single_competitors(problem, repeats.engine)
         batch = engine_batch_competitors(problem, repeats.engine, repeats.batch_references)
-        progress("preparing scipy RK45 (tolerance search)")
-        rk45 = scipy_competitor("RK45", problem, repeats.slow)
-        progress("preparing scipy LSODA (tolerance search)")
-        lsoda = scipy_competitor("LSODA", problem, repeats.slow)
-        progress("preparing python-control (tolerance search)")
-        pyctrl = python_control_competitor(problem, repeats.slow)
-        progress("preparing the processes")
-        processes = process_competitors(out_dir, repeats.process)
-        competitors = [rk45, lsoda, pyctrl, engine, *engine_1, *batch, *processes]
+        others: list[Competitor] = []
+        if not args.engine_only:
+            progress("preparing scipy RK45 (tolerance search)")
+            others.append(scipy_competitor("RK45", problem, repeats.slow))
+            progress("preparing scipy LSODA (tolerance search)")
+            others.append(scipy_competitor("LSODA", problem, repeats.slow))
+            progress("preparing python-control (tolerance search)")
+            others.append(python_control_competitor(problem, repeats.slow))
+        pairs: tuple[list[Competitor], list[Competitor]] = ([], [])
+        if args.baseline is not None:
+            progress(f"preparing the baseline engine from {args.baseline} (compiles it once)")
+            pairs = baseline_competitors(load_baseline(args.baseline), problem, repeats.engine)
+        processes = [] if args.engine_only else process_competitors(out_dir, repeats.process)
+        competitors = [*others, engine, *engine_1, *batch, *pairs[0], *pairs[1], *processes]
         rows = time_interleaved(competitors)
 
     engine_seconds = rows[competitors.index(engine)].seconds
     for row in rows:
         row.ratio = row.seconds / engine_seconds
     print(render(rows, problem, args.markdown, args.quick))
+    if args.baseline is not None:
+        print(render_comparison(rows, competitors, pairs, args.markdown))
     return 0
+
+
+def render_comparison(rows: list[Row], competitors: list[Competitor],
+                      pairs: tuple[list[Competitor], list[Competitor]], markdown: bool) -> str:
+    """Before/after: each current engine row over the same baseline row, medians of the same rounds."""
+    by_name = {c.name: rows[i] for i, c in enumerate(competitors)}
+    lines = ["", "Before/after (same process, same rounds; medians):", ""]
+    if markdown:
+        lines += ["| case | baseline | current | current / baseline |", "|---|---|---|---|"]
+    for old, new in zip(*pairs):
+        a, b = by_name[old.name], by_name[new.name]
+        case = old.name.removeprefix("baseline engine, ")
+        cells = [case, format_seconds(a.seconds), format_seconds(b.seconds), f"{b.seconds / a.seconds:.3f}"]
+        lines.append("| " + " | ".join(cells) + " |" if markdown else "  ".join(cells))
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
