@@ -18,7 +18,7 @@ def summarize(label, s, seeds=range(1, 21)):
         st = r.status
         late = (r.t >= 3) & r.valid
         rows.append(dict(status=st.status.value, t_first=st.time, end=st.end_time,
-                         y=m.max_abs_y_error, th=m.max_abs_theta_error,
+                         y=m.max_abs_y_error_settled, th=m.max_abs_theta_error_settled,
                          e1=(m.final_error("mu1_hat") if m.estimates else None),
                          e2=(m.final_error("mu2_hat") if m.estimates else None),
                          s1=(m.settle_time("mu1_hat") if m.estimates else None),

@@ -109,4 +109,4 @@ def test_cli_certify(tmp_path) -> None:  # type: ignore[no-untyped-def]
     assert r.returncode == 0 and "CERTIFIED" in r.stdout
     f.write_text("[gains]\nk2 = -1.5\n")
     r = wallslide("certify", "--gains", f)
-    assert r.returncode == 2 and r.stderr.strip() == "wallslide: error: gains.k2 = -1.5: must be >= 0"
+    assert r.returncode == 2 and r.stderr.strip() == "wallslide: error: gains.k2 = -1.5: must lie in [0, 1e+06]"

@@ -47,7 +47,7 @@ def test_run_writes_every_output_and_reproduces_from_its_config(tmp_path: Path, 
     assert float(rows[-1][0]) == pytest.approx(20.0)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "completed" and summary["mode"] == mode
-    assert summary["metrics"]["max_abs_y_error"] <= 0.1
+    assert summary["metrics"]["max_abs_y_error_settled"] <= 0.1
     # the written configuration reproduces the run byte for byte
     again = tmp_path / "again"
     r2 = wallslide("run", out / "config.toml", "--out", again)
@@ -91,16 +91,16 @@ BAD_CASES = [
     (("m = 1.0", "m = = 1"), (), "malformed TOML"),
     (("m = 1.0", "mm = 1.0"), (), "unknown key 'vehicle.mm' (did you mean 'vehicle.m'?)"),
     (("m = 1.0", 'm = "one"'), (), 'vehicle.m = "one": must be a number'),
-    (("m = 1.0", "m = 0.0"), (), "vehicle.m = 0.0: must be > 0"),
-    (("J = 0.02", "J = -0.02"), (), "vehicle.J = -0.02: must be > 0"),
-    (("r = 0.25", "r = 0.0"), (), "vehicle.r = 0.0: must be > 0"),
+    (("m = 1.0", "m = 0.0"), (), "vehicle.m = 0.0: must lie in [1e-06, 1e+06] kg"),
+    (("J = 0.02", "J = -0.02"), (), "vehicle.J = -0.02: must lie in [1e-09, 1e+06] kg m^2"),
+    (("r = 0.25", "r = 0.0"), (), "vehicle.r = 0.0: must lie in [1e-06, 1000] m"),
     (("duration = 20.0", "duration = -1.0"), (), "scenario.duration = -1.0: must be > 0"),
     (("rate = 1000.0", "rate = -5.0"), (), "engine.rate = -5.0: must be > 0"),
     (("A = 10.0", "A = nan"), (), "friction.A = nan: must be finite"),
     (("theta_d = 0.3", "theta_d = 1.0"), (), "trajectory.theta_d = 1.0: must lie in [0, pi/4]"),
     (("mu0 = 0.3", "mu0 = 0.55"), (), "friction.mu0 = 0.55: exceeds the projection's B = 0.49"),
     (("# [projection]", "[projection]\nB = 4.0"), (), "projection.B = 4.0: (B + varsigma) tan(theta_max)"),
-    (("# kp = 5.0", "kv = -2.0"), (), "gains.kv = -2.0: must be >= 0"),
+    (("# kp = 5.0", "kv = -2.0"), (), "gains.kv = -2.0: must lie in [0, 1e+06]"),
     (None, ("run", "sine", "--seed", "abc"), "--seed = 'abc': must be a non-negative integer"),
     (None, ("run", "sine", "--seed", "-4"), "--seed = '-4': must be a non-negative integer"),
     (None, ("run", "sine", "--gains", "fast"), "gains.preset = \"fast\": must be one of"),

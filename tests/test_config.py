@@ -52,9 +52,9 @@ def test_round_trip_of_edited_files(m: float, kp: float, mu0: float, seed: int) 
 
 
 BAD = [
-    (("m = 1.0 ", "m = -1.0 "), "vehicle.m = -1.0: must be > 0"),
-    (("J = 0.02 ", "J = 0.0 "), "vehicle.J = 0.0: must be > 0"),
-    (("r = 0.25 ", "r = -0.25 "), "vehicle.r = -0.25: must be > 0"),
+    (("m = 1.0 ", "m = -1.0 "), "vehicle.m = -1.0: must lie in [1e-06, 1e+06] kg"),
+    (("J = 0.02 ", "J = 0.0 "), "vehicle.J = 0.0: must lie in [1e-09, 1e+06] kg m^2"),
+    (("r = 0.25 ", "r = -0.25 "), "vehicle.r = -0.25: must lie in [1e-06, 1000] m"),
     (("duration = 20.0 ", "duration = 0.0 "), "scenario.duration = 0.0: must be > 0"),
     (("rate = 1000.0 ", "rate = 0.0 "), "engine.rate = 0.0: must be > 0"),
     (("g = 9.81 ", "g = nan "), "vehicle.g = nan: must be finite"),
@@ -62,8 +62,8 @@ BAD = [
     (("theta_d = 0.3 ", "theta_d = 0.9 "), "trajectory.theta_d = 0.9: must lie in [0, pi/4]"),
     (("theta_d = 0.3 ", "theta_d = -0.1 "), "trajectory.theta_d = -0.1: must lie in [0, pi/4]"),
     (("mu0 = 0.3 ", "mu0 = 0.6 "), "friction.mu0 = 0.6: exceeds the projection's B = 0.49"),
-    (("# kp = 5.0", "kp = -5.0"), "gains.kp = -5.0: must be >= 0"),
-    (("# kp = 5.0", "ke1 = 0.0"), "gains.ke1 = 0.0: must be > 0"),
+    (("# kp = 5.0", "kp = -5.0"), "gains.kp = -5.0: must lie in [0, 1e+06]"),
+    (("# kp = 5.0", "ke1 = 0.0"), "gains.ke1 = 0.0: must lie in [1e-09, 1e+09]"),
     (("m = 1.0 ", 'm = "heavy" '), 'vehicle.m = "heavy": must be a number'),
     (("# kp = 5.0", "kpp = 5.0"), "unknown key 'gains.kpp' (did you mean 'gains.kp'?)"),
     (("[vehicle]", "[vehicle]\nkp = 3.0"), "unknown key 'vehicle.kp' (did you mean 'gains.kp'?)"),
@@ -129,7 +129,7 @@ def test_nan_in_a_list() -> None:
 
 def test_piecewise_segment_errors() -> None:
     text = config.builtin_text("piecewise").replace("duration = 5.0", "duration = -5.0")
-    with pytest.raises(ConfigError, match=r"trajectory.segment\[1\].duration = -5.0: must be > 0"):
+    with pytest.raises(ConfigError, match=r"trajectory.segment\[1\].duration = -5.0: must lie in \[1e-06, 1e\+09\] s"):
         config.loads(text)
     text = config.builtin_text("piecewise").replace("vy = 0.8\n", "vz = 0.8\n")
     with pytest.raises(ConfigError, match=r"unknown key 'trajectory.segment\[0\].vz'"):

@@ -66,7 +66,7 @@ def test_relative_velocity_sign() -> None:
 
 @pytest.mark.parametrize("key", ["m", "J", "r", "g"])
 def test_vehicle_rejects_nonpositive(key: str) -> None:
-    with pytest.raises(ParameterError, match=f"{key} = 0.0: must be > 0"):
+    with pytest.raises(ParameterError, match=f"{key} = 0.0: must lie in \\[1e-"):
         Vehicle(**{key: 0.0})
     with pytest.raises(ParameterError, match="finite"):
         Vehicle(**{key: float("nan")})

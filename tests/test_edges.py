@@ -80,7 +80,7 @@ def test_certify_file_problems_are_one_line(tmp_path: Path) -> None:
     badproj = tmp_path / "q.toml"
     badproj.write_text("[gains]\nk2 = 1.0\n[projection]\nB = -3.0\n")
     for f, msg in ((binary, "cannot read"), (partial, "has [vehicle] but no [scenario]"),
-                   (badproj, "projection.B = -3.0: must be > 0")):
+                   (badproj, "projection.B = -3.0: must lie in [1e-06, 1000]")):
         r = wallslide("certify", "--gains", f)
         assert r.returncode == 2, f
         assert len(r.stderr.strip().splitlines()) == 1 and msg in r.stderr and "Traceback" not in r.stderr
@@ -139,7 +139,7 @@ def test_command_line_overrides_are_judged_with_the_file() -> None:
 
 
 def test_absurd_output_grids_are_refused() -> None:
-    with pytest.raises(ConfigError, match="engine.output_interval = 1e-09: gives 2e"):
+    with pytest.raises(ConfigError, match="engine.output_interval = 1e-09: with scenario.duration = 20 s gives 2e"):
         config.loads(config.builtin_text("sine").replace("output_interval = 0.01", "output_interval = 1e-9"))
 
 

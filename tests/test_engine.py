@@ -129,7 +129,7 @@ def test_sine_reproduces_the_paper_claims_with_certified_gains() -> None:
     """Simulation 1: after 3 s |y - y_d| <= 0.1 m and both estimates stay within 0.05 of mu0 = 0.3."""
     r = ws.simulate(ws.load_scenario("sine"))
     m = ws.run_metrics(r)
-    assert m.max_abs_y_error <= 0.1
+    assert m.max_abs_y_error_settled <= 0.1
     assert m.settle_time("mu1_hat") is not None and m.settle_time("mu1_hat") <= 3.0
     assert m.settle_time("mu2_hat") is not None and m.settle_time("mu2_hat") <= 3.0
 

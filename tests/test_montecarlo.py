@@ -80,7 +80,7 @@ def test_bad_vary_is_refused(text: str, message: str) -> None:
 
 def test_a_draw_outside_the_physics_is_refused_naming_the_run() -> None:
     v = parse_vary("m=normal(0.0,1.0)", BASE)
-    with pytest.raises(ConfigError, match=r"run \d+ drew vehicle.m = -?[0-9.e-]+: vehicle.m = .*must be > 0"):
+    with pytest.raises(ConfigError, match=r"run \d+ drew vehicle.m = -?[0-9.e-]+: vehicle.m = .*must lie in"):
         for k in range(50):
             build_run(BASE, [v], 1, k)
 
@@ -112,12 +112,12 @@ def test_montecarlo_outputs_are_deterministic_whatever_the_workers_and_replay_ex
         assert (a / name).stat().st_size > 0
     rows = _read_runs(a)
     assert [row["run"] for row in rows] == [str(k) for k in range(6)]
-    assert set(rows[0]) >= {"run", "seed", "friction.mu0", "controller.model.m", "status", "max_abs_y_error",
-                            "max_abs_theta_error", "mu1_hat_settle_time", "mu2_hat_settle_time", "max_abs_estimate"}
+    assert set(rows[0]) >= {"run", "seed", "friction.mu0", "controller.model.m", "status", "max_abs_y_error_settled",
+                            "max_abs_theta_error_settled", "mu1_hat_settle_time", "mu2_hat_settle_time", "max_abs_estimate"}
     assert len({row["friction.mu0"] for row in rows}) == 6
     summary = json.loads((a / "summary.json").read_text())
     assert summary["runs"] == 6 and sum(summary["status_counts"].values()) == 6
-    assert summary["metrics"]["max_abs_y_error"]["n"] == 6
+    assert summary["metrics"]["max_abs_y_error_settled"]["n"] == 6
     # replay run 4: its outputs, and `wallslide run` of its config, give back row 4 exactly
     rep = tmp_path / "rep"
     r = wallslide(*args, "--replay", "4", "--out", rep)
@@ -127,7 +127,7 @@ def test_montecarlo_outputs_are_deterministic_whatever_the_workers_and_replay_ex
     assert wallslide("run", rep / "config.toml", "--out", again, "--no-figures").returncode == 0
     rerun = json.loads((again / "summary.json").read_text())
     row = rows[4]
-    for name in ("max_abs_y_error", "max_abs_theta_error", "mu1_hat_settle_time", "mu2_hat_settle_time", "max_abs_estimate"):
+    for name in ("max_abs_y_error_settled", "max_abs_theta_error_settled", "mu1_hat_settle_time", "mu2_hat_settle_time", "max_abs_estimate"):
         recorded = float(row[name]) if row[name] else None
         assert replay["metrics"][name] == recorded, name
         assert rerun["metrics"][name] == recorded, name

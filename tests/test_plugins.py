@@ -75,7 +75,7 @@ def test_pd_controller_in_montecarlo(tmp_path: Path, mode: str, capsys: pytest.C
     assert code == 0, err
     with open(tmp_path / "mc" / "runs.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 4 and {"gains.kp", "max_abs_y_error", "status"} <= set(rows[0])
+    assert len(rows) == 4 and {"gains.kp", "max_abs_y_error_settled", "status"} <= set(rows[0])
     assert not any(k.endswith("_settle_time") for k in rows[0])  # it has no estimates
 
 
@@ -96,7 +96,7 @@ def test_what_the_estimators_buy() -> None:
     adaptive = ws.simulate(ws.load_scenario("sine"))
     sigma = ws.simulate(ws.load_scenario(SIGMA))
     m_a, m_s = ws.run_metrics(adaptive), ws.run_metrics(sigma)
-    assert m_a.max_abs_y_error < 0.01 and m_s.max_abs_y_error < 0.01
+    assert m_a.max_abs_y_error_settled < 0.01 and m_s.max_abs_y_error_settled < 0.01
     bias = m_s.final_error("mu1_hat")
     assert bias is not None and 1e-4 < abs(bias) < 0.02  # leakage: not exactly mu0, but close
     assert abs(m_a.final_error("mu1_hat")) < 1e-3
@@ -249,7 +249,7 @@ def test_a_scenario_names_its_wall_law_and_its_model_law_apart() -> None:
     assert s.plant.law == ws.SmoothedCoulomb(v_s=0.05)
     assert s.controller.model.law == ws.SmoothedCoulomb(v_s=0.05)  # by default the model is the truth
     r = ws.simulate(s)
-    assert r.status.ok and ws.run_metrics(r).max_abs_y_error < 0.02
+    assert r.status.ok and ws.run_metrics(r).max_abs_y_error_settled < 0.02
     mu = r.mu[r.t > 3]
     np.testing.assert_allclose(mu, 0.3 * np.tanh(r.v_rel[r.t > 3] / 0.05), rtol=1e-12, atol=1e-15)
     # mismatch: the true wall is smoothed Coulomb, the controller keeps eq. (2)

@@ -1,9 +1,9 @@
 """Stored regressions: the paper's numbers must not move when the code around them does.
 
-``data/claims_before_open_core.json`` is the ``claims.json`` of ``wallslide reproduce`` (20 seeds)
-and ``data/states_before_open_core.npz`` the states of 18 runs (3 scenarios x adaptive with both
-presets and known friction x both modes, every 25th sample), both made at commit 489248e, before
-the open-core refactor. See ``data/README.md``.
+``data/claims.json`` is the ``claims.json`` of ``wallslide reproduce`` (20 seeds) and
+``data/states_before_open_core.npz`` the states of 18 runs (3 scenarios x adaptive with both presets
+and known friction x both modes, every 25th sample), both made at commit 489248e, before the
+open-core refactor; the claims file changed once since, deliberately (see ``data/README.md``).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def claims_now() -> list[dict[str, Any]]:
 
 def test_reproduce_gives_the_stored_verdicts_and_values(claims_now: list[dict[str, Any]]) -> None:
     """Same claims, same PASS/FAIL, measured values and spreads over seeds within 1e-9 relative."""
-    stored = json.loads((DATA / "claims_before_open_core.json").read_text())
+    stored = json.loads((DATA / "claims.json").read_text())
     key = lambda c: (c["id"], c["preset"], c["estimator_form"])  # noqa: E731
     assert sorted(map(key, claims_now)) == sorted(map(key, stored))
     now = {key(c): c for c in claims_now}
@@ -47,6 +47,7 @@ def test_reproduce_gives_the_stored_verdicts_and_values(claims_now: list[dict[st
         new = now[key(old)]
         assert new["passed"] == old["passed"], key(old)
         assert _close(new["measured"], old["measured"], 1e-9), (key(old), new["measured"], old["measured"])
+        assert new["criterion"] == old["criterion"], key(old)
         for field in ("median", "worst", "passed", "n"):
             assert _close(new["seeds"][field], old["seeds"][field], 1e-9), (key(old), field)
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -129,7 +130,7 @@ def test_default_output_names_skip_one_being_written(tmp_path: Path, capsys: pyt
     with reserve_output(Path("out") / "sine"):
         code, stdout, err = cli(capsys, "run", "sine", "--no-figures")
         assert code == 0, err
-    assert "written to                       out/sine-2" in stdout
+    assert re.search(r"written to\s+out/sine-2\n", stdout)
     assert entries(tmp_path / "out") == ["sine-2"]
 
 
@@ -151,8 +152,6 @@ def test_force_through_a_symlink_is_refused(tmp_path: Path, capsys: pytest.Captu
 # --- 4. no certificate from non-finite numbers; strict JSON everywhere -------------------------------------
 
 @pytest.mark.parametrize("gains,why", [
-    ("kp = 1e308\nk_theta = 1e308", "k1 = nan is not finite"),
-    ("kv = 1e308\nk2 = 1e307", "overflow"),
     ("kp = 1e-308\nk2 = 1e-308\nkv = 1e-300", "math error (math domain error)"),
 ])
 def test_certify_gives_no_certificate_from_non_finite_numbers(tmp_path: Path, capsys: pytest.CaptureFixture[str],
@@ -171,6 +170,21 @@ def test_certify_gives_no_certificate_from_non_finite_numbers(tmp_path: Path, ca
     assert any(why in f for f in d["failures"])
 
 
+@pytest.mark.parametrize("gains,message", [
+    ("kp = 1e308\nk_theta = 1e308", "gains.kp = 1e+308: must lie in [0, 1e+06]"),
+    ("kv = 1e308\nk2 = 1e307", "gains.k2 = 1e+307: must lie in [0, 1e+06]"),
+])
+def test_certify_refuses_gains_outside_their_range(tmp_path: Path, capsys: pytest.CaptureFixture[str], gains: str,
+                                                   message: str) -> None:
+    """Gains where the certificate's arithmetic overflows are outside every gain's valid range [0, 1e6]:
+    refused up front, naming the gain."""
+    f = tmp_path / "g.toml"
+    f.write_text(f"[gains]\n{gains}\n")
+    code, stdout, err = cli(capsys, "certify", "--gains", f)
+    assert code == 2 and stdout == ""
+    one_error(err, message)
+
+
 def test_a_certificate_is_one_whose_matrices_are_positive_definite() -> None:
     import numpy as np
 
@@ -178,7 +192,7 @@ def test_a_certificate_is_one_whose_matrices_are_positive_definite() -> None:
     assert c.certified and c.M1 is not None and c.M2 is not None
     assert np.linalg.eigvalsh(c.M1).min() > 0 and np.linalg.eigvalsh(c.M2).min() > 0
     assert c.rate == pytest.approx(0.131895, rel=1e-5)
-    assert not certify(Gains(kp=1e308, k_theta=1e308)).certified
+    assert not certify(Gains(kp=1e-308, k2=1e-308, kv=1e-300)).certified
 
 
 def test_json_is_strict_and_runs_csv_has_no_nan_tokens(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

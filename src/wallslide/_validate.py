@@ -52,3 +52,16 @@ def require_nonnegative(key: str, value: Any) -> None:
     require_finite(key, value)
     if value < 0:
         raise ParameterError(key, value, "must be >= 0")
+
+
+def require_range(key: str, value: Any, low: float, high: float, unit: str = "") -> None:
+    """A finite number in [low, high]: the range in which the model's arithmetic is valid (outside it,
+    overflow, underflow or a division by a vanishing quantity turn the equations into NaN)."""
+    require_finite(key, value)
+    if not low <= value <= high:
+        u = f" {unit}" if unit else ""
+        raise ParameterError(key, value, f"must lie in [{low:g}, {high:g}]{u}")
+
+
+#: |value| at most this for lengths, heights, velocities and times that enter the equations (m, m/s, s)
+MAGNITUDE = 1e6

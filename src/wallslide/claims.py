@@ -23,8 +23,10 @@ SETTLE_Y = 0.02
 SETTLE_THETA = 0.01
 #: "reaches the bound": an estimate gets within BOUND_MARGIN of B + varsigma
 BOUND_MARGIN = 0.005
-#: "a slight surge": at most the 0.1 m the paper allows in simulation 1
+#: "a slight surge": at most the 0.1 m the paper allows in simulation 1, from a settled loop
 SLIGHT_SURGE = 0.1
+#: the window before the friction change over which the loop must be settled for a surge to be judged, s
+SURGE_BASELINE = 5.0
 
 
 @dataclass(frozen=True)
@@ -198,11 +200,21 @@ def _change_time(r: SimulationResult) -> float | None:
 
 
 def slight_surge_after_change(r: SimulationResult) -> Measurement:
+    """The surge after the friction change: max |y - y_d| after it (the value reported), judged against
+    the settled behaviour before it. A surge is 'slight' only where there was something settled to surge
+    from: the loop must be settled (|y - y_d| <= SETTLE_Y, |theta - theta_d| <= SETTLE_THETA) over the
+    SURGE_BASELINE s before the change, and the error after it at most SLIGHT_SURGE."""
     t_change = _change_time(r)
-    w = _window(r, t_change, r.scenario.duration) if t_change is not None else None
-    if w is None or not _complete(r, w):
+    if t_change is None:
         return NOT_MEASURABLE
-    return _le(float(np.max(np.abs(r.y - r.y_d)[w])), SLIGHT_SURGE)
+    w = _window(r, t_change, r.scenario.duration)
+    before = _window(r, t_change - SURGE_BASELINE, t_change)
+    if not (_complete(r, w) and _complete(r, before)):
+        return NOT_MEASURABLE
+    settled_before = bool(np.max(np.abs(r.y - r.y_d)[before]) <= SETTLE_Y
+                          and np.max(np.abs(r.theta - r.theta_d)[before]) <= SETTLE_THETA)
+    surge = float(np.max(np.abs(r.y - r.y_d)[w]))
+    return Measurement(surge, settled_before and surge <= SLIGHT_SURGE + 1e-12)
 
 
 def estimates_before_change(r: SimulationResult) -> Measurement:
@@ -266,7 +278,10 @@ CLAIMS: tuple[Claim, ...] = (
           "0.05", "1", estimates_before_change, about_estimates=True,
           criterion="just before t = 20 s, both |mu_hat - 0.1| <= 0.05"),
     Claim("S3-surge", "texture", "only a slight surge after the friction coefficient changes", "slight", "m",
-          slight_surge_after_change, criterion=f"max |y - y_d| after the change is at most {SLIGHT_SURGE:g} m"),
+          slight_surge_after_change,
+          criterion=f"settled over the {SURGE_BASELINE:g} s before the change (|y - y_d| <= {SETTLE_Y:g} m, "
+                    f"|theta - theta_d| <= {SETTLE_THETA:g} rad), and max |y - y_d| after it at most {SLIGHT_SURGE:g} m "
+                    "(the value reported)"),
     Claim("S3-follow", "texture", "the estimators reveal the change of friction coefficient and converge to the true "
           "value mu0 = 0.3", "converge", "s", estimates_follow_change, about_estimates=True,
           criterion="both estimates settle within 0.05 of 0.3 after the change (time after the change reported)"),

@@ -74,6 +74,17 @@ def _short(text: str) -> str:
 _seed = _integer("--seed", 0, SEED_LIMIT)
 
 
+def _rate(text: str) -> float:
+    """--rate: a finite number > 0 (Hz)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--rate = {text!r}: must be a number (Hz)") from None
+    if not 0.0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"--rate = {text!r}: must be a finite number > 0 (Hz)")
+    return value
+
+
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", metavar="NAME", help="override controller.type: adaptive, known, module:Class "
                    "or file.py:Class")
@@ -81,6 +92,8 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                    help="use this gain preset (certified, paper for the paper's laws; all gains and the "
                         "projection; overrides the file)")
     p.add_argument("--mode", choices=("continuous", "digital"), help="override engine.mode")
+    p.add_argument("--rate", type=_rate, metavar="HZ", help="digital mode: the controller's sample rate (overrides "
+                                                            "engine.rate)")
     p.add_argument("--seed", type=_seed, help="seed of the initial-state draw (overrides initial.seed)")
 
 
@@ -126,6 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "or file.py:Class")
     p.add_argument("--gains", choices=("certified", "paper"), help="use this gain preset")
     p.add_argument("--mode", choices=("continuous", "digital"), help="override engine.mode")
+    p.add_argument("--rate", type=_rate, metavar="HZ", help="digital mode: the controller's sample rate (overrides "
+                                                            "engine.rate)")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
     p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
@@ -156,7 +171,8 @@ def _reserve_out(args: argparse.Namespace, name: str, suffix: str = "") -> Any:
 def _load(args: argparse.Namespace) -> Any:
     from . import config
 
-    return config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, seed=args.seed)
+    return config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, seed=args.seed,
+                       rate=args.rate)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -177,12 +193,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         ("scenario", f"{scenario.name} ({scenario.controller.label} controller{preset},"
                      f" {scenario.engine.mode.value} mode, seed {scenario.initial.seed})"),
         ("status", summary["message"]),
-        (f"max |y - y_d| after {m['transient']:g} s", format_value(m["max_abs_y_error"], "m")),
-        (f"max |theta - theta_d| after {m['transient']:g} s", format_value(m["max_abs_theta_error"], "rad")),
+        (f"max |y - y_d| settled (after {m['transient']:g} s windows)", format_value(m["max_abs_y_error_settled"], "m")),
+        ("max |theta - theta_d| settled", format_value(m["max_abs_theta_error_settled"], "rad")),
     ]
     names = [k[: -len("_settle_time")] for k in m if k.endswith("_settle_time")]
-    for name in names:
-        rows.append((f"{name} within {m['tolerance']:g} of mu0 from", format_value(m[f"{name}_settle_time"], "s")))
+    reached_end = summary["end_time"] >= scenario.duration - 1e-9
+    for name in names:  # None: never within tolerance to the end (or not measurable on a run cut short)
+        rows.append((f"{name} within {m['tolerance']:g} of mu0 from",
+                     format_value(m[f"{name}_settle_time"], "s", missing="never" if reached_end else
+                                  "n/a (the run stopped early)")))
     if names:
         rows.append(("final mu0 - estimate", ", ".join(format_value(m[f"{n}_final_error"]) for n in names)))
         rows.append(("max |estimate|", format_value(m["max_abs_estimate"])))
@@ -242,7 +261,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     from .montecarlo import build_run, estimate_memory, parse_vary, run_montecarlo
     from .outputs import write_montecarlo, write_run
 
-    scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode)
+    scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, rate=args.rate)
     seed = scenario.initial.seed if args.seed is None else args.seed
     base_doc = config.scenario_to_dict(scenario)
     varies = [parse_vary(text, base_doc) for text in args.vary]
@@ -281,15 +300,15 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         elapsed = time.perf_counter() - start
         command = "wallslide montecarlo " + " ".join(
             [args.scenario, f"--runs {args.runs}", f"--seed {seed}"] + [f"--vary '{v.text}'" for v in varies]
-            + [f"--{k} {getattr(args, k)}" for k in ("controller", "gains", "mode") if getattr(args, k)])
+            + [f"--{k} {getattr(args, k)}" for k in ("controller", "gains", "mode", "rate") if getattr(args, k)])
         summary = write_montecarlo(res.path, mc, command, reservation=res)
     out = res.path
     counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items())
-    y = summary["metrics"]["max_abs_y_error"]
+    y = summary["metrics"]["max_abs_y_error_settled"]
     print(f"{args.runs} runs of {scenario.name} in {elapsed:.2f} s: {counts}")
     if "median" in y:
-        print(f"max |y - y_d| after {summary['transient']:g} s: median {y['median']:.4g} m, 95 % {y['q95']:.4g} m, "
-              f"worst {y['max']:.4g} m")
+        print(f"max |y - y_d| settled (outside {summary['transient']:g} s after the start and each join): "
+              f"median {y['median']:.4g} m, 95 % {y['q95']:.4g} m, worst {y['max']:.4g} m")
     for name in (f"{e}_settle_time" for e in mc.estimate_names):
         q = summary["metrics"][name]
         settled = q["n"] - q["n_missing"]

@@ -407,10 +407,12 @@ def _parse_toml(text: str, source: str) -> dict[str, Any]:
 
 
 def apply_overrides(doc: dict[str, Any], *, controller: str | None = None, gains: str | None = None,
-                    mode: str | None = None, seed: int | None = None, base_dir: Path | None = None) -> dict[str, Any]:
+                    mode: str | None = None, seed: int | None = None, rate: float | None = None,
+                    base_dir: Path | None = None) -> dict[str, Any]:
     """A copy of a scenario document with the command line's overrides: ``--controller`` (any
     controller name; the gains and options of the file's controller are dropped when it changes),
-    ``--gains`` (the whole preset: every gain and the projection), ``--mode``, ``--seed``."""
+    ``--gains`` (the whole preset: every gain and the projection), ``--mode``, ``--rate`` (digital mode),
+    ``--seed``."""
     out = {k: dict(v) if isinstance(v, dict) else v for k, v in doc.items()}
     if controller is not None:
         old = out.get("controller", {})
@@ -433,6 +435,11 @@ def apply_overrides(doc: dict[str, Any], *, controller: str | None = None, gains
         out.pop("projection", None)
     if mode is not None:
         out.setdefault("engine", {})["mode"] = mode
+    if rate is not None:
+        if out.get("engine", {}).get("mode", "continuous") != "digital":
+            raise ConfigError(f"--rate = {rate:g}: applies to digital mode (engine.mode is "
+                              f"\"{out.get('engine', {}).get('mode', 'continuous')}\"; add --mode digital)")
+        out.setdefault("engine", {})["rate"] = float(rate)
     if seed is not None:
         out.setdefault("initial", {})["seed"] = seed
     return out

@@ -25,10 +25,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._jit import jitable
-from ._validate import require_positive
+from ._validate import require_range
 from .friction import FrictionLaw, MagicFormula, Mu0Schedule
 
 FloatOrArray = Any
+
+
+#: where the model's arithmetic stays finite (u1 / m, u2 / J, r omega): name -> (low, high, unit)
+VEHICLE_RANGES = {"m": (1e-6, 1e6, "kg"), "J": (1e-9, 1e6, "kg m^2"), "r": (1e-6, 1e3, "m"), "g": (1e-6, 1e3, "m/s^2")}
 
 
 @dataclass(frozen=True)
@@ -55,8 +59,8 @@ class Vehicle:
     g: float = 9.81
 
     def __post_init__(self) -> None:
-        for key in ("m", "J", "r", "g"):
-            require_positive(key, getattr(self, key))
+        for key, (lo, hi, unit) in VEHICLE_RANGES.items():
+            require_range(key, getattr(self, key), lo, hi, unit)
 
 
 @jitable
@@ -141,6 +145,11 @@ class WallContactPlant:
     def derivative(self, t: ArrayLike, state: ArrayLike, u1: ArrayLike, u2: ArrayLike) -> PlantDerivative:
         """Eq. (1) at time ``t`` (s) for ``state = (y, v_y, theta, omega)`` (last axis) and inputs u1, u2."""
         x = np.asarray(state, dtype=float)
+        if x.ndim == 0 or x.shape[-1] != 4:
+            raise ValueError(f"state must have 4 entries (y, v_y, theta, omega) on its last axis, got shape {x.shape}")
+        for name, value in (("t", t), ("state", x), ("u1", u1), ("u2", u2)):
+            if not np.all(np.isfinite(np.asarray(value, dtype=float))):
+                raise ValueError(f"{name} must be finite")
         v_y, theta, omega = x[..., 1], x[..., 2], x[..., 3]
         veh = self.vehicle
         v_rel = relative_velocity(v_y, omega, veh.r)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from ._validate import require_nonnegative, require_positive
+from ._validate import require_range
 from .projection import Projection
 
 
@@ -24,7 +24,8 @@ class Gains:
 
     kp (1/s^2), kv (1/s), k_theta (1/s^2), k_omega (1/s) set the closed-loop error dynamics;
     k2 (1/s) and k4 (1/s) enter only the Lyapunov function and the estimators; ke1, ke2 are the
-    estimator weights of V2, eq. (7) (larger means slower adaptation).
+    estimator weights of V2, eq. (7) (larger means slower adaptation). Ranges: gains in [0, 1e6],
+    ke1 and ke2 in [1e-9, 1e9].
     """
 
     k2: float = 1.0
@@ -38,9 +39,9 @@ class Gains:
 
     def __post_init__(self) -> None:
         for key in ("k2", "k4", "kp", "kv", "k_theta", "k_omega"):
-            require_nonnegative(key, getattr(self, key))
-        require_positive("ke1", self.ke1)
-        require_positive("ke2", self.ke2)
+            require_range(key, getattr(self, key), 0.0, 1e6)
+        for key in ("ke1", "ke2"):  # the estimators divide by them
+            require_range(key, getattr(self, key), 1e-9, 1e9)
 
     def certificate_failures(self) -> list[str]:
         """The conditions of docs/paper-errata.md#e5 that these gains violate (empty when certified)."""

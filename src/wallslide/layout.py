@@ -84,13 +84,17 @@ EV_DIVISOR = 3  #: the controller's divisor (cos(theta) - mu f sin(theta) in eq.
 EV_MAX_STEPS = 4  #: the integrator took engine.max_steps steps without reaching the end
 EV_STEP_COLLAPSED = 5  #: the step size fell below engine.min_step (the problem became too stiff or singular)
 EV_NEWTON_FAILED = 6  #: fixed-step verification mode: Newton's iteration did not converge
+EV_ESTIMATE_BOUND = 7  #: an estimate of a projected controller left B + varsigma at an output sample (checked after the run)
 EVENT_NAMES = ("diverged", "tilt_out_of_range", "contact_lost", "divisor_nonpositive", "max_steps_reached",
-               "step_size_collapsed", "newton_failed")
+               "step_size_collapsed", "newton_failed", "estimate_out_of_bound")
 N_EVENTS = len(EVENT_NAMES)
 #: events after which the run stops (the in-contact model no longer applies, or the solver gave up)
 TERMINATING = (EV_DIVERGED, EV_CONTACT, EV_DIVISOR, EV_MAX_STEPS, EV_STEP_COLLAPSED, EV_NEWTON_FAILED)
 #: events the engine locates inside a step (the assumption holds at the start and fails at the end)
 LOCATED = (EV_TILT, EV_CONTACT, EV_DIVISOR)
+
+#: an estimate beyond the projection bound by more than this counts as having left it (numerical failure)
+BOUND_TOLERANCE = 1e-9
 
 #: magnitude beyond which a state or the thrust counts as diverged
 DIVERGENCE_LIMIT = 1e8

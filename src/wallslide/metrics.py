@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .result import SimulationResult
+from .scenario import Scenario
 
 TRANSIENT = 3.0  #: s; the paper's "after a brief transient" and "within 3 s"
 ESTIMATE_TOLERANCE = 0.05  #: the paper's "an error of less than 0.05"
@@ -25,10 +26,15 @@ class RunMetrics:
 
     Attributes
     ----------
-    max_abs_y_error : float
-        max |y - y_d| after ``transient`` s, m.
-    max_abs_theta_error : float
-        max |theta - theta_d| after ``transient`` s, rad.
+    max_abs_y_error_settled : float
+        max |y - y_d| outside the transient windows: the first ``transient`` s after the start and
+        after every discontinuity of the reference (a join of a piecewise trajectory), m. This is
+        the tracking error proper: the reference's own jumps are not counted as error.
+    max_abs_theta_error_settled : float
+        The same for |theta - theta_d|, rad.
+    max_abs_y_error_after_start, max_abs_theta_error_after_start : float
+        max |y - y_d| and |theta - theta_d| after the first ``transient`` s only (the paper's "after
+        a brief transient"; includes the transients after each join), m and rad.
     estimates : tuple of (name, final_error, settle_time)
         For each of the controller's estimates of mu0: the paper's estimate error ``mu0 - mu_hat``
         at the last sample (before a stop, if any), and the time from which
@@ -38,8 +44,10 @@ class RunMetrics:
         max over the estimates and all samples of |mu_hat| (None without estimates).
     """
 
-    max_abs_y_error: float | None
-    max_abs_theta_error: float | None
+    max_abs_y_error_settled: float | None
+    max_abs_theta_error_settled: float | None
+    max_abs_y_error_after_start: float | None = None
+    max_abs_theta_error_after_start: float | None = None
     estimates: tuple[tuple[str, float | None, float | None], ...] = ()
     max_abs_estimate: float | None = None
     transient: float = TRANSIENT
@@ -58,10 +66,14 @@ class RunMetrics:
         raise KeyError(f"no estimate '{name}' (estimates: {', '.join(r[0] for r in self.estimates) or 'none'})")
 
     def as_dict(self) -> dict[str, float | None]:
-        """Flat: ``max_abs_y_error``, ``max_abs_theta_error``, ``<estimate>_final_error``,
-        ``<estimate>_settle_time``, ``max_abs_estimate``, ``transient``, ``tolerance``."""
-        out: dict[str, float | None] = {"max_abs_y_error": self.max_abs_y_error,
-                                        "max_abs_theta_error": self.max_abs_theta_error}
+        """Flat: the tracking errors, ``<estimate>_final_error``, ``<estimate>_settle_time``,
+        ``max_abs_estimate``, ``transient``, ``tolerance`` (see :func:`metric_names`)."""
+        out: dict[str, float | None] = {
+            "max_abs_y_error_settled": self.max_abs_y_error_settled,
+            "max_abs_theta_error_settled": self.max_abs_theta_error_settled,
+            "max_abs_y_error_after_start": self.max_abs_y_error_after_start,
+            "max_abs_theta_error_after_start": self.max_abs_theta_error_after_start,
+        }
         for name, final, settle in self.estimates:
             out[f"{name}_final_error"] = final
             out[f"{name}_settle_time"] = settle
@@ -71,9 +83,13 @@ class RunMetrics:
         return out
 
 
+TRACKING_METRICS = ("max_abs_y_error_settled", "max_abs_theta_error_settled", "max_abs_y_error_after_start",
+                    "max_abs_theta_error_after_start")
+
+
 def metric_names(estimates: tuple[str, ...]) -> tuple[str, ...]:
     """Names of the flat metrics of a run whose controller has these estimates (see :meth:`RunMetrics.as_dict`)."""
-    return ("max_abs_y_error", "max_abs_theta_error", *(f"{e}_settle_time" for e in estimates),
+    return (*TRACKING_METRICS, *(f"{e}_settle_time" for e in estimates),
             *(f"{e}_final_error" for e in estimates), *(("max_abs_estimate",) if estimates else ()))
 
 
@@ -90,16 +106,46 @@ def _max_or_none(x: NDArray[np.float64]) -> float | None:
     return float(np.max(x)) if x.size else None
 
 
+def reference_discontinuities(scenario: Scenario) -> tuple[float, ...]:
+    """Times during the run at which the reference jumps (y_d, v_d, a_d or theta_d), s: the joins of a
+    piecewise trajectory where something changes."""
+    traj = scenario.trajectory
+    out = []
+    for tb in traj.breakpoints():
+        if not 0.0 < tb < scenario.duration:
+            continue
+        before, after = traj.reference(tb - 1e-9), traj.reference(tb)
+        if any(abs(float(a) - float(b)) > 1e-6 for a, b in zip(before, after)):
+            out.append(tb)
+    return tuple(out)
+
+
+def settled_mask(t: NDArray[np.float64], scenario: Scenario, transient: float = TRANSIENT) -> NDArray[np.bool_]:
+    """Samples outside the transient windows [t_k, t_k + transient) after the start and after every
+    discontinuity t_k of the reference."""
+    mask = t >= transient - 1e-9
+    for tb in reference_discontinuities(scenario):
+        mask &= ~((t >= tb - 1e-9) & (t < tb + transient - 1e-9))
+    return mask
+
+
 def run_metrics(result: SimulationResult, transient: float = TRANSIENT,
                 tolerance: float = ESTIMATE_TOLERANCE) -> RunMetrics:
     """Metrics of a single-run result (samples after a stop are ignored)."""
+    if not isinstance(result, SimulationResult):
+        raise TypeError(f"run_metrics takes a SimulationResult, got {type(result).__name__}")
     if result.batch:
         raise ValueError("run_metrics takes one run; use result.run(i)")
+    if not (math.isfinite(transient) and transient >= 0.0):
+        raise ValueError(f"transient = {transient!r}: must be a finite number >= 0 (s)")
+    if not (math.isfinite(tolerance) and tolerance > 0.0):
+        raise ValueError(f"tolerance = {tolerance!r}: must be a finite number > 0")
     valid = result.valid
     t = result.t[valid]
     after = t >= transient - 1e-9
-    y_err = np.abs(result.y[valid] - result.y_d[valid])[after]
-    th_err = np.abs(result.theta[valid] - result.theta_d[valid])[after]
+    settled = settled_mask(t, result.scenario, transient)
+    y_err = np.abs(result.y[valid] - result.y_d[valid])
+    th_err = np.abs(result.theta[valid] - result.theta_d[valid])
     names = result.estimate_names if type(result.scenario.controller).estimates_mu0 else ()
     rows: list[tuple[str, float | None, float | None]] = []
     largest = None
@@ -112,11 +158,12 @@ def run_metrics(result: SimulationResult, transient: float = TRANSIENT,
         largest = float(np.max(np.abs(result.estimates[valid])))
     elif names:
         rows = [(name, None, None) for name in names]
-    return RunMetrics(_max_or_none(y_err), _max_or_none(th_err), tuple(rows), largest, transient=transient,
-                      tolerance=tolerance)
+    return RunMetrics(_max_or_none(y_err[settled]), _max_or_none(th_err[settled]), _max_or_none(y_err[after]),
+                      _max_or_none(th_err[after]), tuple(rows), largest, transient=transient, tolerance=tolerance)
 
 
-def format_value(v: float | None, unit: str = "", digits: int = 4) -> str:
+def format_value(v: float | None, unit: str = "", digits: int = 4, missing: str = "n/a") -> str:
+    """A metric for the console; ``missing`` stands for None (e.g. "never" for a time that never came)."""
     if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "n/a"
+        return missing
     return f"{v:.{digits}g}{(' ' + unit) if unit else ''}"

@@ -143,6 +143,8 @@ def parse_vary(text: str, base: dict[str, Any]) -> Vary:
         raise ConfigError(f"--vary '{text}': {dist}(...) takes {want}")
     if not all(math.isfinite(a) for a in args):
         raise ConfigError(f"--vary '{text}': parameters must be finite")
+    if any(abs(a) > 1e150 for a in args):  # uniform(-1e308, 1e308) overflows: no configuration value is that large
+        raise ConfigError(f"--vary '{text}': parameters must lie within +-1e150")
     if dist in ("uniform", "loguniform") and not args[0] < args[1]:
         raise ConfigError(f"--vary '{text}': {dist}(low, high) needs low < high")
     if dist == "loguniform" and args[0] <= 0:

@@ -142,7 +142,6 @@ def write_montecarlo(out: Path, mc: "MonteCarloResult", command: str,  # noqa: F
         header = ["run", "seed", *[v.key for v in mc.varies], "status", "status_time", *names]
         lines = [",".join(header)]
         for k in range(mc.n_runs):
-            m = mc.metrics[k]
             row = [str(k), str(mc.seeds[k]), *[_cell(x) for x in mc.drawn[k]], mc.status[k].value,
                    _cell(mc.status_time[k]), *[_cell(flat[k][name]) for name in names]]
             lines.append(",".join(row))
@@ -157,7 +156,7 @@ def write_montecarlo(out: Path, mc: "MonteCarloResult", command: str,  # noqa: F
         title = f"{mc.base.name}: {mc.base.controller.label} controller, gains '{mc.base.controller.preset}'"
         fig, _ = plot_envelope(mc.t, env, mc.n_runs, title)
         fig.savefig(tmp / "envelope.png", dpi=130)
-        columns = {f"max |y - y_d| after {summary['transient']:g} s": ([m.max_abs_y_error for m in mc.metrics], "m")}
+        columns = {"max |y - y_d| settled": ([m.max_abs_y_error_settled for m in mc.metrics], "m")}
         for e in mc.estimate_names:
             columns[f"{e} settle time"] = ([f[f"{e}_settle_time"] for f in flat], "s")
         fig = plot_histograms(columns, f"{title} ({mc.n_runs} runs)")

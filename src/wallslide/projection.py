@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from ._jit import jitable
-from ._validate import ParameterError, require_positive
+from ._validate import ParameterError, require_range
 
 FloatOrArray = Any
 EPS = 2.220446049250313e-16
@@ -114,7 +114,10 @@ def projected_euler_step(s_prev, x, dt, B, varsigma, epsilon, n):  # type: ignor
 
 @dataclass(frozen=True)
 class Projection:
-    """Parameters of the projection (Table 1: B = 0.49, varsigma = 0.01, epsilon = 0.01, n = 4)."""
+    """Parameters of the projection (Table 1: B = 0.49, varsigma = 0.01, epsilon = 0.01, n = 4).
+
+    Ranges: B in [1e-6, 1e3], varsigma in [1e-9, 1e3], epsilon in [1e-12, 1e6], n an integer in [1, 64].
+    """
 
     B: float = 0.49
     varsigma: float = 0.01
@@ -122,11 +125,12 @@ class Projection:
     n: int = 4
 
     def __post_init__(self) -> None:
-        require_positive("B", self.B)
-        require_positive("varsigma", self.varsigma)
-        require_positive("epsilon", self.epsilon)
-        if isinstance(self.n, bool) or not isinstance(self.n, (int, np.integer)) or self.n < 1:
-            raise ParameterError("n", self.n, "must be an integer >= 1 (the smoothness order)")
+        # outside these ranges (B^2, varsigma^2 + 2 varsigma B, epsilon^2) under- or overflow
+        require_range("B", self.B, 1e-6, 1e3)
+        require_range("varsigma", self.varsigma, 1e-9, 1e3)
+        require_range("epsilon", self.epsilon, 1e-12, 1e6)
+        if isinstance(self.n, bool) or not isinstance(self.n, (int, np.integer)) or not 1 <= self.n <= 64:
+            raise ParameterError("n", self.n, "must be an integer in [1, 64] (the smoothness order)")
 
     @property
     def bound(self) -> float:
@@ -134,4 +138,12 @@ class Projection:
         return self.B + self.varsigma
 
     def __call__(self, x: FloatOrArray, s: FloatOrArray) -> FloatOrArray:
-        return smooth_projection(np.asarray(x, float), np.asarray(s, float), self.B, self.varsigma, self.epsilon, self.n)
+        """``Proj(x, s)``, elementwise; ``s`` must lie inside the bound (property 1 assumes it)."""
+        x_arr, s_arr = np.asarray(x, float), np.asarray(s, float)
+        for name, arr in (("x", x_arr), ("s", s_arr)):
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"{name} must be finite")
+        if np.any(np.abs(s_arr) > self.bound + 1e-12):
+            raise ValueError(f"s = {float(s_arr.flat[int(np.argmax(np.abs(s_arr)))])!r}: lies outside the bound B + varsigma "
+                             f"= {self.bound:g}")
+        return smooth_projection(x_arr, s_arr, self.B, self.varsigma, self.epsilon, self.n)

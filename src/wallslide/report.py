@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 from ._version import __version__
 from ._jit import backend_name
 from .certify import format_certificate
-from .claims import BOUND_MARGIN, SETTLE_THETA, SETTLE_Y, SLIGHT_SURGE
+from .claims import BOUND_MARGIN, SETTLE_THETA, SETTLE_Y, SLIGHT_SURGE, SURGE_BASELINE
 from .config import dumps
 from .controllers import EstimatorForm
 from .outputs import dumps_json
@@ -161,15 +161,21 @@ def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> li
         Block("p", f"Thresholds the paper leaves open, chosen here: 'stabilized' means |y - y_d| <= {SETTLE_Y:g} m "
                    f"and |theta - theta_d| <= {SETTLE_THETA:g} rad; 'reaches the bound' means within "
                    f"{BOUND_MARGIN:g} of B + varsigma; a 'slight' surge is at most {SLIGHT_SURGE:g} m (the bound of "
-                   f"simulation 1). 'never' means the quantity never settles within the run."),
+                   f"simulation 1) from a loop that was settled over the {SURGE_BASELINE:g} s before the change. "
+                   f"'never' means the quantity never settles within the run."),
         _claims_table(rep.claims, rep.n_seeds),
-        Block("p", f"About the hover of `piecewise` (certified gains): when the hover starts at t = {hov['t0']:g} s, "
-                   f"the velocity step drives mu1_hat to the lower bound; in the hover f(v_rel) ~ 0 so it stays wrong "
-                   f"(mu1_hat = {hov['mu1_hat_end']:.3f} at t = {hov['t1']:g} s against mu0 = {hov['mu0']:g}). The "
-                   f"uncompensated friction is then a steep damping term near v_rel = 0 (f' (0) = C A), and the last "
-                   f"millimetres of the position error creep: max |y - y_d| over the hover after its first 3 s is "
-                   f"{100 * hov['max_abs_y_error_late']:.1f} cm. This is what the claims 'stabilized within 3 s after "
-                   f"each transition' and 'does not affect the flight control' measure."),
+        Block("p", f"About the hover of `piecewise` (certified gains): at the velocity step into the hover "
+                   f"(t = {hov['t0']:g} s) the deceleration drives mu1_hat to the lower bound ({hov['mu1_hat_min']:.2f} "
+                   f"at t = {hov['t_mu1_hat_min']:.2f} s) and the vehicle overshoots the hover height by "
+                   f"{100 * hov['overshoot']:.1f} cm. It then slides back down slowly (v_rel between "
+                   f"{hov['v_rel_slide'][0]:.3f} and {hov['v_rel_slide'][1]:.3f} m/s): eq. (2) is steep near zero slip "
+                   f"(f'(0) = C A = 19 s/m), so this slow slip is both excitation enough for mu1_hat to climb back "
+                   f"(within 0.1 of mu0 by t = {_fmt(hov['t_mu1_hat_back'], 's')}; {hov['mu1_hat_end']:.3f} at the end "
+                   f"of the hover against mu0 = {hov['mu0']:g}) and a large damping that makes the last centimetres of "
+                   f"height error slow: max |y - y_d| over the hover after its first 3 s is "
+                   f"{100 * hov['max_abs_y_error_late']:.1f} cm, {100 * hov['y_error_end']:.1f} cm at its end. This is "
+                   f"what the claims 'stabilized within 3 s after each transition' and 'does not affect the flight "
+                   f"control' measure."),
         Block("h2", "Stability certificates"),
         Block("pre", "$ wallslide certify --gains certified\n" + format_certificate(cert)),
         Block("pre", "$ wallslide certify --gains paper\n" + format_certificate(paper)),

@@ -158,9 +158,18 @@ def diagnose(runs: dict[tuple[str, Variant], VariantRuns], certificates: dict[st
     t0, t1 = hover_window(r)
     k = int(np.searchsorted(r.t, t1 - 1e-9)) - 1
     w = (r.t >= t0 + 3.0) & (r.t < t1)
+    first = (r.t >= t0) & (r.t < t0 + 1.0)
+    slide = (r.t >= t0 + 0.5) & (r.t < t1)
+    k_min = int(np.argmin(np.where(first, r.mu1_hat, np.inf)))
+    k_back = int(np.argmax(slide & (r.mu1_hat >= r.mu0 - 0.1)))  # mu1_hat back within 0.1 of mu0
     d["hover_certified"] = {"t0": t0, "t1": t1, "mu1_hat_end": float(r.mu1_hat[k]), "mu0": float(r.mu0[k]),
                             "max_abs_y_error_late": float(np.max(np.abs(r.y - r.y_d)[w])),
-                            "mean_vy_late": float(np.mean(r.vy[w]))}
+                            "mean_vy_late": float(np.mean(r.vy[w])),
+                            "overshoot": float(np.max((r.y - r.y_d)[first])),
+                            "mu1_hat_min": float(r.mu1_hat[k_min]), "t_mu1_hat_min": float(r.t[k_min]),
+                            "t_mu1_hat_back": float(r.t[k_back]) if slide[k_back] else None,
+                            "v_rel_slide": [float(np.min(r.v_rel[slide])), float(np.max(r.v_rel[slide]))],
+                            "y_error_end": float((r.y - r.y_d)[k])}
     return Diagnosis(d)
 
 

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .layout import (EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_MAX_STEPS, EV_NEWTON_FAILED, EV_STEP_COLLAPSED, EV_TILT,
+from .layout import (EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_ESTIMATE_BOUND, EV_MAX_STEPS, EV_NEWTON_FAILED,
+                     EV_STEP_COLLAPSED, EV_TILT,
                      N_EVENTS, PLANT_STATES, PLANT_UNITS, STATS_FIELDS, TERMINATING, StateLayout)
 from .scenario import Scenario
 
@@ -34,12 +35,14 @@ class Status(str, Enum):
     MAX_STEPS_REACHED = "max_steps_reached"  #: the integrator took engine.max_steps steps
     STEP_SIZE_COLLAPSED = "step_size_collapsed"  #: the step size fell below engine.min_step
     NEWTON_FAILED = "newton_failed"  #: fixed-step mode: Newton's iteration did not converge
+    ESTIMATE_OUT_OF_BOUND = "estimate_out_of_bound"  #: a projected estimate left B + varsigma (property 1 broken)
 
 
 #: Status of each event code of the kernels (index = code).
 EVENT_STATUS = {EV_DIVERGED: Status.DIVERGED, EV_TILT: Status.TILT_OUT_OF_RANGE, EV_CONTACT: Status.CONTACT_LOST,
                 EV_DIVISOR: Status.DIVISOR_NONPOSITIVE, EV_MAX_STEPS: Status.MAX_STEPS_REACHED,
-                EV_STEP_COLLAPSED: Status.STEP_SIZE_COLLAPSED, EV_NEWTON_FAILED: Status.NEWTON_FAILED}
+                EV_STEP_COLLAPSED: Status.STEP_SIZE_COLLAPSED, EV_NEWTON_FAILED: Status.NEWTON_FAILED,
+                EV_ESTIMATE_BOUND: Status.ESTIMATE_OUT_OF_BOUND}
 assert len(EVENT_STATUS) == N_EVENTS
 
 _MESSAGES = {
@@ -52,6 +55,8 @@ _MESSAGES = {
     Status.STEP_SIZE_COLLAPSED: "the integrator's step fell below engine.min_step (the loop is too stiff or "
                                 "singular there); try digital mode, or check the gains and the model",
     Status.NEWTON_FAILED: "Newton's iteration failed at the fixed step; use a smaller engine.fixed_step",
+    Status.ESTIMATE_OUT_OF_BOUND: "an estimate left the projection bound B + varsigma (the numerics broke property 1; "
+                                  "tighten engine.rtol/atol, or raise engine.rate in digital mode)",
 }
 
 

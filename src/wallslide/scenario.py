@@ -15,7 +15,7 @@ from enum import Enum
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validate import ParameterError, require_finite, require_positive
+from ._validate import MAGNITUDE, ParameterError, require_finite, require_positive, require_range
 from .controllers import AdaptiveController, Controller
 from .dynamics import WallContactPlant
 from .layout import N_PLANT, StateLayout
@@ -23,8 +23,14 @@ from .trajectories import Reference, Trajectory
 
 DEFAULT_SEED = 1
 MAX_SEED = 2**63  #: seeds lie in [0, MAX_SEED): TOML's integers are 64-bit
-MAX_OUTPUT_SAMPLES = 1e7  # per run: 1e7 samples x 6 states x 8 bytes = 480 MB
-MAX_SAMPLES = 1e9  # digital-mode controller samples per run
+#: Limits per run, refused up front (each names the keys that set it). Measured (`wallslide run` of `sine`
+#: with 1e6 output samples: 790 MB peak resident against 165 MB with the default 2,001): writing a run
+#: holds about 630 bytes per output sample (states, derived channels, references, the CSV rows); a
+#: digital sample costs about 0.5 us and a plant sub-step about 0.2 us.
+MAX_DURATION = 1e6  #: s
+MAX_OUTPUT_SAMPLES = 1e6  #: output samples per run (about 0.8 GB while written)
+MAX_SAMPLES = 2e7  #: digital-mode controller samples per run (about 10 s)
+MAX_PLANT_SUBSTEPS = 1e8  #: digital-mode RK4 sub-steps of the plant per run (about 20 s)
 
 
 class Mode(str, Enum):
@@ -34,8 +40,8 @@ class Mode(str, Enum):
 
 def _range(key: str, value: tuple[float, float]) -> tuple[float, float]:
     lo, hi = value
-    require_finite(key, lo)
-    require_finite(key, hi)
+    require_range(key, lo, -MAGNITUDE, MAGNITUDE)
+    require_range(key, hi, -MAGNITUDE, MAGNITUDE)
     if hi < lo:
         raise ParameterError(key, [lo, hi], "needs [low, high] with low <= high")
     return (float(lo), float(hi))
@@ -70,7 +76,7 @@ class InitialConditions:
             object.__setattr__(self, key, _range(key, getattr(self, key)))
         for key in ("y", "vy", "theta", "omega"):
             if getattr(self, key) is not None:
-                require_finite(key, getattr(self, key))
+                require_range(key, getattr(self, key), -MAGNITUDE, MAGNITUDE)
         est = tuple((str(k), v) for k, v in (self.estimates.items() if isinstance(self.estimates, dict)
                                               else self.estimates))
         for k, v in est:
@@ -201,16 +207,24 @@ class Scenario:
 
     def __post_init__(self) -> None:
         require_positive("scenario.duration", self.duration)
-        if self.engine.output_interval > self.duration:
-            raise ParameterError("engine.output_interval", self.engine.output_interval,
+        if self.duration > MAX_DURATION:
+            raise ParameterError("scenario.duration", self.duration, f"must be at most {MAX_DURATION:g} s")
+        e = self.engine
+        if e.output_interval > self.duration:
+            raise ParameterError("engine.output_interval", e.output_interval,
                                  f"is longer than scenario.duration = {self.duration:g} s")
-        if self.duration / self.engine.output_interval > MAX_OUTPUT_SAMPLES:
-            raise ParameterError("engine.output_interval", self.engine.output_interval,
-                                 f"gives {self.duration / self.engine.output_interval:.3g} output samples; "
-                                 f"at most {MAX_OUTPUT_SAMPLES:.0e} per run")
-        if self.engine.mode is Mode.DIGITAL and self.duration * self.engine.rate > MAX_SAMPLES:
-            raise ParameterError("engine.rate", self.engine.rate,
-                                 f"gives {self.duration * self.engine.rate:.3g} samples; at most {MAX_SAMPLES:.0e}")
+        both = f"with scenario.duration = {self.duration:g} s"
+        if self.duration / e.output_interval > MAX_OUTPUT_SAMPLES:
+            raise ParameterError("engine.output_interval", e.output_interval,
+                                 f"{both} gives {self.duration / e.output_interval:.3g} output samples; at most "
+                                 f"{MAX_OUTPUT_SAMPLES:.0e} per run (about 0.8 GB): raise it or shorten the run")
+        if e.mode is Mode.DIGITAL and self.duration * e.rate > MAX_SAMPLES:
+            raise ParameterError("engine.rate", e.rate, f"{both} gives {self.duration * e.rate:.3g} controller "
+                                                         f"samples; at most {MAX_SAMPLES:.0e} per run")
+        if e.mode is Mode.DIGITAL and self.duration / min(e.plant_substep, 1.0 / e.rate) > MAX_PLANT_SUBSTEPS:
+            raise ParameterError("engine.plant_substep", e.plant_substep,
+                                 f"{both} gives {self.duration / min(e.plant_substep, 1.0 / e.rate):.3g} plant "
+                                 f"sub-steps; at most {MAX_PLANT_SUBSTEPS:.0e} per run")
         if self.engine.mode is Mode.DIGITAL:
             samples = self.duration * self.engine.rate
             if abs(samples - round(samples)) > 1e-6 * max(1.0, samples):

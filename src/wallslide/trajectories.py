@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._jit import jitable
-from ._validate import ParameterError, require_finite, require_positive
+from ._validate import MAGNITUDE, ParameterError, require_finite, require_range
 
 #: Columns of a segment table row.
 T_START, T_END, C0, C1, C2, C3, AMP, FREQ, PHASE, THETA_D = range(10)
@@ -77,7 +77,10 @@ class Trajectory(ABC):
 
     def reference(self, t: ArrayLike) -> Reference:
         """``Reference(y_d, v_d, a_d, theta_d)`` at a time or an array of times (s)."""
-        return reference_from_table(self.table(), t)
+        t_arr = np.asarray(t, dtype=float)
+        if not np.all(np.isfinite(t_arr)):
+            raise ValueError("t must be finite")
+        return reference_from_table(self.table(), t_arr)
 
     def breakpoints(self) -> tuple[float, ...]:
         """Times of the joins between segments, where the reference is not smooth (s)."""
@@ -118,10 +121,10 @@ class SineTrajectory(Trajectory):
     phase: float = 0.0
 
     def __post_init__(self) -> None:
-        require_finite("mean", self.mean)
-        require_finite("amplitude", self.amplitude)
-        require_positive("period", self.period)
-        require_finite("phase", self.phase)
+        require_range("mean", self.mean, -MAGNITUDE, MAGNITUDE, "m")
+        require_range("amplitude", self.amplitude, -MAGNITUDE, MAGNITUDE, "m")
+        require_range("period", self.period, 1e-3, 1e9, "s")
+        require_range("phase", self.phase, -MAGNITUDE, MAGNITUDE, "rad")
         _check_tilt("theta_d", self.theta_d)
 
     def table(self) -> NDArray[np.float64]:
@@ -139,8 +142,8 @@ class ConstantVelocityTrajectory(Trajectory):
     theta_d: float = 0.3
 
     def __post_init__(self) -> None:
-        require_finite("y0", self.y0)
-        require_finite("v", self.v)
+        require_range("y0", self.y0, -MAGNITUDE, MAGNITUDE, "m")
+        require_range("v", self.v, -MAGNITUDE, MAGNITUDE, "m/s")
         _check_tilt("theta_d", self.theta_d)
 
     def table(self) -> NDArray[np.float64]:
@@ -159,8 +162,8 @@ class Segment:
     theta_d: float
 
     def __post_init__(self) -> None:
-        require_positive("duration", self.duration)
-        require_finite("v", self.v)
+        require_range("duration", self.duration, 1e-6, 1e9, "s")
+        require_range("v", self.v, -MAGNITUDE, MAGNITUDE, "m/s")
         _check_tilt("theta_d", self.theta_d)
 
 
@@ -176,7 +179,7 @@ class PiecewiseTrajectory(Trajectory):
     segments: tuple[Segment, ...]
 
     def __post_init__(self) -> None:
-        require_finite("y0", self.y0)
+        require_range("y0", self.y0, -MAGNITUDE, MAGNITUDE, "m")
         object.__setattr__(self, "segments", tuple(self.segments))
         if not self.segments:
             raise ParameterError("segment", [], "a piecewise trajectory needs at least one segment")

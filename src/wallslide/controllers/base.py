@@ -165,9 +165,14 @@ class Controller:
         (last axes; arrays broadcast for laws written with numpy operations)."""
         if ref is None:
             raise TypeError("command() needs the reference: ref = Reference(y_d, v_d, a_d, theta_d)")
+        if not isinstance(ref, tuple) or len(ref) != 4:
+            raise TypeError(f"ref must be a Reference(y_d, v_d, a_d, theta_d) (4 values), got {ref!r}")
         x = _last_axis(state, N_PLANT, "state")
         est = _last_axis(estimates, len(type(self).estimates), "estimates")
         ref = Reference(*(np.asarray(v, dtype=float) for v in ref))
+        for name, value in (("t", np.asarray(t, dtype=float)), *zip(ref._fields, ref)):
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"{'ref.' if name != 't' else ''}{name} must be finite")
         model = self.model.view(t, x)
         return type(self).law(t, x, est, ref, model, self.parameter_record())
 
@@ -228,11 +233,17 @@ class Controller:
 
 
 def _last_axis(values: ArrayLike, size: int, name: str) -> Any:
-    """``values`` with its last axis (of length ``size``) moved first, as laws index it."""
-    arr = np.asarray(values, dtype=float)
-    if arr.ndim == 0 or arr.shape[-1] != size:
-        raise ValueError(f"{name} must have {size} entries on its last axis, got shape {arr.shape}")
-    return np.moveaxis(arr, -1, 0)
+    """``values`` with its last axis (of length ``size``) moved first, as laws index it; finite."""
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be an array of numbers, got {values!r}") from None
+    if (arr.ndim == 0 and size > 0) or (arr.ndim > 0 and arr.shape[-1] != size) or (arr.ndim == 0 and size == 0):
+        if not (size == 0 and arr.size == 0):
+            raise ValueError(f"{name} must have {size} entries on its last axis, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite")
+    return np.moveaxis(arr, -1, 0) if arr.ndim else arr
 
 
 RESERVED = frozenset(PLANT_STATES) | {"t", "y_d", "vy_d", "ay_d", "theta_d", "mu0", "u1", "u2", "v_rel",

@@ -20,6 +20,7 @@ from ..layout import N_EVENTS
 from ..result import SimulationResult
 from ..scenario import Mode, Scenario
 from .inputs import new_stats, pack, solver_settings
+from .invariants import check_projection_bound
 from .kernels import N_CHANNELS, Kernels, Parts, PythonFallbackWarning, compile_error, fall_back, kernels_for
 
 __all__ = ["PythonFallbackWarning", "simulate", "simulate_runs"]
@@ -90,7 +91,10 @@ def simulate_runs(scenarios: Sequence[Scenario], z0: ArrayLike) -> SimulationRes
         if Parts.of(s) != parts:
             raise ValueError("all runs of a batch need the same controller and friction laws")
     layout = first.layout
-    z0 = np.asarray(z0, dtype=float).reshape(len(scenarios), layout.size)
+    z0 = np.asarray(z0, dtype=float)
+    if z0.shape != (len(scenarios), layout.size):
+        raise ValueError(f"z0 must have shape ({len(scenarios)}, {layout.size}) (one initial state per scenario: "
+                         f"{', '.join(layout.names)}), got {z0.shape}")
     for s, z in zip(scenarios, z0):
         check_initial_states(s, z[None, :])
     t_out = first.output_times()
@@ -103,6 +107,7 @@ def simulate_runs(scenarios: Sequence[Scenario], z0: ArrayLike) -> SimulationRes
             ks = fall_back(parts, err)
     if not ks.compiled:
         z_out, events, stats = _run(ks, scenarios, z0, first, t_out)
+    check_projection_bound(scenarios, t_out, z_out, events)
     elapsed = time.perf_counter() - start
     return SimulationResult(t=t_out, states=np.moveaxis(z_out, 0, 1), scenarios=scenarios, layout=layout,
                             event_times=events, stats=np.asarray(stats), batch=True, compute_seconds=elapsed,

@@ -17,7 +17,7 @@ import numpy as np
 from .._jit import jitable, jitable_inline
 from ..controllers import ModelView
 from ..dynamics import relative_velocity, sliding_dynamics
-from ..layout import DIVERGENCE_LIMIT, EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_TILT, N_PLANT, OMEGA, THETA, VY, Y
+from ..layout import DIVERGENCE_LIMIT, EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_TILT, OMEGA, THETA, VY, Y
 from ..projection import projected_euler_step, smooth_projection
 from ..trajectories import T_START, Reference, segment_reference
 

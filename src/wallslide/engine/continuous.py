@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from .._jit import jitable
-from ..layout import EV_CONTACT, EV_DIVISOR, EV_MAX_STEPS, EV_NEWTON_FAILED, EV_STEP_COLLAPSED, EV_TILT, LOCATED
+from ..layout import EV_DIVISOR, EV_MAX_STEPS, EV_NEWTON_FAILED, EV_STEP_COLLAPSED, EV_TILT, LOCATED
 from ..layout import DIVISOR_SINGULAR, TERMINATING, THETA
 from .closed_loop import breakpoint_tolerance, closed_loop_derivative, interval_at, next_breakpoint, record_events
 from .radau import (E1, E2, E3, EPS, MAX_FACTOR, MIN_FACTOR, collocation_polynomial, factor, first_tilt_excursion,

@@ -11,7 +11,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import ParameterError, require_finite, require_nonnegative
+from .._validate import MAGNITUDE, ParameterError, require_finite, require_range
 
 FloatOrArray = Any  # a float, or a numpy array of floats (the functions here are elementwise)
 
@@ -88,7 +88,7 @@ class Mu0Schedule:
         for v in self.values:
             require_finite("mu0", v)
         for t in self.switch_times:
-            require_finite("switch_times", t)
+            require_range("switch_times", t, -MAGNITUDE, MAGNITUDE, "s")
         object.__setattr__(self, "values", tuple(float(v) for v in self.values))
         object.__setattr__(self, "switch_times", tuple(float(t) for t in self.switch_times))
         if len(self.values) == 0:
@@ -100,7 +100,7 @@ class Mu0Schedule:
                 f"needs exactly one entry fewer than mu0 (which has {len(self.values)})",
             )
         for v in self.values:
-            require_nonnegative("mu0", v)
+            require_range("mu0", v, 0.0, 10.0)
         if any(b <= a for a, b in zip(self.switch_times, self.switch_times[1:])):
             raise ParameterError("switch_times", list(self.switch_times), "must increase strictly")
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .._jit import jitable
-from .._validate import ParameterError, require_finite, require_positive
+from .._validate import ParameterError, require_positive, require_range
 from .base import FrictionLaw
 
 FloatOrArray = Any
@@ -62,9 +62,9 @@ class MagicFormula(FrictionLaw):
     def __post_init__(self) -> None:
         # f must keep the sign of v_rel at every speed, so that friction always opposes sliding
         # (dissipates): that holds exactly when 0 < C <= 2 and E <= 1
-        require_positive("A", self.A)
+        require_range("A", self.A, 1e-6, 1e6, "s/m")
         require_positive("C", self.C)
-        require_finite("E", self.E)
+        require_range("E", self.E, -1e6, 1e6)
         if self.C > 2.0:
             raise ParameterError("C", self.C, "must be <= 2 (for C > 2 friction reverses at high slip speed)")
         if self.E > 1.0:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._jit import jitable
-from .._validate import require_positive
+from .._validate import require_range
 from .base import FrictionLaw
 
 
@@ -35,4 +35,4 @@ class SmoothedCoulomb(FrictionLaw):
     shape = staticmethod(_shape)
 
     def __post_init__(self) -> None:
-        require_positive("v_s", self.v_s)
+        require_range("v_s", self.v_s, 1e-9, 1e3, "m/s")
