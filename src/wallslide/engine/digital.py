@@ -50,6 +50,39 @@ def rk4_hold(system, z, u1, u2, mu0p, params, dt, n_sub, k1, k2, k3, k4, tmp):  
 
 
 @jitable
+def hold_plant(system, params, tables, z, u1, u2, t, t_next, plant_substep, k1, k2, k3, k4, tmp):  # type: ignore[no-untyped-def]
+    """The plant (its states in ``z``, updated in place) from ``t`` to ``t_next`` (s) with ``u1`` (N) and
+    ``u2`` (N m) held: RK4 on equal sub-steps of at most ``plant_substep`` (s), restarting at switches of
+    the wall's mu0. ``k1`` ... ``tmp`` are work arrays of N_PLANT entries. Returns the number of sub-steps."""
+    n_total = 0
+    a = t
+    while a < t_next:
+        b = _next_switch(tables.mu0p_times, a, t_next)
+        mu0p = schedule_value(tables.mu0p_times, tables.mu0p_values, a)
+        n_sub = max(1, int(math.ceil((b - a) / plant_substep - 1e-9)))
+        rk4_hold(system, z, u1, u2, mu0p, params, (b - a) / n_sub, n_sub, k1, k2, k3, k4, tmp)
+        n_total += n_sub
+        a = b
+    return n_total
+
+
+@jitable
+def hold_sample(system, params, tables, z, u1, u2, k, settings):  # type: ignore[no-untyped-def]
+    """One sample period of digital mode from outside the engine (the Gym environment): the plant's
+    states in ``z`` from ``t_k = k / rate`` to ``t_(k+1)`` with ``u1``, ``u2`` held, exactly as
+    :func:`sample_run` holds a command. Returns the number of RK4 sub-steps."""
+    k1 = np.empty(N_PLANT)
+    k2 = np.empty(N_PLANT)
+    k3 = np.empty(N_PLANT)
+    k4 = np.empty(N_PLANT)
+    tmp = np.empty(N_PLANT)
+    tmp[:] = z[:N_PLANT]
+    rate = settings.rate
+    return hold_plant(system, params, tables, z, u1, u2, k / rate, (k + 1) / rate, settings.plant_substep,
+                      k1, k2, k3, k4, tmp)
+
+
+@jitable
 def sample_run(system, params, tables, z0, settings, z_out, events, stats):  # type: ignore[no-untyped-def]
     """Simulate ``settings.n_samples`` sample periods of one run; output every ``settings.stride``
     samples into ``z_out``."""
@@ -73,13 +106,7 @@ def sample_run(system, params, tables, z0, settings, z_out, events, stats):  # t
         if record_events(t, z, cmd.u1, cmd.divisor, events) or k == n_samples:
             return
         system.estimate_step(z, cmd.estimate_rates, dt_s, params.projection)
-        t_next = (k + 1) / rate
-        a = t
-        while a < t_next:
-            b = _next_switch(tables.mu0p_times, a, t_next)
-            mu0p = schedule_value(tables.mu0p_times, tables.mu0p_values, a)
-            n_sub = max(1, int(math.ceil((b - a) / settings.plant_substep - 1e-9)))
-            rk4_hold(system, z, cmd.u1, cmd.u2, mu0p, params, (b - a) / n_sub, n_sub, k1, k2, k3, k4, tmp)
-            stats.rhs_evaluations += 4 * n_sub
-            stats.accepted_steps += n_sub
-            a = b
+        n_sub = hold_plant(system, params, tables, z, cmd.u1, cmd.u2, t, (k + 1) / rate, settings.plant_substep,
+                           k1, k2, k3, k4, tmp)
+        stats.rhs_evaluations += 4 * n_sub
+        stats.accepted_steps += n_sub

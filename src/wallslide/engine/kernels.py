@@ -89,13 +89,16 @@ class Kernels:
     ``run_continuous(batch, t_out, t_final, settings, z_out, events, stats)``,
     ``run_digital(batch, settings, z_out, events, stats)``,
     ``channels(batch, t, states, out)`` (derived channels of output samples, (N, T, N_CHANNELS)),
-    ``rhs(batch, i, t, z, row, mu0_plant, mu0_model) -> dz`` (the closed loop of run i).
+    ``rhs(batch, i, t, z, row, mu0_plant, mu0_model) -> dz`` (the closed loop of run i),
+    ``hold_sample(batch, i, z, u1, u2, k, settings) -> n_substeps`` (digital mode's plant over sample
+    period k of run i with u1, u2 held; z's plant states updated in place).
     """
 
     run_continuous: Callable[..., None]
     run_digital: Callable[..., None]
     channels: Callable[..., None]
     rhs: Callable[..., Any]
+    hold_sample: Callable[..., Any]
     compiled: bool
     parts: Parts
 
@@ -155,12 +158,18 @@ def channels(batch, t, states, out):
 def rhs(batch, i, t, z, row, mu0p, mu0c):
     system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_shape, model_shape)
     return _cl.with_run(_cl.rhs, system, batch, i, t, z, row, mu0p, mu0c)
+
+
+@compile_kernel(cache=CACHE)
+def hold_sample(batch, i, z, u1, u2, k, settings):
+    system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_shape, model_shape)
+    return _cl.with_run(_digital.hold_sample, system, batch, i, z, u1, u2, k, settings)
 '''
 
 
 def _kernels_from(namespace: dict[str, Any], parts: Parts, compiled: bool) -> Kernels:
     return Kernels(namespace["run_continuous"], namespace["run_digital"], namespace["channels"], namespace["rhs"],
-                   compiled, parts)
+                   namespace["hold_sample"], compiled, parts)
 
 
 def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
