@@ -1,0 +1,375 @@
+"""A Gymnasium environment for any scenario: ``wallslide/WallSlide-v0`` (extra ``gym``).
+
+The agent takes the controller's place in the engine's digital mode: at each sample ``t_k = k / rate``
+(``engine.rate`` of the scenario) it reads the observation and commands thrust and torque, which
+are held for one sample period while the plant, eq. (1) with the scenario's true vehicle, wall and
+mu0 schedule, is integrated by the engine's own compiled RK4 sub-steps (``engine.plant_substep``),
+exactly as :func:`wallslide.simulate` holds a controller's command in digital mode.
+
+Importing this module registers the environment (Gymnasium 1.x has no plug-in discovery by entry
+points; see ``docs/interop.md``)::
+
+    import gymnasium
+    env = gymnasium.make("wallslide.interop.gym:wallslide/WallSlide-v0", scenario="sine")
+
+or, after ``import wallslide.interop.gym``, ``gymnasium.make("wallslide/WallSlide-v0", scenario=...)``.
+
+Spaces
+------
+action : ``Box(-1, 1, (2,), float64)``
+    Normalised ``(a1, a2)``: thrust ``u1 = (a1 + 1) / 2 * u1_max`` in [0, u1_max] (N) and torque
+    ``u2 = a2 * u2_max`` in [-u2_max, u2_max] (N m). Defaults from the true vehicle:
+    ``u1_max = 4 m g`` (thrust-to-weight ratio 4) and ``u2_max = m g r`` (the vehicle's weight at
+    the cage radius). Actions outside [-1, 1], of another shape or not finite raise ValueError.
+observation : ``Box(float64, (8,))``
+    ``(y, vy, theta, omega, y_d, v_d, a_d, theta_d)`` at ``t_k``: the plant's state (m, m/s, rad,
+    rad/s) and the desired trajectory (m, m/s, m/s^2, rad). Bounds: +-1e8 (the engine's divergence
+    limit: an episode ends when a state reaches it) for the first seven, [0, pi/4] for theta_d.
+
+Reward, termination
+-------------------
+``reward = -dt (w_y e_y^2 + w_v e_v^2 + w_theta e_theta^2 + w_omega omega^2 + w_u |a|^2)`` with
+``dt = 1 / rate``, the errors ``e = state - desired`` after the step, ``a`` the normalised action
+and the weights of :class:`RewardWeights`; a return approximates minus the integral of the cost
+over the episode, whatever the rate.
+
+``terminated`` when the engine's checks (:func:`wallslide.engine.closed_loop.record_events`) find
+contact lost (``N = u1 sin(theta) <= 0``), a divergence (a state or the thrust non-finite or beyond
+1e8), or the tilt outside [0, pi/4] (which the engine records without stopping a run; an agent
+that leaves Assumption 1 ends its episode). They run at the start of each step with the new action
+(as the engine checks each sample with its new command; the plant is then not advanced) and at its
+end with the held action. ``truncated`` at the scenario's duration.
+
+``reset(seed=...)`` seeds the environment's ``np_random`` (a ``numpy.random.Generator``) and draws
+the initial state with it as the scenario does (:meth:`wallslide.InitialConditions.draw`): the
+first reset without a seed uses the scenario's ``initial.seed``, so ``reset()`` then
+``reset(seed=s)`` give the engine's initial states for seeds ``initial.seed`` and ``s``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ModuleNotFoundError as err:  # pragma: no cover - exercised without the extra
+    raise ModuleNotFoundError("wallslide.interop.gym needs gymnasium >= 1.0: pip install 'wallslide[gym]'",
+                              name=err.name) from err
+
+from .._validate import require_nonnegative, require_positive
+from ..config import load as load_scenario
+from ..controllers import Command, Controller
+from ..engine.closed_loop import TILT_MAX, plain_update, projected_update, record_events
+from ..engine.inputs import pack, solver_settings
+from ..engine.kernels import Parts, compile_error, fall_back, kernels_for
+from ..layout import DIVERGENCE_LIMIT, EV_TILT, EVENT_NAMES, N_EVENTS, N_PLANT, PLANT_STATES
+from ..scenario import Scenario
+from ..trajectories import Reference
+
+__all__ = ["ENV_ID", "OBSERVATIONS", "ControllerPolicy", "RewardWeights", "WallSlideEnv", "register_envs"]
+
+ENV_ID = "wallslide/WallSlide-v0"
+#: names of the observation's entries, in order
+OBSERVATIONS = PLANT_STATES + ("y_d", "v_d", "a_d", "theta_d")
+#: thrust-to-weight ratio of the default u1_max
+THRUST_TO_WEIGHT = 4.0
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the cost whose negative, times the sample period, is the reward (all >= 0).
+
+    Attributes
+    ----------
+    position : float
+        On ``(y - y_d)^2``, 1/m^2.
+    velocity : float
+        On ``(vy - v_d)^2``, s^2/m^2.
+    tilt : float
+        On ``(theta - theta_d)^2``, 1/rad^2.
+    angular_rate : float
+        On ``omega^2`` (the desired angular velocity is 0), s^2/rad^2.
+    action : float
+        On ``a1^2 + a2^2``, the normalised action (dimensionless).
+    """
+
+    position: float = 1.0
+    velocity: float = 0.1
+    tilt: float = 1.0
+    angular_rate: float = 0.01
+    action: float = 0.01
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            require_nonnegative(f"reward_weights.{f.name}", getattr(self, f.name))
+
+
+def _as_scenario(scenario: Any) -> Scenario:
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, (str, Path)):
+        return load_scenario(scenario)  # ConfigError (a ValueError) naming an unknown scenario or bad key
+    raise TypeError(f"scenario must be a built-in scenario name, a .toml path or a wallslide.Scenario, "
+                    f"got {type(scenario).__name__}")
+
+
+class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
+    """The plant of a scenario, sampled and held as in the engine's digital mode (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : str, Path or Scenario
+        A built-in scenario name (``"sine"``, ``"piecewise"``, ``"texture"``), a scenario file, or a
+        :class:`~wallslide.Scenario`. Its plant, trajectory, duration, ``engine.rate`` and
+        ``engine.plant_substep`` are used (whatever its ``engine.mode``); its controller only names
+        the compiled kernels and is otherwise unused.
+    u1_max : float, optional
+        Largest thrust, N (default ``4 m g`` of the true vehicle).
+    u2_max : float, optional
+        Largest torque magnitude, N m (default ``m g r``).
+    reward_weights : RewardWeights, optional
+        Weights of the reward (default :class:`RewardWeights`).
+    render_mode : None
+        No rendering is implemented.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, scenario: Any = "sine", *, u1_max: float | None = None, u2_max: float | None = None,
+                 reward_weights: RewardWeights | None = None, render_mode: str | None = None) -> None:
+        super().__init__()
+        if render_mode is not None:
+            raise ValueError(f"render_mode = {render_mode!r}: WallSlideEnv renders nothing (use None)")
+        self.scenario = _as_scenario(scenario)
+        veh = self.scenario.plant.vehicle
+        self.u1_max = float(THRUST_TO_WEIGHT * veh.m * veh.g if u1_max is None else u1_max)
+        self.u2_max = float(veh.m * veh.g * veh.r if u2_max is None else u2_max)
+        require_positive("u1_max", self.u1_max)
+        require_positive("u2_max", self.u2_max)
+        if reward_weights is not None and not isinstance(reward_weights, RewardWeights):
+            raise TypeError(f"reward_weights must be a RewardWeights, got {type(reward_weights).__name__}")
+        self.reward_weights = reward_weights if reward_weights is not None else RewardWeights()
+        self.render_mode = None
+        self.settings = solver_settings(self.scenario)
+        self.rate = float(self.settings.rate)  #: samples per second, Hz
+        self.dt = 1.0 / self.rate  #: sample period, s
+        self.n_samples = int(self.settings.n_samples)  #: steps in a full episode
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
+        low = np.full(len(OBSERVATIONS), -DIVERGENCE_LIMIT)
+        high = np.full(len(OBSERVATIONS), DIVERGENCE_LIMIT)
+        low[-1], high[-1] = 0.0, TILT_MAX
+        self.observation_space = spaces.Box(low, high, dtype=np.float64)
+        self._check_reference_bounds()
+        self._parts = Parts.of(self.scenario)
+        self._kernels = kernels_for(self._parts)
+        self._batch = pack([self.scenario], np.zeros((1, self.scenario.layout.size)), self._kernels.compiled)
+        self._z = np.full(N_PLANT, np.nan)
+        self._k = 0
+        self._events = np.full(N_EVENTS, np.nan)
+        self._done = True
+        self._seeded = False
+
+    # --- actions ---------------------------------------------------------------------------------
+    def inputs_of(self, action: ArrayLike) -> tuple[float, float]:
+        """``(u1, u2)`` in N and N m of a normalised action (checked: shape (2,), finite, in [-1, 1])."""
+        a = self._checked(action)
+        return float((a[0] + 1.0) * 0.5 * self.u1_max), float(a[1] * self.u2_max)
+
+    @staticmethod
+    def _checked(action: ArrayLike) -> NDArray[np.float64]:
+        try:
+            a = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            raise TypeError(f"action must be two numbers (a1, a2) in [-1, 1], got {action!r}") from None
+        if a.shape != (2,):
+            raise ValueError(f"action must have shape (2,) (normalised thrust and torque), got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action = {a.tolist()}: must be finite")
+        if np.any(np.abs(a) > 1.0):
+            raise ValueError(f"action = {a.tolist()}: must lie in [-1, 1] (the action space)")
+        return a
+
+    def action_of(self, u1: float, u2: float) -> NDArray[np.float64]:
+        """The normalised action commanding thrust ``u1`` (N) and torque ``u2`` (N m); ValueError if
+        either lies outside [0, u1_max] or [-u2_max, u2_max]."""
+        u1, u2 = float(u1), float(u2)
+        if not (0.0 <= u1 <= self.u1_max):
+            raise ValueError(f"u1 = {u1!r} N: outside the action range [0, u1_max = {self.u1_max:g}] N")
+        if not (-self.u2_max <= u2 <= self.u2_max):
+            raise ValueError(f"u2 = {u2!r} N m: outside the action range [-u2_max, u2_max], u2_max = "
+                             f"{self.u2_max:g} N m")
+        return np.array([2.0 * u1 / self.u1_max - 1.0, u2 / self.u2_max])
+
+    # --- the Gymnasium API -----------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[
+            NDArray[np.float64], dict[str, Any]]:
+        """Start an episode at t = 0 from the scenario's initial-state draw (see the module docstring).
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seeds ``np_random`` (the first reset without one uses the scenario's ``initial.seed``).
+        options : dict, optional
+            ``{"initial_state": (y, vy, theta, omega)}`` starts from that state instead of a draw.
+        """
+        if seed is None and not self._seeded:
+            seed = int(self.scenario.initial.seed)
+        super().reset(seed=seed)
+        self._seeded = True
+        options = dict(options or {})
+        state = options.pop("initial_state", None)
+        if options:
+            raise ValueError(f"options: unknown key(s) {sorted(options)} (known: initial_state)")
+        if state is None:
+            s = self.scenario
+            z = s.initial.draw(s.reference0(), self.np_random, s.controller)[:N_PLANT]
+        else:
+            z = np.asarray(state, dtype=float)
+            if z.shape != (N_PLANT,) or not np.all(np.isfinite(z)):
+                raise ValueError(f"options['initial_state'] must be {N_PLANT} finite numbers "
+                                 f"({', '.join(PLANT_STATES)}), got {state!r}")
+        self._z = np.array(z, dtype=float)
+        self._k = 0
+        self._events = np.full(N_EVENTS, np.nan)
+        self._done = False
+        return self._observation(), self._info()
+
+    def step(self, action: ArrayLike) -> tuple[NDArray[np.float64], float, bool, bool, dict[str, Any]]:
+        """Hold ``action`` for one sample period; returns ``(observation, reward, terminated, truncated, info)``.
+
+        ``info``: ``t`` (s, the time of the observation), ``u1`` (N) and ``u2`` (N m) applied, and
+        ``events``, the first time (s) of each engine event seen in the episode (``reset``'s info
+        has ``t`` and ``events``).
+        """
+        if self._done:
+            raise RuntimeError("the episode is over (or has not started): call reset() first")
+        a = self._checked(action)
+        u1, u2 = self.inputs_of(a)
+        t = self._k / self.rate
+        stop = bool(record_events(t, self._z, u1, 1.0, self._events))
+        if not stop:
+            self._hold(u1, u2)
+            self._k += 1
+            stop = bool(record_events(self._k / self.rate, self._z, u1, 1.0, self._events))
+        terminated = stop or not np.isnan(self._events[EV_TILT])
+        truncated = not terminated and self._k >= self.n_samples
+        self._done = terminated or truncated
+        obs = self._observation()
+        return obs, self._reward(obs, a), terminated, truncated, self._info(u1, u2)
+
+    # --- internals -------------------------------------------------------------------------------
+    def _hold(self, u1: float, u2: float) -> None:
+        """The plant over sample period k with (u1, u2) held: the engine's compiled digital-mode hold."""
+        ks = self._kernels
+        try:
+            ks.hold_sample(self._batch, 0, self._z, u1, u2, self._k, self.settings)
+        except compile_error() as err:  # a law numba cannot compile: the same code as plain Python
+            if not ks.compiled:
+                raise
+            self._kernels = fall_back(self._parts, err)
+            self._batch = pack([self.scenario], np.zeros((1, self.scenario.layout.size)), False)
+            self._kernels.hold_sample(self._batch, 0, self._z, u1, u2, self._k, self.settings)
+
+    def _reference(self, t: float) -> Reference:
+        return Reference(*(float(v) for v in self.scenario.trajectory.reference(t)))
+
+    def _observation(self) -> NDArray[np.float64]:
+        return np.concatenate([self._z, self._reference(self._k / self.rate)]).astype(np.float64)
+
+    def _reward(self, obs: NDArray[np.float64], a: NDArray[np.float64]) -> float:
+        w = self.reward_weights
+        y, vy, theta, omega, y_d, v_d, _, theta_d = obs
+        cost = (w.position * (y - y_d) ** 2 + w.velocity * (vy - v_d) ** 2 + w.tilt * (theta - theta_d) ** 2
+                + w.angular_rate * omega**2 + w.action * float(a @ a))
+        return float(-self.dt * cost)
+
+    def _info(self, *inputs: float) -> dict[str, Any]:
+        events = {EVENT_NAMES[k]: float(v) for k, v in enumerate(self._events) if not np.isnan(v)}
+        info: dict[str, Any] = {"t": self._k / self.rate, "events": events}
+        if inputs:
+            info["u1"], info["u2"] = inputs
+        return info
+
+    def _check_reference_bounds(self) -> None:
+        times = np.arange(self.n_samples + 1) / self.rate
+        ref = np.stack([np.broadcast_to(np.asarray(v, dtype=float), times.shape)
+                        for v in self.scenario.trajectory.reference(times)], axis=-1)
+        outside = ~((ref >= self.observation_space.low[N_PLANT:]) & (ref <= self.observation_space.high[N_PLANT:]))
+        if np.any(outside):
+            k, j = np.argwhere(outside)[0]
+            raise ValueError(f"scenario {self.scenario.name!r}: {OBSERVATIONS[N_PLANT + j]} = {ref[k, j]:g} at "
+                             f"t = {times[k]:g} s lies outside the observation bounds")
+
+
+class ControllerPolicy:
+    """A wallslide controller as a policy of :class:`WallSlideEnv`, sampled as in digital mode.
+
+    At each call it evaluates the controller's law on the observation, updates the controller's
+    estimates (kept here, not in the environment) once per sample exactly as the engine does
+    (:func:`~wallslide.engine.closed_loop.projected_update`, the implicit projected Euler step, for a
+    projected controller; explicit Euler of the held rates otherwise) and returns the command as a
+    normalised action. With it, ``env.step`` reproduces ``wallslide.simulate`` in digital mode.
+
+    Parameters
+    ----------
+    controller : Controller
+        Any controller of the protocol (e.g. ``env.scenario.controller``).
+    env : WallSlideEnv
+        The environment whose action scaling and sample period apply.
+    estimates : sequence of float, optional
+        Initial estimates (default: those of ``env.scenario.initial`` for this controller).
+
+    Example
+    -------
+    ``policy = ControllerPolicy(env.scenario.controller, env)``, then
+    ``obs, info = env.reset(); action = policy(obs, info["t"])``; call :meth:`reset` for a new episode.
+    """
+
+    def __init__(self, controller: Controller, env: WallSlideEnv, estimates: ArrayLike | None = None) -> None:
+        if not isinstance(controller, Controller):
+            raise TypeError(f"controller must be a wallslide.Controller, got {type(controller).__name__}")
+        if not isinstance(env, WallSlideEnv):
+            raise TypeError(f"env must be a WallSlideEnv (env.unwrapped of gymnasium.make), got {type(env).__name__}")
+        self.controller = controller
+        self.env = env
+        n = len(type(controller).estimates)
+        start = env.scenario.initial.estimates_for(controller) if estimates is None else estimates
+        self._initial = np.asarray(start, dtype=float).reshape(-1)
+        if self._initial.shape != (n,):
+            raise ValueError(f"estimates must have {n} entries ({', '.join(type(controller).estimates) or 'none'}),"
+                             f" got {np.shape(start)}")
+        self.estimates = self._initial.copy()  #: the controller's current estimates
+        self.last_command: Command | None = None
+
+    def reset(self) -> None:
+        """Back to the initial estimates (for a new episode)."""
+        self.estimates = self._initial.copy()
+        self.last_command = None
+
+    def __call__(self, observation: ArrayLike, t: float) -> NDArray[np.float64]:
+        """The normalised action at time ``t`` (s) for ``observation``; updates the estimates."""
+        obs = np.asarray(observation, dtype=float)
+        if obs.shape != (len(OBSERVATIONS),):
+            raise ValueError(f"observation must have shape ({len(OBSERVATIONS)},), got {obs.shape}")
+        ctrl = self.controller
+        cmd = ctrl.command(t, obs[:N_PLANT], self.estimates, Reference(*obs[N_PLANT:]))
+        update = projected_update if type(ctrl).projected else plain_update
+        self.estimates = np.array([update(float(s), float(x), self.env.dt, ctrl.projection)
+                                   for s, x in zip(self.estimates, cmd.estimate_rates)], dtype=float)
+        self.last_command = cmd
+        return self.env.action_of(float(cmd.u1), float(cmd.u2))
+
+
+def register_envs() -> None:
+    """Register ``wallslide/WallSlide-v0`` with Gymnasium (done on import of this module; idempotent)."""
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="wallslide.interop.gym:WallSlideEnv", kwargs={"scenario": "sine"})
+
+
+register_envs()
