@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
+import tomllib
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -75,8 +77,21 @@ def test_the_module_level_import_graph_is_acyclic() -> None:
     assert "wallslide.engine" in graph["wallslide"] and "wallslide.layout" in graph["wallslide.result"]
 
 
+def optional_dependencies() -> set[str]:
+    """Import names of the extras' packages (pyproject.toml), e.g. control, gymnasium."""
+    extras = tomllib.loads((PACKAGE.parents[1] / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    names = {re.split(r"[\s<>=!~;\[]", req, maxsplit=1)[0] for reqs in extras.values() for req in reqs}
+    return {n.lower().replace("-", "_") for n in names if n != "wallslide"}
+
+
+# a module of an extra (wallslide.interop.gym needs gymnasium) passes when only that extra is missing
+_CHILD = ("import importlib, sys\ntry:\n    importlib.import_module(sys.argv[1])\nexcept ModuleNotFoundError as err:\n"
+          "    if (err.name or '').split('.')[0] in sys.argv[2:]:\n        sys.exit(0)\n    raise\n")
+
+
 def _import_alone(name: str) -> tuple[str, int, str]:
-    r = subprocess.run([sys.executable, "-c", f"import {name}"], capture_output=True, text=True, timeout=300)
+    r = subprocess.run([sys.executable, "-c", _CHILD, name, *sorted(optional_dependencies())], capture_output=True,
+                       text=True, timeout=300)
     return name, r.returncode, r.stderr.strip().splitlines()[-1:] and r.stderr.strip().splitlines()[-1] or ""
 
 
