@@ -296,15 +296,18 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
             info["u1"], info["u2"] = inputs
         return info
 
-    def _check_reference_bounds(self) -> None:
-        times = np.arange(self.n_samples + 1) / self.rate
-        ref = np.stack([np.broadcast_to(np.asarray(v, dtype=float), times.shape)
-                        for v in self.scenario.trajectory.reference(times)], axis=-1)
-        outside = ~((ref >= self.observation_space.low[N_PLANT:]) & (ref <= self.observation_space.high[N_PLANT:]))
-        if np.any(outside):
-            k, j = np.argwhere(outside)[0]
-            raise ValueError(f"scenario {self.scenario.name!r}: {OBSERVATIONS[N_PLANT + j]} = {ref[k, j]:g} at "
-                             f"t = {times[k]:g} s lies outside the observation bounds")
+    def _check_reference_bounds(self, chunk: int = 2**18) -> None:
+        """ValueError if the reference at some sample time lies outside the observation bounds."""
+        low, high = self.observation_space.low[N_PLANT:], self.observation_space.high[N_PLANT:]
+        for start in range(0, self.n_samples + 1, chunk):
+            times = np.arange(start, min(start + chunk, self.n_samples + 1)) / self.rate
+            ref = np.stack([np.broadcast_to(np.asarray(v, dtype=float), times.shape)
+                            for v in self.scenario.trajectory.reference(times)], axis=-1)
+            outside = ~((ref >= low) & (ref <= high))
+            if np.any(outside):
+                k, j = np.argwhere(outside)[0]
+                raise ValueError(f"scenario {self.scenario.name!r}: {OBSERVATIONS[N_PLANT + j]} = {ref[k, j]:g} at "
+                                 f"t = {times[k]:g} s lies outside the observation bounds")
 
 
 class ControllerPolicy:
