@@ -134,9 +134,9 @@ def test_bad_input_raises_naming_it() -> None:
         WallSlideEnv("sin")
     with pytest.raises(TypeError, match="scenario must be"):
         WallSlideEnv(3)
-    texture = ws.load_scenario("texture")  # y_d reaches -1e8 (the observation bound) at t = 33.3 s
-    runaway = replace(texture, trajectory=ws.ConstantVelocityTrajectory(y0=0.0, v=-3e6, theta_d=0.3))
-    with pytest.raises(ValueError, match=r"y_d = -1.00002e\+08 at t = 33.334 s lies outside the observation bounds"):
+    texture = ws.load_scenario("texture")  # y_d reaches -1e8 (the observation bound) after 100 s
+    runaway = replace(texture, duration=200.0, trajectory=ws.ConstantVelocityTrajectory(y0=0.0, v=-1e6, theta_d=0.3))
+    with pytest.raises(ValueError, match=r"y_d = -1.0000\d+e\+08 at t = 100.0\d* s lies outside the observation bounds"):
         WallSlideEnv(runaway)
     with pytest.raises(ValueError, match="u1_max"):
         WallSlideEnv("sine", u1_max=-1.0)
