@@ -67,16 +67,19 @@ def hold_plant(system, params, tables, z, u1, u2, t, t_next, plant_substep, k1, 
 
 
 @jitable
+def rk4_scratch(z):  # type: ignore[no-untyped-def]
+    """The four stage derivatives and the stage state of :func:`rk4_hold`, for the plant of ``z``."""
+    tmp = np.empty(N_PLANT)
+    tmp[:] = z[:N_PLANT]
+    return np.empty(N_PLANT), np.empty(N_PLANT), np.empty(N_PLANT), np.empty(N_PLANT), tmp
+
+
+@jitable
 def hold_sample(system, params, tables, z, u1, u2, k, settings):  # type: ignore[no-untyped-def]
     """One sample period of digital mode from outside the engine (the Gym environment): the plant's
     states in ``z`` from ``t_k = k / rate`` to ``t_(k+1)`` with ``u1``, ``u2`` held, exactly as
     :func:`sample_run` holds a command. Returns the number of RK4 sub-steps."""
-    k1 = np.empty(N_PLANT)
-    k2 = np.empty(N_PLANT)
-    k3 = np.empty(N_PLANT)
-    k4 = np.empty(N_PLANT)
-    tmp = np.empty(N_PLANT)
-    tmp[:] = z[:N_PLANT]
+    k1, k2, k3, k4, tmp = rk4_scratch(z)
     rate = settings.rate
     return hold_plant(system, params, tables, z, u1, u2, k / rate, (k + 1) / rate, settings.plant_substep,
                       k1, k2, k3, k4, tmp)
@@ -91,12 +94,7 @@ def sample_run(system, params, tables, z0, settings, z_out, events, stats):  # t
     stride = settings.stride
     n_samples = settings.n_samples
     z = z0.copy()
-    k1 = np.empty(N_PLANT)
-    k2 = np.empty(N_PLANT)
-    k3 = np.empty(N_PLANT)
-    k4 = np.empty(N_PLANT)
-    tmp = np.empty(N_PLANT)
-    tmp[:] = z[:N_PLANT]
+    k1, k2, k3, k4, tmp = rk4_scratch(z)
     for k in range(n_samples + 1):
         t = k / rate
         cmd, _ = control(system, t, z, system.estimates_of(z), params, interval_at(tables, t))
