@@ -190,9 +190,8 @@ def build_problem() -> Problem:
 
 
 def numba_threads() -> int:
-    import numba
-
-    return int(numba.get_num_threads())
+    """The engine's default thread count (batches run as chunks on threads of GIL-free kernels)."""
+    return _jit.threads()
 
 
 # --- tolerance search, shared by the scipy and python-control competitors -----------------------------------------
@@ -505,8 +504,7 @@ def machine_description() -> list[tuple[str, str]]:
     return [
         ("CPU", cpu_model()),
         ("cores", f"{os.cpu_count()} logical, {usable} usable by this process"),
-        ("numba threads", f"{numba.config.NUMBA_NUM_THREADS} by default, threading layer {threading_layer()}, "
-                          f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', '(unset)')}"),
+        ("engine threads", f"{_jit.threads()} by default (Python threads running GIL-free kernels)"),
         ("OS", platform.platform()),
         ("python", platform.python_version()),
         ("numpy", np.__version__),

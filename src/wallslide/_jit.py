@@ -142,10 +142,25 @@ else:  # pragma: no cover
         return container
 
 
+def _usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
+_THREADS = [_usable_cores()]
+
+
 def set_threads(workers: int) -> None:
-    """Use ``workers`` threads in the parallel batch kernels (no effect without numba)."""
-    if _numba is not None and HAVE_NUMBA:
-        _numba.set_num_threads(max(1, min(workers, _numba.config.NUMBA_NUM_THREADS)))
+    """Run batches on ``workers`` threads (default: the usable cores). Plain-Python kernels hold the GIL,
+    so without numba this only changes how runs are chunked, not their results."""
+    _THREADS[0] = max(1, int(workers))
+
+
+def threads() -> int:
+    """The number of threads batches run on (see :func:`set_threads`); 1 for plain-Python kernels."""
+    return _THREADS[0] if HAVE_NUMBA else 1
 
 
 def backend_name() -> str:

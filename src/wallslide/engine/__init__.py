@@ -21,7 +21,8 @@ from ..result import SimulationResult
 from ..scenario import Mode, Scenario
 from .inputs import new_stats, pack, solver_settings
 from .invariants import check_projection_bound
-from .kernels import N_CHANNELS, Kernels, Parts, PythonFallbackWarning, compile_error, fall_back, kernels_for
+from .kernels import (N_CHANNELS, Kernels, Parts, PythonFallbackWarning, compile_error, fall_back, kernels_for,
+                      run_in_threads)
 
 __all__ = ["PythonFallbackWarning", "simulate", "simulate_runs"]
 
@@ -124,11 +125,12 @@ def _run(ks: Kernels, scenarios: tuple[Scenario, ...], z0: NDArray[np.float64], 
     stats = new_stats(n, ks.compiled)
     with np.errstate(all="ignore"):
         if scenario.engine.mode is Mode.CONTINUOUS:
-            ks.run_continuous(batch, t_out, float(scenario.duration), settings, z_out, events, stats)
+            run_in_threads(ks.run_continuous, n, batch, t_out, float(scenario.duration), settings, z_out, events,
+                           stats)
         else:
             n_keep = min(t_out.shape[0], settings.n_samples // settings.stride + 1)
             z_tmp = np.full((n, settings.n_samples // settings.stride + 1, z0.shape[1]), np.nan)
-            ks.run_digital(batch, settings, z_tmp, events, stats)
+            run_in_threads(ks.run_digital, n, batch, settings, z_tmp, events, stats)
             z_out[:, :n_keep] = z_tmp[:, :n_keep]
     return z_out, events, stats
 
@@ -143,7 +145,7 @@ def _channel_function(ks: Kernels, scenarios: tuple[Scenario, ...], t_out: NDArr
         batch = pack(scenarios, by_run[:, 0], ks.compiled)
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", PythonFallbackWarning)
-            ks.channels(batch, t_out, by_run, out)
+            run_in_threads(ks.channels, by_run.shape[0], batch, t_out, by_run, out)
         return np.moveaxis(out, 0, 1)
 
     return derive
