@@ -117,7 +117,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vary", action="append", default=[], metavar="KEY=DIST",
                    help="draw a configuration key per run: uniform(a,b), normal(mean,std), loguniform(a,b), "
                         "choice(v1,...); e.g. mu0=uniform(0.1,0.45), m=normal(1.0,0.05), controller.model.J=...")
-    p.add_argument("--workers", type=_integer("--workers", 1), help="threads (default: all cores)")
+    p.add_argument("--workers", type=_integer("--workers", 1), help="threads (default: all cores; with --cluster: "
+                   "per worker process)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run the batches on this dask.distributed scheduler's "
+                   "workers, e.g. tcp://host:8786 (extra 'dask'; docs/cluster.md)")
+    p.add_argument("--cluster", metavar="local:N", help="run the batches on a Dask cluster of N worker processes "
+                   "started on this machine for the study")
+    p.add_argument("--scheduler-timeout", type=_integer("--scheduler-timeout", 1), metavar="SECONDS",
+                   help="how long the scheduler may take to answer and show a worker (default 10)")
     p.add_argument("--out", type=Path, help="output directory (default: a new out/NAME-montecarlo[-k])")
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
     p.add_argument("--replay", type=_integer("--replay", 0), metavar="K",
@@ -234,14 +241,17 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
+    import contextlib
     import time
 
     from . import config
     from ._jit import set_threads
     from ._resources import check_memory
+    from .cluster import cluster_options, connect
     from .montecarlo import build_run, estimate_memory, parse_vary, run_montecarlo
     from .outputs import write_montecarlo, write_run
 
+    cluster = cluster_options(args.scheduler, args.cluster, args.workers, args.scheduler_timeout, args.replay)
     scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode)
     seed = scenario.initial.seed if args.seed is None else args.seed
     base_doc = config.scenario_to_dict(scenario)
@@ -249,7 +259,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     keys = [v.key for v in varies]
     if len(set(keys)) != len(keys):
         raise ConfigError(f"--vary: the key {next(k for k in keys if keys.count(k) > 1)} is given twice")
-    if args.workers is not None:
+    if args.workers is not None and cluster is None:
         set_threads(args.workers)
     if args.replay is not None:
         if args.replay >= args.runs:
@@ -275,9 +285,10 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
                 sys.stderr.write("\n")
             sys.stderr.flush()
 
-    with _reserve_out(args, scenario.name, "-montecarlo") as res:
+    with _reserve_out(args, scenario.name, "-montecarlo") as res, (
+            connect(cluster) if cluster else contextlib.nullcontext()) as on_cluster:
         start = time.perf_counter()
-        mc = run_montecarlo(scenario, args.runs, seed, varies, progress)
+        mc = run_montecarlo(scenario, args.runs, seed, varies, progress, on_cluster)
         elapsed = time.perf_counter() - start
         command = "wallslide montecarlo " + " ".join(
             [args.scenario, f"--runs {args.runs}", f"--seed {seed}"] + [f"--vary '{v.text}'" for v in varies]
@@ -287,6 +298,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items())
     y = summary["metrics"]["max_abs_y_error"]
     print(f"{args.runs} runs of {scenario.name} in {elapsed:.2f} s: {counts}")
+    if on_cluster is not None:
+        print(f"on {on_cluster.describe()}")
     if "median" in y:
         print(f"max |y - y_d| after {summary['transient']:g} s: median {y['median']:.4g} m, 95 % {y['q95']:.4g} m, "
               f"worst {y['max']:.4g} m")

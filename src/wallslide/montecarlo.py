@@ -21,7 +21,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -267,9 +267,48 @@ def column_quantiles(x: NDArray[np.float64], qs: Sequence[float]) -> NDArray[np.
     return out
 
 
+@dataclass
+class ChunkResult:
+    """What a study keeps of a batch of runs: per run, its metrics, status and y - y_d."""
+
+    metrics: list[RunMetrics]
+    status: list[Status]
+    status_time: list[float | None]
+    y_error: NDArray[np.float32]  # (n, T), y - y_d on the output grid (NaN after a stop)
+
+
+def simulate_chunk(scenarios: Sequence[Scenario]) -> ChunkResult:
+    """Simulate one batch of a study and keep what the study keeps. Every number is per run: the
+    same run gives the same numbers in any batch (``tests/test_cluster.py`` checks it), so the
+    runs may be split into batches, threads or cluster tasks at will."""
+    z0 = np.stack([s.draw_initial_state() for s in scenarios])
+    batch = simulate_runs(scenarios, z0)
+    out = ChunkResult([], [], [], np.full((len(scenarios), batch.t.size), np.nan, dtype=np.float32))
+    for i in range(len(scenarios)):
+        r = batch.run(i)
+        out.metrics.append(run_metrics(r))
+        out.status.append(r.status.status)
+        out.status_time.append(r.status.time)
+        out.y_error[i] = np.where(r.valid, r.y - r.y_d, np.nan)
+    return out
+
+
+#: runs batches and yields ``(index of the batch, its result)``, in any order
+ChunkMap = Callable[[Sequence[Sequence[Scenario]]], Iterable[tuple[int, ChunkResult]]]
+
+
+def map_chunks_here(chunks: Sequence[Sequence[Scenario]]) -> Iterator[tuple[int, ChunkResult]]:
+    """Run the batches one after the other in this process (each with the kernels' threads)."""
+    for i, chunk in enumerate(chunks):
+        yield i, simulate_chunk(chunk)
+
+
 def run_montecarlo(base: Scenario, n_runs: int, seed: int, varies: Sequence[Vary],
-                   progress: Callable[[int, int], None] | None = None) -> MonteCarloResult:
-    """Simulate ``n_runs`` runs (validated first, all of them, before any simulation)."""
+                   progress: Callable[[int, int], None] | None = None, map_chunks: ChunkMap | None = None,
+                   chunk: int = CHUNK) -> MonteCarloResult:
+    """Simulate ``n_runs`` runs (validated first, all of them, before any simulation), in batches of
+    ``chunk`` runs, run by ``map_chunks`` (default: here, one after the other; :mod:`wallslide.cluster`
+    runs them on a Dask cluster)."""
     base_doc = scenario_to_dict(base)
     if varies:
         runs = [build_run(base_doc, varies, seed, k) for k in range(n_runs)]
@@ -278,25 +317,23 @@ def run_montecarlo(base: Scenario, n_runs: int, seed: int, varies: Sequence[Vary
     scenarios = [s for s, _ in runs]
     t = base.output_times()
     y_err = np.full((n_runs, t.size), np.nan, dtype=np.float32)
-    metrics: list[RunMetrics] = []
-    status: list[Status] = []
-    status_time: list[float | None] = []
-    for start in range(0, n_runs, CHUNK):
-        chunk = scenarios[start:start + CHUNK]
-        z0 = np.stack([s.draw_initial_state() for s in chunk])
-        batch = simulate_runs(chunk, z0)
-        for i in range(len(chunk)):
-            r = batch.run(i)
-            metrics.append(run_metrics(r))
-            st = r.status
-            status.append(st.status)
-            status_time.append(st.time)
-            y_err[start + i] = np.where(r.valid, r.y - r.y_d, np.nan)
+    metrics: list[RunMetrics | None] = [None] * n_runs
+    status: list[Status | None] = [None] * n_runs
+    status_time: list[float | None] = [None] * n_runs
+    done = 0
+    chunks = [scenarios[start:start + chunk] for start in range(0, n_runs, chunk)]
+    for i, res in (map_chunks or map_chunks_here)(chunks):
+        start, stop = i * chunk, i * chunk + len(chunks[i])
+        metrics[start:stop], status[start:stop], status_time[start:stop] = res.metrics, res.status, res.status_time
+        y_err[start:stop] = res.y_error
+        done += stop - start
         if progress is not None:
-            progress(min(start + CHUNK, n_runs), n_runs)
+            progress(done, n_runs)
+    if done != n_runs or any(m is None for m in metrics):
+        raise RuntimeError(f"{n_runs - done} of {n_runs} runs came back without results")
     drawn = np.array([d for _, d in runs], dtype=object).reshape(n_runs, len(varies))
-    return MonteCarloResult(base, list(varies), seed, [s.initial.seed for s in scenarios], drawn, status,
-                            status_time, metrics, t, y_err)
+    return MonteCarloResult(base, list(varies), seed, [s.initial.seed for s in scenarios], drawn,
+                            status, status_time, metrics, t, y_err)  # type: ignore[arg-type]
 
 
 def estimate_memory(base: Scenario, n_runs: int) -> int:
