@@ -132,6 +132,7 @@ def connect(options: ClusterOptions) -> Iterator["DaskChunks"]:
             address = cluster.scheduler_address
         else:
             address = options.scheduler
+            _check_address(address, what)
         try:
             client = distributed.Client(address, timeout=options.timeout, set_as_default=False)
         except OSError:
@@ -150,6 +151,21 @@ def connect(options: ClusterOptions) -> Iterator["DaskChunks"]:
             client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _check_address(address: str, what: str) -> None:
+    """Refuse a malformed address before a client is made for it (a client that fails on one hangs
+    for 20 s when it is collected)."""
+    from distributed.comm import parse_address, parse_host_port
+    from distributed.comm.registry import get_backend
+
+    try:
+        scheme, loc = parse_address(address)
+        get_backend(scheme)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            parse_host_port(loc)
+    except (ValueError, TypeError) as err:
+        raise ClusterError(f"{what}: not a scheduler address ({_first_line(err)})") from None
 
 
 def _first_line(err: BaseException) -> str:
