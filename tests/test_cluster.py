@@ -183,6 +183,36 @@ def test_a_scheduler_without_workers_is_one_line(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
 
 
+@needs_dask
+def test_a_worker_that_cannot_run_the_study_is_named_before_any_batch(tmp_path: Path) -> None:
+    import pickle
+
+    from distributed import Client, LocalCluster
+
+    from wallslide.cluster import ClusterError, DaskChunks, prepare_worker
+
+    missing = tmp_path / "gone" / "mine.py"
+    specs = (f"{missing}:Mine", "magic_formula", "magic_formula")
+    scenario = config.load("sine")
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster, set_as_default=False) as client:
+        chunks = DaskChunks(client, None, "a test cluster")
+        with pytest.raises(ClusterError) as err:
+            chunks.prepare(specs, scenario)
+        (worker,) = client.nthreads()
+    assert str(err.value) == (f"worker {worker} cannot run this study: the plug-in file {missing} is not there: "
+                              "every worker must reach it at the same path (docs/cluster.md)")
+    assert chunks.workers == []  # no batch would have been sent
+    # a plug-in that fails to import there is named too (the check runs before the scenarios are unpickled)
+    bad = tmp_path / "bad.py"
+    bad.write_text("raise RuntimeError('no GPU here')\n")
+    from wallslide.cluster import environment
+
+    report = prepare_worker(environment([str(bad)]), (f"{bad}:Mine", "magic_formula", "magic_formula"),
+                            pickle.dumps([scenario]), None)
+    assert report["problem"] == f"PluginError: importing '{bad}' failed: RuntimeError: no GPU here"
+
+
 def documented_example() -> list[str]:
     text = (ROOT / "docs" / "cluster.md").read_text()
     block = re.search(r"<!-- cluster-example -->\n```sh\n(.*?)```", text, flags=re.S)

@@ -314,8 +314,10 @@ class DaskChunks:
         :class:`ClusterError` naming the first worker that cannot run the study."""
         expected = environment(_plugin_files(specs))
         payload = pickle.dumps([first], protocol=pickle.HIGHEST_PROTOCOL)
-        info = self.client.scheduler_info(n_workers=-1)["workers"]
-        hosts = {addr: w.get("host", addr) for addr, w in info.items()}
+        from distributed.comm import get_address_host
+
+        nthreads = self.client.nthreads()  # {worker address: its task threads}
+        hosts = {addr: get_address_host(addr) for addr in nthreads}
         one_by_one, together = warm_up_plan(hosts)
 
         def submit(addr: str) -> Any:
@@ -334,7 +336,7 @@ class DaskChunks:
             warnings.warn(notice, PythonFallbackWarning, stacklevel=2)
         self.reports = reports
         self.workers = sorted(reports)
-        self.nthreads = sum(int(info[a].get("nthreads", 1)) for a in self.workers)
+        self.nthreads = sum(int(nthreads[a]) for a in self.workers)
 
     def __call__(self, chunks: Sequence[Sequence[Scenario]]) -> Iterator[tuple[int, ChunkResult]]:
         from distributed import as_completed
@@ -373,5 +375,6 @@ class DaskChunks:
         """One line: where the study ran and what the warm-up did."""
         compiled = sum(1 for r in self.reports.values() if r["compiled"])
         loaded = sum(1 for r in self.reports.values() if r["loaded"] and not r["compiled"])
+        kept = len(self.reports) - compiled - loaded  # loaded by an earlier study (or plain Python)
         return (f"{self.label}: {len(self.workers)} workers; kernels compiled on {compiled}, loaded from the "
-                f"cache on {loaded}")
+                f"cache on {loaded}" + (f", already loaded on {kept}" if kept else ""))
