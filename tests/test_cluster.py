@@ -278,6 +278,30 @@ def test_a_plugin_from_a_users_file_runs_on_the_workers_compiled_once(tmp_path: 
 
 
 @needs_dask
+def test_a_law_numba_cannot_compile_runs_as_plain_python_on_the_workers_with_one_notice_here(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from .test_plugins import PLAIN
+
+    (tmp_path / "plain.py").write_text(PLAIN)
+    path = tmp_path / "plain.toml"
+    path.write_text(config.dumps(replace(config.load("sine", controller=f"{tmp_path / 'plain.py'}:PlainKnown"),
+                                         duration=0.5)))
+    args = ["montecarlo", path, "--runs", "6", "--vary", "mu0=uniform(0.15,0.45)"]
+    r = wallslide(*args, "--cluster", "local:2", "--out", tmp_path / "cluster")
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("wallslide: notice: ") and "plain Python" in lines[0], lines
+    here = wallslide(*args, "--out", tmp_path / "here")
+    def unaddressed(text: str) -> str:
+        return re.sub(r"0x[0-9a-f]+", "0x", text)
+
+    # the same notice as a local run, but for the addresses of objects in numba's text
+    assert here.returncode == 0 and unaddressed(here.stderr.strip()) == unaddressed(lines[0])
+    same_files(tmp_path / "cluster", tmp_path / "here")
+
+
+@needs_dask
 def test_the_progress_bar_follows_the_batches_as_they_come_back(tmp_path: Path) -> None:
     src = short_sine(tmp_path)
     primary, secondary = pty.openpty()  # stderr on a terminal: the bar is drawn

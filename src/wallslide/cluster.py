@@ -332,7 +332,8 @@ class DaskChunks:
                 raise ClusterError(f"worker {addr} cannot run this study: {reports[addr]['problem']}")
         from .engine import PythonFallbackWarning
 
-        for notice in dict.fromkeys(n for r in reports.values() for n in r["notices"]):
+        # every worker runs the same parts and says the same (but for addresses in numba's text): the first one's
+        for notice in next((r["notices"] for r in reports.values() if r["notices"]), []):
             warnings.warn(notice, PythonFallbackWarning, stacklevel=2)
         self.reports = reports
         self.workers = sorted(reports)
