@@ -122,6 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
     p.add_argument("--seeds", type=_integer("--seeds", 1, SEED_LIMIT), default=20,
                    help="initial states per configuration for the spread of each claim (default 20)")
+    p.add_argument("--robustness", action="store_true",
+                   help="also run the adaptive controller against every friction law (robustness.md, robustness.json)")
+    p.add_argument("--robustness-seeds", type=_integer("--robustness-seeds", 1, 1000), default=5, metavar="N",
+                   help="initial states per law and scenario of the robustness study (default 5)")
 
     p = sub.add_parser("montecarlo", help="many runs with random initial states and drawn parameters")
     p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(BUILTIN)}) or a TOML file")
@@ -246,9 +250,18 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     with _reserve_out(args, "reproduce") as res:
         rep = reproduce(n_seeds=args.seeds)
+        rob = None
+        if args.robustness:
+            from .robustness import robustness
+
+            rob = robustness(n_seeds=args.robustness_seeds)
         command = "wallslide reproduce" + (f" --seeds {args.seeds}" if args.seeds != 20 else "")
         with atomic_dir(res.path, reservation=res) as tmp:
             write_reproduction(rep, tmp, command)
+            if rob is not None:
+                from .robustness import write_robustness
+
+                write_robustness(rob, tmp)
     out = res.path
     width = max(len(c["id"]) for c in rep.claims)
     print(f"{'claim':<{width}}  {'gains':<9}  {'(15)':<7}  result  measured (seed 1)   seeds passing")
@@ -256,6 +269,11 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print(f"{c['id']:<{width}}  {c['preset']:<9}  {c['estimator_form']:<7}  {'PASS' if c['passed'] else 'FAIL'}"
               f"    {_fmt(c['measured'], c['unit']):<18}  {c['seeds']['passed']}/{c['seeds']['n']}")
     print(f"report: {out / 'report.html'} (and report.md, claims.json, figures)")
+    if rob is not None:
+        print(f"robustness against {len(rob.laws)} friction laws: {out / 'robustness.md'}")
+        for c in rob.cells:
+            print(f"  {c.law:<17} {c.scenario:<10} holds {c.holds}/{c.runs}  "
+                  + ", ".join(f"{k} {v}" for k, v in sorted(c.status_counts.items())))
     return 0
 
 

@@ -289,13 +289,18 @@ def _trajectory(t: dict[str, Any]) -> Trajectory:
     return _build("trajectory", PiecewiseTrajectory, y0=float(args.get("y0", 0.0)), segments=tuple(segments))
 
 
-def _law(prefix: str, cls: type[FrictionLaw], table: dict[str, Any], base: FrictionLaw | None = None) -> FrictionLaw:
-    """A friction law from a table's parameter keys; missing ones from ``base`` (same class) or defaults."""
+def _law(prefix: str, cls: type[FrictionLaw], table: dict[str, Any], base: FrictionLaw | None = None,
+         model: bool = False) -> FrictionLaw:
+    """A friction law from a table's parameter keys; missing ones from ``base`` (same class) or defaults.
+    A controller's ``model`` law is checked to be static and bounded (|f| <= 1)."""
     names = cls.parameter_names()
     args = {k: float(table[k]) if k in table else (getattr(base, k) if base is not None else None) for k in names}
     law = _build(prefix, cls, **args)
+    if model and cls.states:
+        raise ConfigError(f"{prefix}.law = {_show(cls.name)}: has states; a controller's model of the wall is a "
+                          "static law f(v_rel) (e.g. \"magic_formula\", \"stribeck\")")
     try:
-        check_law(law, f"{prefix}.law")
+        check_law(law, f"{prefix}.law", bounded=model)
     except ParameterError as err:
         raise ConfigError(str(err)) from None
     return law
@@ -308,9 +313,13 @@ def _controller(doc: dict[str, Any], plant: WallContactPlant, base_dir: Path | N
     vehicle = plant.vehicle
     c_vehicle = _build("controller.model", Vehicle, **{k: float(model.get(k, getattr(vehicle, k))) for k in VEHICLE_KEYS})
     if "law" in model and _resolve_law(model["law"], "controller.model.law", base_dir) is not type(plant.law):
-        c_law = _law("controller.model", _resolve_law(model["law"], "controller.model.law", base_dir), model)
+        c_law = _law("controller.model", _resolve_law(model["law"], "controller.model.law", base_dir), model,
+                     model=True)
+    elif type(plant.law).states:  # a dynamic wall: the model defaults to eq. (2), the paper's static law
+        c_law = _law("controller.model", _resolve_law(DEFAULT_LAW, "controller.model.law", base_dir), model,
+                     model=True)
     else:
-        c_law = _law("controller.model", type(plant.law), model, plant.law)
+        c_law = _law("controller.model", type(plant.law), model, plant.law, model=True)
     if "switch_times" in model and "mu0" not in model:
         raise ConfigError(f"controller.model.switch_times = {_show(model['switch_times'])}: needs "
                           "controller.model.mu0 (the schedule's values)")

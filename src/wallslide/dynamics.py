@@ -144,6 +144,9 @@ class WallContactPlant:
 
     def derivative(self, t: ArrayLike, state: ArrayLike, u1: ArrayLike, u2: ArrayLike) -> PlantDerivative:
         """Eq. (1) at time ``t`` (s) for ``state = (y, v_y, theta, omega)`` (last axis) and inputs u1, u2."""
+        if type(self.law).states:
+            raise ValueError(f"law = {type(self.law).name}: a friction law with states needs them: use the engine "
+                             "(wallslide.simulate), which integrates them with the plant")
         x = np.asarray(state, dtype=float)
         if x.ndim == 0 or x.shape[-1] != 4:
             raise ValueError(f"state must have 4 entries (y, v_y, theta, omega) on its last axis, got shape {x.shape}")

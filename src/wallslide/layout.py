@@ -7,11 +7,13 @@ the engine, the result and the outputs can all depend on it without a cycle.
 State vector of a run (last axis), in the paper's names and units::
 
     y (m), vy (m/s), theta (rad), omega (rad/s)      the plant, eq. (1)        PLANT_STATES
+    <friction-law states>                            e.g. z (LuGre's bristles) FrictionLaw.states
     <controller states>                              e.g. mu1_hat, mu2_hat     Controller.estimates
 
-The plant's four states come first and always in this order; a controller may carry any number
-of states of its own (its estimates; zero for the known-friction controller), stored after them.
-:class:`StateLayout` describes one scenario's vector.
+The plant's four states come first and always in this order; the true wall's friction law may
+carry states of its own (none for the static laws, such as eq. (2)), integrated with the plant;
+a controller may carry any number of states of its own (its estimates; zero for the
+known-friction controller), stored last. :class:`StateLayout` describes one scenario's vector.
 """
 
 from __future__ import annotations
@@ -29,29 +31,32 @@ N_PLANT = len(PLANT_STATES)
 
 @dataclass(frozen=True)
 class StateLayout:
-    """The state vector of one scenario: the plant's states, then the controller's.
+    """The state vector of one scenario: the plant's states, the wall's friction states, the controller's.
 
     Attributes
     ----------
     controller : tuple of str
-        Names of the controller's own states (its estimates), stored after the plant's.
+        Names of the controller's own states (its estimates), stored last.
+    friction : tuple of str
+        Names of the true friction law's states (none for a static law), stored after the plant's.
     """
 
     controller: tuple[str, ...] = ()
+    friction: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        names = PLANT_STATES + tuple(self.controller)
+        names = PLANT_STATES + tuple(self.friction) + tuple(self.controller)
         if len(set(names)) != len(names):
             raise ValueError(f"state names must be unique, got {names}")
 
     @property
     def names(self) -> tuple[str, ...]:
         """All state names, in storage order."""
-        return PLANT_STATES + tuple(self.controller)
+        return PLANT_STATES + tuple(self.friction) + tuple(self.controller)
 
     @property
     def size(self) -> int:
-        return N_PLANT + len(self.controller)
+        return N_PLANT + len(self.friction) + len(self.controller)
 
     @property
     def plant(self) -> slice:
@@ -59,9 +64,20 @@ class StateLayout:
         return slice(0, N_PLANT)
 
     @property
+    def n_plant_states(self) -> int:
+        """The plant's states and the friction law's: what the plant integrates."""
+        return N_PLANT + len(self.friction)
+
+    @property
+    def friction_states(self) -> slice:
+        """The friction law's states (empty slice for a static law)."""
+        return slice(N_PLANT, N_PLANT + len(self.friction))
+
+    @property
     def estimates(self) -> slice:
         """The controller's states (empty slice when it has none)."""
-        return slice(N_PLANT, N_PLANT + len(self.controller))
+        start = N_PLANT + len(self.friction)
+        return slice(start, start + len(self.controller))
 
     @property
     def n_estimates(self) -> int:

@@ -18,6 +18,11 @@ from .scenario import Scenario
 
 TRANSIENT = 3.0  #: s; the paper's "after a brief transient" and "within 3 s"
 ESTIMATE_TOLERANCE = 0.05  #: the paper's "an error of less than 0.05"
+#: the contact counts as stuck while |v_rel| <= STICK_SPEED (m/s): a sticking law (LuGre) holds it near
+#: 1e-7 m/s, a sliding one (eq. (2) in the hover) slips at 1e-2
+STICK_SPEED = 1e-4
+#: stuck while the cage still moves along the wall (|v_y| above this, m/s): it rolls, v_y = r omega
+ROLL_SPEED = 1e-3
 
 
 @dataclass(frozen=True)
@@ -42,6 +47,13 @@ class RunMetrics:
         end, or the run stopped before its end). Empty for a controller without estimates.
     max_abs_estimate : float
         max over the estimates and all samples of |mu_hat| (None without estimates).
+    time_stuck : float
+        Time during which the contact was stuck, |v_rel| <= STICK_SPEED, s (sample-and-hold on the
+        output grid).
+    time_rolling : float
+        The part of it during which the cage rolled along the wall (|v_y| > ROLL_SPEED), s.
+    stick_slip_transitions : int
+        Number of changes between stuck and slipping.
     """
 
     max_abs_y_error_settled: float | None
@@ -50,6 +62,9 @@ class RunMetrics:
     max_abs_theta_error_after_start: float | None = None
     estimates: tuple[tuple[str, float | None, float | None], ...] = ()
     max_abs_estimate: float | None = None
+    time_stuck: float | None = None
+    time_rolling: float | None = None
+    stick_slip_transitions: int | None = None
     transient: float = TRANSIENT
     tolerance: float = ESTIMATE_TOLERANCE
 
@@ -78,6 +93,9 @@ class RunMetrics:
             out[f"{name}_final_error"] = final
             out[f"{name}_settle_time"] = settle
         out["max_abs_estimate"] = self.max_abs_estimate
+        out["time_stuck"] = self.time_stuck
+        out["time_rolling"] = self.time_rolling
+        out["stick_slip_transitions"] = self.stick_slip_transitions
         out["transient"] = self.transient
         out["tolerance"] = self.tolerance
         return out
@@ -85,12 +103,13 @@ class RunMetrics:
 
 TRACKING_METRICS = ("max_abs_y_error_settled", "max_abs_theta_error_settled", "max_abs_y_error_after_start",
                     "max_abs_theta_error_after_start")
+CONTACT_METRICS = ("time_stuck", "time_rolling", "stick_slip_transitions")
 
 
 def metric_names(estimates: tuple[str, ...]) -> tuple[str, ...]:
     """Names of the flat metrics of a run whose controller has these estimates (see :meth:`RunMetrics.as_dict`)."""
     return (*TRACKING_METRICS, *(f"{e}_settle_time" for e in estimates),
-            *(f"{e}_final_error" for e in estimates), *(("max_abs_estimate",) if estimates else ()))
+            *(f"{e}_final_error" for e in estimates), *(("max_abs_estimate",) if estimates else ()), *CONTACT_METRICS)
 
 
 def settle_time(t: NDArray[np.float64], error: NDArray[np.float64], tolerance: float) -> float | None:
@@ -158,8 +177,24 @@ def run_metrics(result: SimulationResult, transient: float = TRANSIENT,
         largest = float(np.max(np.abs(result.estimates[valid])))
     elif names:
         rows = [(name, None, None) for name in names]
+    stuck, rolling, transitions = stick_slip(result.t[valid], result.vy[valid], result.omega[valid],
+                                             result.scenario.plant.vehicle.r)
     return RunMetrics(_max_or_none(y_err[settled]), _max_or_none(th_err[settled]), _max_or_none(y_err[after]),
-                      _max_or_none(th_err[after]), tuple(rows), largest, transient=transient, tolerance=tolerance)
+                      _max_or_none(th_err[after]), tuple(rows), largest, stuck, rolling, transitions,
+                      transient=transient, tolerance=tolerance)
+
+
+def stick_slip(t: NDArray[np.float64], vy: NDArray[np.float64], omega: NDArray[np.float64],
+               r: float) -> tuple[float | None, float | None, int | None]:
+    """(time stuck, time rolling, stick-slip transitions) of sampled v_y (m/s), omega (rad/s) with cage
+    radius r (m): stuck while |v_rel| = |v_y - r omega| <= STICK_SPEED, each sample held to the next."""
+    if t.size < 2:
+        return None, None, None
+    stuck = np.abs(vy - r * omega) <= STICK_SPEED
+    rolling = stuck & (np.abs(vy) > ROLL_SPEED)
+    dt = np.diff(t)
+    return (float(np.sum(dt[stuck[:-1]])), float(np.sum(dt[rolling[:-1]])),
+            int(np.count_nonzero(stuck[1:] != stuck[:-1])))
 
 
 def format_value(v: float | None, unit: str = "", digits: int = 4, missing: str = "n/a") -> str:

@@ -90,10 +90,11 @@ class InitialConditions:
         return tuple(given.get(name, d) for name, d in zip(type(controller).estimates, defaults))
 
     def draw(self, ref0: Reference, rng: np.random.Generator, controller: Controller,
-             size: int | None = None) -> NDArray[np.float64]:
-        """Initial state(s) ``(y, v_y, theta, omega, *estimates)``: shape (n,) or (size, n)."""
+             size: int | None = None, friction_states: tuple[float, ...] = ()) -> NDArray[np.float64]:
+        """Initial state(s) ``(y, v_y, theta, omega, *friction_states, *estimates)``: shape (n,) or
+        (size, n); ``friction_states`` are the true wall law's (none for a static law)."""
         k = size if size is not None else 1
-        est = self.estimates_for(controller)
+        est = tuple(friction_states) + self.estimates_for(controller)
         out = np.empty((k, N_PLANT + len(est)))
         desired = (float(ref0.y_d), float(ref0.v_d), float(ref0.theta_d), 0.0)
         for j, (fixed, rng_range, base) in enumerate(zip(
@@ -241,6 +242,14 @@ class Scenario:
             raise ParameterError(key, value, f"theta(0) could be {lo if lo <= 0.0 else hi:.4g} rad "
                                              f"(theta_d(0) = {theta_d0:g}), outside (0, pi/4]: no contact or "
                                              "Assumption 1 broken from the start")
+        law = type(self.plant.law)
+        if law.stiff and e.mode is Mode.DIGITAL:
+            raise ParameterError("friction.law", law.name, "is stiff (its states change on microsecond time scales): "
+                                                         "it needs continuous mode's implicit integrator, "
+                                                         "engine.mode = \"continuous\"")
+        if type(self.controller.model.law).states:
+            raise ParameterError("controller.model.law", type(self.controller.model.law).name,
+                                 "has states: a controller's model of the wall is a static law f(v_rel)")
         known = set(type(self.controller).estimates)
         for name, value in ini.estimates:
             if name not in known:
@@ -252,7 +261,7 @@ class Scenario:
     @property
     def layout(self) -> StateLayout:
         """The state vector of this scenario's runs: the plant's states, then the controller's."""
-        return StateLayout(type(self.controller).estimates)
+        return StateLayout(type(self.controller).estimates, type(self.plant.law).states)
 
     @property
     def gain_warnings(self) -> list[str]:
@@ -268,7 +277,7 @@ class Scenario:
                                  or not 0 <= seed < MAX_SEED):
             raise ValueError(f"seed = {seed!r}: must be an integer in [0, 2**63)")
         rng = np.random.default_rng(self.initial.seed if seed is None else seed)
-        return self.initial.draw(self.reference0(), rng, self.controller)
+        return self.initial.draw(self.reference0(), rng, self.controller, friction_states=self.plant.law.initial_states())
 
     def output_times(self) -> NDArray[np.float64]:
         """Output sample times 0, dt, 2 dt, ... <= duration (s), rounded to 1e-12 s so that

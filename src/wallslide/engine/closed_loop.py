@@ -31,8 +31,11 @@ class System(NamedTuple):
     estimates_of: Any  #: z -> the controller's estimates as a tuple
     estimate_flow: Any  #: (rates, estimates, projection, dz): writes the estimates' derivatives into dz
     estimate_step: Any  #: digital mode, (z, rates, dt, projection): updates the estimates in z
-    plant_shape: Any  #: the true wall's friction shape(v_rel, law)
-    model_shape: Any  #: the controller's model of it
+    plant_friction: Any  #: (z, params) -> (f, rates): the true wall's shape and its states' derivatives
+    loop_friction: Any  #: (z, f_model, params) -> (f, rates): the same, sharing f_model when it is the truth
+    friction_flow: Any  #: (rates, dz): writes the wall's states' derivatives into dz
+    model_shape: Any  #: the controller's model of the wall's shape(v_rel, law) (a static law)
+    n_plant: Any  #: how many states the plant integrates: its four and the wall law's
 
 
 class Params(NamedTuple):
@@ -187,12 +190,6 @@ def control(system, t, z, estimates, params, iv):  # type: ignore[no-untyped-def
 
 
 @jitable
-def plant_friction_shape(system, z, params):  # type: ignore[no-untyped-def]
-    """The true wall's f(v_rel) at the true contact-point velocity."""
-    return system.plant_shape(relative_velocity(z[VY], z[OMEGA], params.vehicle.r), params.friction)
-
-
-@jitable
 def plant_derivative(z, u1, u2, mu0_plant, f_plant, vehicle, dz):  # type: ignore[no-untyped-def]
     """Eq. (1) with the true vehicle, mu = mu0 f; writes dz[Y:OMEGA+1]."""
     mu = mu0_plant * f_plant
@@ -209,8 +206,9 @@ def closed_loop_derivative(system, t, z, params, iv, dz, aux):  # type: ignore[n
     """Right-hand side of the continuous closed loop; ``aux`` receives ``(u1, divisor)``."""
     estimates = system.estimates_of(z)
     cmd, f_model = control(system, t, z, estimates, params, iv)
-    f_plant = f_model if params.same_friction else plant_friction_shape(system, z, params)
+    f_plant, friction_rates = system.loop_friction(z, f_model, params)
     plant_derivative(z, cmd.u1, cmd.u2, iv.mu0_plant, f_plant, params.vehicle, dz)
+    system.friction_flow(friction_rates, dz)
     system.estimate_flow(cmd.estimate_rates, estimates, params.projection, dz)
     aux[0] = cmd.u1
     aux[1] = cmd.divisor
@@ -280,7 +278,7 @@ def output_channels(system, params, tables, t, z, out):  # type: ignore[no-untyp
     """
     iv = interval_at(tables, t)
     cmd, f_model = control(system, t, z, system.estimates_of(z), params, iv)
-    f_plant = f_model if params.same_friction else plant_friction_shape(system, z, params)
+    f_plant, _ = system.loop_friction(z, f_model, params)
     mu = iv.mu0_plant * f_plant
     s = np.sin(z[THETA])
     out[0] = cmd.u1

@@ -17,8 +17,7 @@ import math
 import numpy as np
 
 from .._jit import jitable
-from ..layout import N_PLANT
-from .closed_loop import control, interval_at, plant_derivative, plant_friction_shape, record_events, schedule_value
+from .closed_loop import control, interval_at, plant_derivative, record_events, schedule_value
 
 
 @jitable
@@ -31,21 +30,29 @@ def _next_switch(times, t, t_end):  # type: ignore[no-untyped-def]
 
 
 @jitable
+def plant_rates(system, z, u1, u2, mu0p, params, dz):  # type: ignore[no-untyped-def]
+    """The plant's derivatives (eq. (1) and the wall law's states) with the inputs held, into ``dz``."""
+    f, friction_rates = system.plant_friction(z, params)
+    plant_derivative(z, u1, u2, mu0p, f, params.vehicle, dz)
+    system.friction_flow(friction_rates, dz)
+
+
+@jitable
 def rk4_hold(system, z, u1, u2, mu0p, params, dt, n_sub, k1, k2, k3, k4, tmp):  # type: ignore[no-untyped-def]
     """``n_sub`` classic RK4 steps of the plant (its states in z) with the inputs held."""
-    veh = params.vehicle
+    n = system.n_plant
     for _ in range(n_sub):
-        plant_derivative(z, u1, u2, mu0p, plant_friction_shape(system, z, params), veh, k1)
-        for i in range(N_PLANT):
+        plant_rates(system, z, u1, u2, mu0p, params, k1)
+        for i in range(n):
             tmp[i] = z[i] + 0.5 * dt * k1[i]
-        plant_derivative(tmp, u1, u2, mu0p, plant_friction_shape(system, tmp, params), veh, k2)
-        for i in range(N_PLANT):
+        plant_rates(system, tmp, u1, u2, mu0p, params, k2)
+        for i in range(n):
             tmp[i] = z[i] + 0.5 * dt * k2[i]
-        plant_derivative(tmp, u1, u2, mu0p, plant_friction_shape(system, tmp, params), veh, k3)
-        for i in range(N_PLANT):
+        plant_rates(system, tmp, u1, u2, mu0p, params, k3)
+        for i in range(n):
             tmp[i] = z[i] + dt * k3[i]
-        plant_derivative(tmp, u1, u2, mu0p, plant_friction_shape(system, tmp, params), veh, k4)
-        for i in range(N_PLANT):
+        plant_rates(system, tmp, u1, u2, mu0p, params, k4)
+        for i in range(n):
             z[i] += dt * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
 
 
@@ -53,7 +60,8 @@ def rk4_hold(system, z, u1, u2, mu0p, params, dt, n_sub, k1, k2, k3, k4, tmp):  
 def hold_plant(system, params, tables, z, u1, u2, t, t_next, plant_substep, k1, k2, k3, k4, tmp):  # type: ignore[no-untyped-def]
     """The plant (its states in ``z``, updated in place) from ``t`` to ``t_next`` (s) with ``u1`` (N) and
     ``u2`` (N m) held: RK4 on equal sub-steps of at most ``plant_substep`` (s), restarting at switches of
-    the wall's mu0. ``k1`` ... ``tmp`` are work arrays of N_PLANT entries. Returns the number of sub-steps."""
+    the wall's mu0. ``k1`` ... ``tmp`` are work arrays of ``system.n_plant`` entries. Returns the number of
+    sub-steps."""
     n_total = 0
     a = t
     while a < t_next:
@@ -67,11 +75,11 @@ def hold_plant(system, params, tables, z, u1, u2, t, t_next, plant_substep, k1, 
 
 
 @jitable
-def rk4_scratch(z):  # type: ignore[no-untyped-def]
-    """The four stage derivatives and the stage state of :func:`rk4_hold`, for the plant of ``z``."""
-    tmp = np.empty(N_PLANT)
-    tmp[:] = z[:N_PLANT]
-    return np.empty(N_PLANT), np.empty(N_PLANT), np.empty(N_PLANT), np.empty(N_PLANT), tmp
+def rk4_scratch(z, n):  # type: ignore[no-untyped-def]
+    """The four stage derivatives and the stage state of :func:`rk4_hold`, for the ``n`` plant states of ``z``."""
+    tmp = np.empty(n)
+    tmp[:] = z[:n]
+    return np.empty(n), np.empty(n), np.empty(n), np.empty(n), tmp
 
 
 @jitable
@@ -79,7 +87,7 @@ def hold_sample(system, params, tables, z, u1, u2, k, settings):  # type: ignore
     """One sample period of digital mode from outside the engine (the Gym environment): the plant's
     states in ``z`` from ``t_k = k / rate`` to ``t_(k+1)`` with ``u1``, ``u2`` held, exactly as
     :func:`sample_run` holds a command. Returns the number of RK4 sub-steps."""
-    k1, k2, k3, k4, tmp = rk4_scratch(z)
+    k1, k2, k3, k4, tmp = rk4_scratch(z, system.n_plant)
     rate = settings.rate
     return hold_plant(system, params, tables, z, u1, u2, k / rate, (k + 1) / rate, settings.plant_substep,
                       k1, k2, k3, k4, tmp)
@@ -94,7 +102,7 @@ def sample_run(system, params, tables, z0, settings, z_out, events, stats):  # t
     stride = settings.stride
     n_samples = settings.n_samples
     z = z0.copy()
-    k1, k2, k3, k4, tmp = rk4_scratch(z)
+    k1, k2, k3, k4, tmp = rk4_scratch(z, system.n_plant)
     for k in range(n_samples + 1):
         t = k / rate
         cmd, _ = control(system, t, z, system.estimates_of(z), params, interval_at(tables, t))

@@ -58,18 +58,35 @@ class Parts:
         return cls(type(scenario.controller), type(scenario.plant.law), type(scenario.controller.model.law))
 
     def estimate_code(self) -> str:
-        """``estimates_of``, ``estimate_flow`` and ``estimate_step`` for this controller, written out
-        estimate by estimate (see :mod:`.closed_loop`)."""
+        """``estimates_of``, ``estimate_flow`` and ``estimate_step`` for this controller, and
+        ``plant_friction``, ``loop_friction``, ``friction_flow`` for the wall's law, written out state by
+        state (see :mod:`.closed_loop`)."""
         n = len(self.controller.estimates)
+        n_fric = len(self.plant_law.states)
         rate, update = ("projected_rate", "projected_update") if self.controller.projected else (
             "plain_rate", "plain_update")
-        idx = [N_PLANT + k for k in range(n)]
+        idx = [N_PLANT + n_fric + k for k in range(n)]
         lines = ["@jitable", "def estimates_of(z):", "    return (" + "".join(f"z[{i}], " for i in idx) + ")", "",
                  "", "@jitable", "def estimate_flow(rates, estimates, projection, dz):"]
         lines += [f"    dz[{i}] = _cl.{rate}(rates[{k}], estimates[{k}], projection)" for k, i in enumerate(idx)]
         lines += ["    return None", "", "", "@jitable", "def estimate_step(z, rates, dt, projection):"]
         lines += [f"    z[{i}] = _cl.{update}(z[{i}], rates[{k}], dt, projection)" for k, i in enumerate(idx)]
-        lines += ["    return None", ""]
+        lines += ["    return None", "", "", f"N_PLANT_STATES = {N_PLANT + n_fric}", ""]
+        v_rel = "_cl.relative_velocity(z[1], z[3], params.vehicle.r)"
+        if not n_fric:  # a static law: f alone, shared with the model's when they are the same
+            lines += ["@jitable", "def plant_friction(z, params):", f"    return plant_shape({v_rel}, params.friction), ()",
+                      "", "", "@jitable", "def loop_friction(z, f_model, params):",
+                      "    if params.same_friction:", "        return f_model, ()",
+                      f"    return plant_shape({v_rel}, params.friction), ()", "", "",
+                      "@jitable", "def friction_flow(rates, dz):", "    return None", ""]
+        else:
+            states = "(" + "".join(f"z[{N_PLANT + k}], " for k in range(n_fric)) + ")"
+            lines += ["@jitable", "def plant_friction(z, params):",
+                      f"    return plant_dynamic({v_rel}, {states}, params.friction)", "", "",
+                      "@jitable", "def loop_friction(z, f_model, params):", "    return plant_friction(z, params)", "", "",
+                      "@jitable", "def friction_flow(rates, dz):"]
+            lines += [f"    dz[{N_PLANT + k}] = rates[{k}]" for k in range(n_fric)]
+            lines += ["    return None", ""]
         return "\n".join(lines)
 
     def specs(self) -> tuple[str, str, str]:
@@ -128,6 +145,7 @@ from wallslide.engine import digital as _digital
 
 law = as_jitable(_controller.law)
 plant_shape = as_jitable(_plant.shape)
+plant_dynamic = as_jitable(_plant.friction) if _plant.states else None
 model_shape = as_jitable(_model.shape)
 
 
@@ -137,7 +155,8 @@ model_shape = as_jitable(_model.shape)
 @compile_kernel(cache=CACHE)
 def run_continuous(batch, start, stop, t_out, t_final, settings, z_out, events, stats):
     for i in range(start, stop):
-        system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_shape, model_shape)
+        system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
+                           model_shape, N_PLANT_STATES)
         _cl.with_run(_continuous.integrate_run, system, batch, i, batch.z0[i], t_out, t_final, settings, z_out[i],
                      events[i], stats[i])
 
@@ -145,26 +164,30 @@ def run_continuous(batch, start, stop, t_out, t_final, settings, z_out, events, 
 @compile_kernel(cache=CACHE)
 def run_digital(batch, start, stop, settings, z_out, events, stats):
     for i in range(start, stop):
-        system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_shape, model_shape)
+        system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
+                           model_shape, N_PLANT_STATES)
         _cl.with_run(_digital.sample_run, system, batch, i, batch.z0[i], settings, z_out[i], events[i], stats[i])
 
 
 @compile_kernel(cache=CACHE)
 def channels(batch, start, stop, t, states, out):
     for i in range(start, stop):
-        system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_shape, model_shape)
+        system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
+                           model_shape, N_PLANT_STATES)
         _cl.with_run(_cl.run_channels, system, batch, i, t, states[i], out[i])
 
 
 @compile_kernel(cache=CACHE)
 def rhs(batch, i, t, z, row, mu0p, mu0c):
-    system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_shape, model_shape)
+    system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
+                           model_shape, N_PLANT_STATES)
     return _cl.with_run(_cl.rhs, system, batch, i, t, z, row, mu0p, mu0c)
 
 
 @compile_kernel(cache=CACHE)
 def hold_sample(batch, i, z, u1, u2, k, settings):
-    system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_shape, model_shape)
+    system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
+                           model_shape, N_PLANT_STATES)
     return _cl.with_run(_digital.hold_sample, system, batch, i, z, u1, u2, k, settings)
 '''
 

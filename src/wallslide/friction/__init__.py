@@ -26,13 +26,19 @@ from pathlib import Path
 
 from ..plugins import PluginError, Resolved, resolve, spec_of
 from .base import CHECK_SPEEDS, FrictionLaw, Mu0Schedule, check_law
+from .coulomb_viscous import CoulombViscous
+from .lugre import LuGre
 from .magic_formula import MagicFormula, magic_formula
 from .smoothed_coulomb import SmoothedCoulomb
+from .stribeck import Stribeck
 
 #: Built-in laws: name in scenario files -> "module:Class".
 BUILTIN_LAWS = {
     "magic_formula": "wallslide.friction.magic_formula:MagicFormula",
     "smoothed_coulomb": "wallslide.friction.smoothed_coulomb:SmoothedCoulomb",
+    "coulomb_viscous": "wallslide.friction.coulomb_viscous:CoulombViscous",
+    "stribeck": "wallslide.friction.stribeck:Stribeck",
+    "lugre": "wallslide.friction.lugre:LuGre",
 }
 ENTRY_POINT_GROUP = "wallslide.friction_laws"
 DEFAULT_LAW = "magic_formula"
@@ -45,6 +51,8 @@ def resolve_law(spec: str, base_dir: Path | None = None) -> Resolved:
         raise PluginError(f"'{spec}' is not a friction law (a subclass of wallslide.FrictionLaw)")
     if res.cls.shape is FrictionLaw.shape:
         raise PluginError(f"'{spec}' does not define shape(v_rel, law)")
+    if res.cls.states and res.cls.friction is FrictionLaw.friction:
+        raise PluginError(f"'{spec}' has states {res.cls.states} but does not define friction(v_rel, states, law)")
     return res
 
 
@@ -54,5 +62,5 @@ def law_spec(law: FrictionLaw) -> str:
 
 
 
-__all__ = ["BUILTIN_LAWS", "CHECK_SPEEDS", "FrictionLaw", "MagicFormula", "Mu0Schedule", "SmoothedCoulomb",
-           "check_law", "law_spec", "magic_formula", "resolve_law"]
+__all__ = ["BUILTIN_LAWS", "CHECK_SPEEDS", "CoulombViscous", "FrictionLaw", "LuGre", "MagicFormula", "Mu0Schedule",
+           "SmoothedCoulomb", "Stribeck", "check_law", "law_spec", "magic_formula", "resolve_law"]

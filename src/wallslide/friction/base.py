@@ -26,19 +26,35 @@ class FrictionLaw:
     """
 
     name: ClassVar[str] = ""
+    #: names of the law's own states (a dynamic law such as LuGre's bristle deflection); none for a
+    #: static law. A law with states is a model of the true wall only (a controller's model is static).
+    states: ClassVar[tuple[str, ...]] = ()
+    #: True when the law's states are too stiff for digital mode's explicit RK4 hold (continuous mode only)
+    stiff: ClassVar[bool] = False
 
     @staticmethod
     def shape(v_rel: FloatOrArray, law: Any) -> FloatOrArray:
-        """Dimensionless shape ``f(v_rel)`` of the law with parameters ``law`` (read by field name).
+        """Dimensionless shape ``f(v_rel)`` of a static law with parameters ``law`` (read by field name).
 
         Must be numba-compatible (``@wallslide.jitable``) for the compiled engine and elementwise
-        on numpy arrays for the Python API.
+        on numpy arrays for the Python API. A law with states defines :meth:`friction` instead, and
+        here its steady-state curve (what it gives after sliding at a constant ``v_rel``).
         """
         raise NotImplementedError
 
+    @staticmethod
+    def friction(v_rel: Any, states: Any, law: Any) -> Any:
+        """A law with states: ``(f, rates)``, the shape at ``v_rel`` with the law's ``states`` (a
+        tuple, in the order of ``states``) and their time derivatives (a tuple). Numba-compatible."""
+        raise NotImplementedError
+
     def __call__(self, v_rel: ArrayLike) -> FloatOrArray:
-        """``f(v_rel)``, elementwise."""
+        """``f(v_rel)`` (for a law with states: its steady-state curve), elementwise."""
         return type(self).shape(np.asarray(v_rel, dtype=float), self)
+
+    def initial_states(self) -> tuple[float, ...]:
+        """The law's states at the start of a run (default: zeros, e.g. relaxed bristles)."""
+        return (0.0,) * len(type(self).states)
 
     @classmethod
     def parameter_names(cls) -> tuple[str, ...]:
@@ -53,19 +69,22 @@ class FrictionLaw:
 CHECK_SPEEDS = np.concatenate([-np.logspace(2, -6, 161), [0.0], np.logspace(-6, 2, 161)])
 
 
-def check_law(law: FrictionLaw, key: str = "friction.law") -> None:
-    """The engine's requirements on any friction law: finite, ``f(0) = 0``, ``|f| <= 1`` and friction
-    that opposes sliding, ``sign f(v) = sign v``, on :data:`CHECK_SPEEDS`. Raises
-    :class:`~wallslide.ParameterError` naming the law and the first speed that fails."""
+def check_law(law: FrictionLaw, key: str = "friction.law", bounded: bool = True) -> None:
+    """The engine's requirements on any friction law: finite, ``f(0) = 0`` and friction that opposes
+    sliding, ``sign f(v) = sign v``, on :data:`CHECK_SPEEDS` (for a law with states, its steady-state
+    curve); with ``bounded`` (a controller's model, whose mu0 is the largest coefficient the
+    projection may meet) also ``|f| <= 1``. Raises :class:`~wallslide.ParameterError` naming the law
+    and the first speed that fails."""
     with np.errstate(all="ignore"):
         f = np.asarray(law(CHECK_SPEEDS), dtype=float)
     if f.shape != CHECK_SPEEDS.shape:
         raise ParameterError(key, law.name, f"shape(v) must return one value per speed (got shape {f.shape})")
-    bad = ~np.isfinite(f) | (np.abs(f) > 1.0 + 1e-12) | (np.sign(f) != np.sign(CHECK_SPEEDS))
+    over = (np.abs(f) > 1.0 + 1e-12) if bounded else np.zeros(f.shape, dtype=bool)
+    bad = ~np.isfinite(f) | over | (np.sign(f) != np.sign(CHECK_SPEEDS))
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
         v, fv = float(CHECK_SPEEDS[k]), float(f[k])
-        why = ("is not finite" if not np.isfinite(fv) else "exceeds 1 in magnitude" if abs(fv) > 1.0 + 1e-12
+        why = ("is not finite" if not np.isfinite(fv) else "exceeds 1 in magnitude" if bounded and abs(fv) > 1.0 + 1e-12
                else "does not oppose sliding (sign f(v) != sign v)")
         raise ParameterError(key, law.name, f"f({v:.3g} m/s) = {fv:.6g} {why}; a friction law's shape must be "
                                             "odd in sign, vanish at rest and stay within [-1, 1]")

@@ -97,6 +97,9 @@ def plant_system(scenario: Scenario, *, name: str = "plant") -> Any:
         ``u1`` (N), ``u2`` (N m).
     """
     plant = _require_scenario(scenario).plant
+    if type(plant.law).states:
+        raise ValueError(f"scenario.plant.law = {type(plant.law).name}: a friction law with states is not available "
+                         "as a python-control system yet (use the wallslide engine)")
 
     def update(t: float, x: NDArray[np.float64], u: NDArray[np.float64], params: dict[str, Any]) -> NDArray[np.float64]:
         d = plant.derivative(t, x, u[0], u[1])

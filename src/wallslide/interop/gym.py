@@ -147,6 +147,9 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
         if render_mode is not None:
             raise ValueError(f"render_mode = {render_mode!r}: WallSlideEnv renders nothing (use None)")
         self.scenario = _as_scenario(scenario)
+        if type(self.scenario.plant.law).states:
+            raise ValueError(f"scenario.plant.law = {type(self.scenario.plant.law).name}: a friction law with states "
+                             "(stiff, continuous mode only) cannot be stepped sample by sample")
         veh = self.scenario.plant.vehicle
         self.u1_max = float(THRUST_TO_WEIGHT * veh.m * veh.g if u1_max is None else u1_max)
         self.u2_max = float(veh.m * veh.g * veh.r if u2_max is None else u2_max)
