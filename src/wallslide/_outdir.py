@@ -34,7 +34,8 @@ MAX_NAME_BYTES = 255  #: longest file name most file systems take (NAME_MAX)
 MAX_PATH_BYTES = 4000  #: a little under PATH_MAX (4096), leaving room for the names inside
 DEFAULT_NAME_CHARS = 100  #: a default output name (from scenario.name) is cut to this length
 #: our own entries beside an output directory: its lock, and temporaries that carry the writer's pid
-_OWN_ENTRY = re.compile(r"\.wallslide-([0-9a-f]{16})\.(?:(?:tmp|old)-([0-9]+)-[A-Za-z0-9_]+|lock)")
+#: (a temporary file keeps the extension of its target: writers that choose a format by it see it)
+_OWN_ENTRY = re.compile(r"\.wallslide-([0-9a-f]{16})\.(?:(?:tmp|old)-([0-9]+)-[A-Za-z0-9_]+(?:\.[A-Za-z0-9]{1,8})?|lock)")
 _FS_IOC_GETFLAGS = 0x80086601
 _FS_PINNED_FL = 0x10 | 0x20  # FS_IMMUTABLE_FL | FS_APPEND_FL (chattr +i, +a)
 
@@ -532,3 +533,119 @@ def _put_in_place(tmp: Path, dest: Path, replace: bool, shown: str, key: str) ->
         raise OutputError(f"--out = '{shown}': cannot put the outputs in place ({err.strerror}); "
                           "left as it was, nothing written") from None
     return old
+
+
+# --- a single output file (an animation, say) ------------------------------------------------------
+
+def _check_output_file(path: Path, force: bool, what: str) -> None:
+    shown = _show(path)
+    _check_lengths(path)
+    if path.is_symlink():
+        raise OutputError(f"{what} = '{shown}': is a symbolic link to '{_show(os.readlink(path))}'; give the file "
+                          "itself")
+    if path.exists():
+        if path.is_dir():
+            raise OutputError(f"{what} = '{shown}': is a directory; give a file name")
+        if not path.is_file():
+            raise OutputError(f"{what} = '{shown}': exists and is not a regular file")
+        if not force:
+            raise OutputExists(f"{what} = '{shown}': exists (use --force to replace it)")
+        if _pinned(path):
+            raise OutputError(f"{what} = '{shown}': cannot be replaced: it is immutable or append-only")
+    ancestor = path.absolute().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise OutputError(f"{what} = '{shown}': '{_show(ancestor)}' is not a directory")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise OutputError(f"{what} = '{shown}': cannot write there ('{_show(ancestor)}' is not writable)")
+
+
+def check_output_file(path: Path, force: bool = False, what: str = "--out") -> None:
+    """Refuse, before any work, a file name that cannot be written whole: too long, a directory, a
+    symbolic link, a special file, an existing file (unless ``force``), a place that is not writable."""
+    try:
+        _check_output_file(Path(path), force, what)
+    except (OSError, RuntimeError) as err:
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        raise OutputError(f"{what} = '{_show(path)}': cannot check it ({reason})") from None
+
+
+@contextmanager
+def atomic_file(path: Path, force: bool = False, what: str = "--out") -> Iterator[Path]:
+    """Hold the output file ``path`` for this process (the lock beside it, as for a directory) and
+    yield a temporary name in the same directory, with the same extension; when the block succeeds
+    the temporary becomes ``path`` (replacing it only with ``force``), else it is removed and
+    ``path`` is left as it was. Checked before the block: :func:`check_output_file`."""
+    path = Path(path)
+    shown = _show(path)
+    check_output_file(path, force, what)
+    target = path.absolute()
+    key = _key(target.name)
+    parent = target.parent
+    created = _make_parents(parent, shown)
+    lock = parent / f".wallslide-{key}.lock"
+    try:
+        try:
+            fd = _try_lock(lock)
+        except OSError as err:
+            raise OutputError(f"{what} = '{shown}': cannot reserve it ('{_show(lock)}': {err.strerror})") from None
+        if fd is None:
+            pid = _read_pid(lock)
+            raise OutputBusy(f"{what} = '{shown}': another wallslide process{f' (pid {pid})' if pid else ''} "
+                             "is writing it; nothing was changed")
+    except BaseException:
+        _remove_created(created)
+        raise
+    done = False
+    tmp: Path | None = None
+    try:
+        _clean_stale(parent, key, target)
+        check_output_file(path, force, what)
+        suffix = target.suffix if re.fullmatch(r"\.[A-Za-z0-9]{1,8}", target.suffix) else ""
+        try:
+            handle, name = tempfile.mkstemp(prefix=f".wallslide-{key}.tmp-{os.getpid()}-", suffix=suffix, dir=parent)
+        except OSError as err:
+            raise OutputError(f"{what} = '{shown}': cannot create a temporary file in '{_show(parent)}' "
+                              f"({err.strerror})") from None
+        os.close(handle)
+        tmp = Path(name)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        try:
+            yield tmp
+        except OSError as err:
+            raise OutputError(f"{what} = '{shown}': writing failed ({err}); nothing was written") from None
+        with _signals_deferred():
+            _put_file_in_place(tmp, target, force, shown, what)
+        done = True
+    finally:
+        if tmp is not None and not done:
+            _discard(tmp)
+        with _signals_deferred():
+            _unlock(lock, fd)
+        if not done:
+            _remove_created(created)
+
+
+def _put_file_in_place(tmp: Path, target: Path, replace: bool, shown: str, what: str) -> None:
+    try:
+        if replace:
+            os.replace(tmp, target)
+            return
+        try:
+            os.link(tmp, target)  # never replaces a file that appeared meanwhile
+        except FileExistsError:
+            raise OutputExists(f"{what} = '{shown}': appeared while this command was going; left as it is, "
+                               "nothing written") from None
+        except OSError:  # a file system without hard links
+            if os.path.lexists(target):
+                raise OutputExists(f"{what} = '{shown}': appeared while this command was going; left as it is, "
+                                   "nothing written") from None
+            os.rename(tmp, target)
+            return
+        os.unlink(tmp)
+    except OSError as err:
+        raise OutputError(f"{what} = '{shown}': cannot put the file in place ({err.strerror}); nothing "
+                          "written") from None

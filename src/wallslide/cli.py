@@ -127,6 +127,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gains", choices=("certified", "paper"), help="use this gain preset")
     p.add_argument("--mode", choices=("continuous", "digital"), help="override engine.mode")
 
+    p = sub.add_parser("animate", help="draw a run (an output of run, or of montecarlo --replay) as a movie")
+    p.add_argument("outdir", metavar="OUTDIR", help="the output directory of `wallslide run` or `montecarlo --replay`")
+    p.add_argument("--out", type=Path, help="FILE.mp4 (needs ffmpeg) or FILE.gif (default: OUTDIR/animation.mp4 "
+                   "when ffmpeg is found, else OUTDIR/animation.gif)")
+    p.add_argument("--fps", type=_integer("--fps", 1), default=30, help="frames per second, 1 to 60 (a GIF at most "
+                   "50; default 30)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out")
+
+    p = sub.add_parser("compare", help="overlay several runs' outputs and tabulate their metrics side by side")
+    p.add_argument("dirs", nargs="*", metavar="DIR", help="two or more output directories of `wallslide run` "
+                   "or `montecarlo --replay`")
+    p.add_argument("--label", action="append", metavar="TEXT", help="the label of each run, once per DIR in order "
+                   "(default: what differs between their configurations)")
+    p.add_argument("--out", type=Path, help="output directory (default: a new out/compare[-k])")
+    p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
+
     sub.add_parser("scenarios", help="list the built-in scenarios")
     p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
     p.add_argument("name", metavar="NAME", help=", ".join(BUILTIN))
@@ -299,6 +315,42 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_animate(args: argparse.Namespace) -> int:
+    from . import animate
+    from .rundir import read_run_dir
+
+    run = read_run_dir(args.outdir)
+    found = animate.ffmpeg_available()
+    out = args.out if args.out is not None else Path(args.outdir) / f"animation.{'mp4' if found else 'gif'}"
+    fmt = animate.format_of(out)
+    why = ("ffmpeg found" if found else "ffmpeg not found; install it for MP4") if args.out is None else "as --out asks"
+    info = animate.write_animation(run, out, args.fps, force=args.force, fmt=fmt, started=lambda f, w, k: print(
+        f"animate: {f.upper()} through {w} ({why}): {k} frames at {args.fps} fps", flush=True))
+    print(f"wrote {out} ({info.frames} frames, {info.size[0]} x {info.size[1]} px, {info.seconds:.1f} s)")
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .compare import compare_runs, format_table, write_comparison
+    from .outputs import atomic_dir, reserve_default, reserve_output
+    from .rundir import read_run_dir
+
+    if len(args.dirs) < 2:
+        raise ConfigError(f"compare needs at least 2 output directories, got {len(args.dirs)}")
+    if args.label is not None and len(args.label) != len(args.dirs):
+        raise ConfigError(f"--label is given {len(args.label)} times for {len(args.dirs)} directories: once per DIR")
+    runs = [read_run_dir(d, "DIR") for d in args.dirs]
+    inputs = tuple(Path(d) / "trajectory.csv" for d in args.dirs)
+    with (reserve_default(Path("out") / "compare") if args.out is None
+          else reserve_output(args.out, args.force, inputs)) as res:
+        cmp = compare_runs(runs, labels=args.label)
+        with atomic_dir(res.path, reservation=res) as tmp:
+            write_comparison(cmp, tmp)
+    print(format_table(cmp))
+    print(f"written to {res.path}")
+    return 0
+
+
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from .config import builtin_summary
 
@@ -316,6 +368,7 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "certify": cmd_certify, "reproduce": cmd_reproduce, "montecarlo": cmd_montecarlo, "scenarios": cmd_scenarios, "show": cmd_show,
+    "animate": cmd_animate, "compare": cmd_compare,
 }
 
 
@@ -410,7 +463,7 @@ def _stdout_failed(guard: _GuardedStdout, status: int | None) -> None:
             pass
     assert guard.error is not None
     if guard.error.errno != errno.EPIPE:  # e.g. `wallslide show sine | head`: stop quietly
-        written = status == 0 and guard.command in ("run", "reproduce", "montecarlo")
+        written = status == 0 and guard.command in ("run", "reproduce", "montecarlo", "animate", "compare")
         sys.stderr.write(f"wallslide: warning: could not write to standard output ({guard.error.strerror})"
                          + ("; the outputs are written" if written else "") + "\n")
 

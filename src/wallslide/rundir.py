@@ -1,0 +1,176 @@
+"""A run read back from its output directory (``wallslide run`` or ``montecarlo --replay K``), or
+taken from a :class:`~wallslide.result.SimulationResult`: the one form that ``animate`` and
+``compare`` draw from.
+
+An output directory holds ``trajectory.csv`` (the channels, one row per output sample up to the
+end of the run or the moment it stopped), ``config.toml`` (the full resolved configuration) and
+``summary.json`` (status, metrics, initial state). Anything else is refused with one line naming
+the directory and what is wrong (a :class:`~wallslide.config.ConfigError`).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .config import ConfigError
+from .scenario import Scenario
+
+#: trajectory.csv may be at most this large (a 40 s run at the default 10 ms is about 0.8 MB)
+MAX_CSV_BYTES = 2**30
+RUN_FILES = ("trajectory.csv", "config.toml", "summary.json")
+
+
+@dataclass(frozen=True, eq=False)
+class RunOutput:
+    """One run's channels, configuration and summary.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The run's full configuration.
+    data : dict of str to ndarray
+        Every column of ``trajectory.csv`` by name (``t``, the states, the references, the inputs, ...),
+        the samples taken before the run stopped.
+    summary : dict
+        What ``summary.json`` holds (``status``, ``message``, ``metrics``, ``initial_state``, ...).
+    path : Path or None
+        The output directory it was read from (None for a run taken from a result).
+    """
+
+    scenario: Scenario
+    data: dict[str, NDArray[np.float64]]
+    summary: dict[str, Any]
+    path: Path | None = None
+    _doc: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    @property
+    def t(self) -> NDArray[np.float64]:
+        return self.data["t"]
+
+    def channel(self, name: str) -> NDArray[np.float64]:
+        try:
+            return self.data[name]
+        except KeyError:
+            raise KeyError(f"no channel '{name}' (channels: {', '.join(self.data)})") from None
+
+    @property
+    def estimate_names(self) -> tuple[str, ...]:
+        return self.scenario.layout.controller
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        return dict(self.summary.get("metrics", {}))
+
+    @property
+    def status(self) -> str:
+        return str(self.summary.get("status", ""))
+
+    @property
+    def message(self) -> str:
+        return str(self.summary.get("message", self.status))
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """The full resolved configuration as nested tables, in the scenario-file schema."""
+        if not self._doc:
+            from .config import scenario_to_dict
+
+            self._doc.update(scenario_to_dict(self.scenario))
+        return self._doc
+
+
+def _show(path: Path) -> str:
+    text = str(path)
+    return text if len(text) <= 120 else f"{text[:60]}...{text[-30:]}"
+
+
+def read_run_dir(path: str | Path, what: str = "OUTDIR") -> RunOutput:
+    """Read a run's output directory; :class:`ConfigError` (one line, naming ``what`` and the
+    directory) when it is not one."""
+    from . import config
+    from .result import channels_of
+
+    folder = Path(path)
+    shown = f"{what} = '{_show(folder)}'"
+    if not folder.exists():
+        raise ConfigError(f"{shown}: no such directory")
+    if not folder.is_dir():
+        raise ConfigError(f"{shown}: is not a directory (give the output directory of `wallslide run`)")
+    missing = [name for name in RUN_FILES if not (folder / name).is_file()]
+    if missing:
+        hint = ""
+        if (folder / "runs.csv").is_file():
+            hint = "; it is a Monte Carlo study: `wallslide montecarlo ... --replay K` writes run K in full"
+        elif (folder / "claims.json").is_file():
+            hint = "; it is a `wallslide reproduce` output"
+        raise ConfigError(f"{shown}: not a wallslide run output (no {', '.join(missing)}){hint}")
+    try:
+        scenario = config.load(folder / "config.toml")
+    except ConfigError as err:
+        raise ConfigError(f"{shown}: its config.toml is not valid: {err}") from None
+    try:
+        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise ConfigError(f"{shown}: cannot read summary.json ({err})") from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("metrics"), dict):
+        raise ConfigError(f"{shown}: summary.json is not a run summary (no metrics)")
+    csv = folder / "trajectory.csv"
+    try:
+        size = csv.stat().st_size
+        if size > MAX_CSV_BYTES:
+            raise ConfigError(f"{shown}: trajectory.csv is {size} bytes; at most {MAX_CSV_BYTES} (1 GiB) are read")
+        with open(csv, encoding="utf-8") as fh:
+            header = fh.readline().strip().split(",")
+            expected = list(channels_of(scenario.layout))
+            if header != expected:
+                raise ConfigError(f"{shown}: trajectory.csv has the columns {','.join(header)[:200]}, "
+                                  f"not those of its config.toml ({','.join(expected)})")
+            values = np.loadtxt(fh, delimiter=",", ndmin=2, dtype=np.float64)
+    except ConfigError:
+        raise
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise ConfigError(f"{shown}: cannot read trajectory.csv ({str(err).splitlines()[0][:200]})") from None
+    if values.shape[0] == 0:
+        raise ConfigError(f"{shown}: trajectory.csv has no samples")
+    if values.shape[1] != len(header):
+        raise ConfigError(f"{shown}: trajectory.csv has {values.shape[1]} values a row for {len(header)} columns")
+    t = values[:, 0]
+    if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)):
+        raise ConfigError(f"{shown}: trajectory.csv's times are not finite and increasing")
+    data = {name: np.ascontiguousarray(values[:, k]) for k, name in enumerate(header)}
+    return RunOutput(scenario, data, summary, folder)
+
+
+def from_result(result: Any) -> RunOutput:
+    """A single-run :class:`~wallslide.result.SimulationResult` as a :class:`RunOutput` (the
+    summary and metrics as ``wallslide run`` would write them)."""
+    from .metrics import run_metrics
+    from .outputs import run_summary
+
+    if getattr(result, "batch", False):
+        raise ValueError("a batch result: give its runs one by one (result.run(i))")
+    valid = result.valid
+    data = {name: np.asarray(result.channel(name))[valid] for name in result.channels}
+    summary = run_summary(result, run_metrics(result), result.states[0])
+    return RunOutput(result.scenario, data, summary, None)
+
+
+def as_run(run: Any, what: str = "run") -> RunOutput:
+    """A :class:`RunOutput` from an output directory (a path), a result, or a RunOutput."""
+    if isinstance(run, RunOutput):
+        return run
+    if isinstance(run, (str, Path)):
+        return read_run_dir(run, what)
+    if hasattr(run, "channels") and hasattr(run, "scenario"):
+        return from_result(run)
+    raise TypeError(f"{what}: expected an output directory, a SimulationResult or a RunOutput, "
+                    f"got {type(run).__name__}")
+
+
+__all__ = ["RunOutput", "read_run_dir", "from_result", "as_run"]
