@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import subprocess
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +67,8 @@ def default_format() -> str:
 
 def format_of(path: Path) -> str:
     """The format of an output file by its extension; :class:`AnimationError` for anything else."""
+    if Path(path).is_dir():
+        raise AnimationError(f"--out = '{path}': is a directory; give a file name (FILE.mp4 or FILE.gif)")
     ext = Path(path).suffix.lower().lstrip(".")
     if ext not in FORMATS:
         raise AnimationError(f"--out = '{path}': unknown format '{Path(path).suffix or '(no extension)'}'; "
@@ -127,6 +129,11 @@ class Scene:
     frames: dict[str, NDArray[np.float64]]  #: every channel at the frame times
     artists: list[Any]  #: the artists that move, redrawn every frame
     run: RunOutput
+    parts: dict[str, Any] = field(default_factory=dict)  #: the moving artists by name ("cage", "arm", "gauges", ...)
+    #: the force arrows of the frame last drawn, ((x0, y0), (x1, y1)) in scene coordinates (m): "thrust",
+    #: "normal", "friction", all at force_scale m per N
+    vectors: dict[str, tuple[tuple[float, float], tuple[float, float]]] = field(default_factory=dict)
+    force_scale: float = 0.0
     _update: Any = None
     _background: Any = None
 
@@ -280,6 +287,10 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     for a in artists:
         a.set_animated(True)
     arm_half, rotor_half, rotor_lift = 0.72 * r, 0.28 * r, 0.12 * r
+    vectors: dict[str, Any] = {}
+    parts = {"cage": cage, "arm": arm, "rotors": rotors, "thrust": thrust, "normal": normal, "friction": friction,
+             "gauges": bars, "mu0": mu0_line, "gauge_values": value_texts, "clock": clock, "readout": readout,
+             "marks": marks, "mark_labels": mark_labels, "cursor": cursor}
 
     def update(k: int) -> None:
         yv, th = float(y_rel[k]), float(f["theta"][k])
@@ -304,9 +315,11 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
         thd = float(f["theta_d"][k])
         tilt_d.set_data([r, r - 1.2 * r * math.sin(thd)], [0.0, 1.2 * r * math.cos(thd)])
         u1, n_f, fr = float(f["u1"][k]), float(f["normal_force"][k]), float(f["friction_force"][k])
-        thrust.set_positions((cx, cy), (cx + force_scale * u1 * ux, cy + force_scale * u1 * uy))
-        normal.set_positions((0.0, cy), (force_scale * n_f, cy))
-        friction.set_positions((0.04 * r, cy), (0.04 * r, cy + force_scale * fr))
+        vectors["thrust"] = ((cx, cy), (cx + force_scale * u1 * ux, cy + force_scale * u1 * uy))
+        vectors["normal"] = ((0.0, cy), (force_scale * n_f, cy))
+        vectors["friction"] = ((0.04 * r, cy), (0.04 * r, cy + force_scale * fr))
+        for name, patch in (("thrust", thrust), ("normal", normal), ("friction", friction)):
+            patch.set_positions(*vectors[name])
         for j, (bar, vals) in enumerate(zip(bars, values)):
             v = float(vals[k])
             bar.set_width(v if math.isfinite(v) else 0.0)
@@ -319,7 +332,7 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
         clock.set_text(f"t = {tk:.2f} s")
         readout.set_text(f"u1 {u1:.2f} N\nN {n_f:.2f} N\nfriction {fr:+.2f} N")
 
-    return Scene(fig, {"scene": ax, "gauges": gx, "height": tx}, f, artists, run, update)
+    return Scene(fig, {"scene": ax, "gauges": gx, "height": tx}, f, artists, run, parts, vectors, force_scale, update)
 
 
 class _BlitFFMpegWriter(FFMpegWriter):
