@@ -1,13 +1,21 @@
 """`wallslide reproduce` (a fast version: fewer seeds), and the claim measurements it relies on."""
 
+import base64
+import html as html_lib
+import io
 import json
+import re
+import shutil
+import subprocess
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image
 
 import wallslide as ws
-from wallslide import claims
+from wallslide import claims, report
 from wallslide.config import with_overrides
 
 from .test_cli import wallslide
@@ -26,13 +34,143 @@ def reproduction(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_writes_report_figures_and_claims(reproduction: Path) -> None:
     for name in ("claims.json", "report.md", "report.html", "summary.json", "sine_mu1_presets.png",
-                 "sine_certified_states.png", "texture_paper_estimates.png", "configs/sine_paper_derived.toml"):
+                 "sine_mu2_forms.png", "configs/sine_paper_derived.toml",
+                 *(f"{s}_{kind}.png" for s in ("sine", "piecewise", "texture")
+                   for kind in ("states", "errors_inputs", "estimates"))):
         assert (reproduction / name).stat().st_size > 0, name
     html = (reproduction / "report.html").read_text()
-    assert html.count("data:image/png;base64,") >= 14  # a single file with every figure embedded
+    assert html.count("data:image/png;base64,") == 11  # a single file with every figure embedded
     assert "k2 = 10 is not below kv = 2" in html
     md = (reproduction / "report.md").read_text()
     assert "Why the paper's gains fail" in md and "| S1-mu1 |" in md
+
+
+def _table(md: str, first_header: str) -> list[list[str]]:
+    lines = md.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"| {first_header} |"))
+    rows = []
+    for line in lines[start:]:
+        if not line.startswith("|"):
+            break
+        rows.append([c.strip() for c in line.strip("|").split(" | ")])
+    return [rows[0]] + rows[2:]
+
+
+def test_report_has_one_row_per_claim_with_the_variants_side_by_side(reproduction: Path) -> None:
+    records = json.loads((reproduction / "claims.json").read_text())
+    md = (reproduction / "report.md").read_text()
+    rows = _table(md, "claim | scenario")
+    assert rows[0] == ["claim", "scenario", "the paper says", "paper", "certified gains", "paper gains",
+                       "certified, printed (15)", "paper gains, printed (15)"]
+    ids = list(dict.fromkeys(c["id"] for c in records))
+    assert [r[0] for r in rows[1:]] == ids and len(ids) == 15
+    by = {(c["id"], c["preset"], c["estimator_form"]): c for c in records}
+    for row in rows[1:]:
+        for cell, (preset, form) in zip(row[4:], [("certified", "derived"), ("paper", "derived"),
+                                                  ("certified", "printed"), ("paper", "printed")]):
+            c = by.get((row[0], preset, form))
+            if c is None:  # the printed (15) is measured only for the claims about the estimates
+                assert cell == "-; not about the estimates"
+            else:
+                verdict = "PASS" if c["passed"] else "FAIL"
+                assert cell.startswith(f"**{verdict}** ") and f"{c['seeds']['passed']}/{c['seeds']['n']} seeds" in cell
+    contents = md[md.index("**Contents**"):md.index("## Summary")]
+    for heading in ("Summary", "Claims", "Figures", "Simulation 2: piecewise"):
+        assert f"[{heading}](#{report.slug(heading)})" in contents
+    html = (reproduction / "report.html").read_text()
+    assert f'<h3 id="{report.slug("Simulation 2: piecewise")}">' in html and 'href="#simulation-2-piecewise"' in html
+
+
+def test_every_embedded_image_decodes_and_nothing_is_fetched(reproduction: Path) -> None:
+    html = (reproduction / "report.html").read_text()
+    uris = re.findall(r'<img src="data:image/png;base64,([^"]+)"', html)
+    assert len(uris) == 11
+    for data in uris:
+        with Image.open(io.BytesIO(base64.b64decode(data, validate=True))) as im:
+            im.load()
+            assert im.format == "PNG" and im.size[0] == 1200 and im.size[1] > 0  # full width: 12 in at 100 dpi
+    assert not re.search(r'(src|href)="(?!data:|#)', html)  # no file or address outside the page
+
+
+def test_report_figures_show_errors_on_a_log_scale_inputs_and_shaded_hovers() -> None:
+    from matplotlib.patches import Polygon, Rectangle
+
+    from wallslide.reproduce import VARIANTS, Reproduction, run_variant
+
+    runs = {("piecewise", v): run_variant("piecewise", v, 1) for v in VARIANTS if v.form.value == "derived"}
+    fig = report.figure_errors_inputs(Reproduction(1, runs, [], {}, None), "piecewise")  # type: ignore[arg-type]
+    axs = fig.axes
+    assert len(axs) == 10
+    assert [ax.get_yscale() for ax in axs] == ["log"] * 4 + ["linear"] * 6  # rows: errors, errors, u1, u2, N
+    ylabels = [ax.get_ylabel() for ax in axs[::2]]
+    assert ylabels == [r"$|y - y_d|$ [m]", r"$|\theta - \theta_d|$ [rad]", "thrust $u_1$ [N]", "torque $u_2$ [N m]",
+                       "normal force $N$ [N]"]
+    r = runs[("piecewise", VARIANTS[0])].default
+    np.testing.assert_array_equal(axs[4].get_lines()[0].get_ydata(), r.u1)
+    np.testing.assert_array_equal(axs[8].get_lines()[0].get_ydata(), r.normal_force)
+    for ax in axs:  # the hover (10-15 s) shaded on every panel
+        spans = [p for p in ax.patches if isinstance(p, (Polygon, Rectangle))]
+        assert len(spans) == 1
+        span = spans[0]
+        xs = span.get_xy()[:, 0] if isinstance(span, Polygon) else [span.get_x(), span.get_x() + span.get_width()]
+        assert min(xs) == pytest.approx(10.0) and max(xs) == pytest.approx(15.0)
+    fig.canvas.draw()
+    (legend,) = fig.legends
+    for ax in axs:
+        assert not legend.get_window_extent().overlaps(ax.get_window_extent())
+
+
+def find_chromium() -> str | None:
+    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+CHROMIUM = find_chromium()
+HEADLESS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+            "--disable-background-networking", "--disable-component-update", "--disable-sync", "--hide-scrollbars"]
+PROBE = """<script>window.addEventListener("load", () => {
+  const d = document.documentElement, out = document.createElement("pre");
+  out.id = "wallslide-probe";
+  out.textContent = JSON.stringify({scrollWidth: d.scrollWidth, clientWidth: d.clientWidth,
+    images: [...document.images].map(i => [i.complete, i.naturalWidth, i.naturalHeight,
+                                          i.getBoundingClientRect().right])});
+  document.body.appendChild(out);
+});</script>"""
+
+
+def _chromium(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    profile = tempfile.mkdtemp(dir=tmp_path, prefix="profile-")
+    return subprocess.run([CHROMIUM, *HEADLESS, f"--user-data-dir={profile}", *args], capture_output=True, text=True,
+                          timeout=180)  # type: ignore[list-item]
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="no Chromium installed (Debian: apt-get install chromium): the report "
+                                             "is not rendered in a real browser")
+@pytest.mark.parametrize("width", [1280, 800])
+def test_report_in_headless_chromium_has_no_horizontal_overflow(reproduction: Path, tmp_path: Path,
+                                                                width: int) -> None:
+    page = tmp_path / "probe.html"
+    page.write_text((reproduction / "report.html").read_text().replace("</body>", PROBE + "</body>"))
+    r = _chromium(tmp_path, f"--window-size={width},2000", "--virtual-time-budget=10000", "--dump-dom", page.as_uri())
+    found = re.search(r'<pre id="wallslide-probe">(.*?)</pre>', r.stdout, flags=re.S)
+    assert found, r.stderr[-2000:]
+    probe = json.loads(html_lib.unescape(found.group(1)))
+    assert probe["clientWidth"] == width
+    assert probe["scrollWidth"] <= probe["clientWidth"], probe  # nothing sticks out to the right
+    assert len(probe["images"]) == 11
+    for complete, natural_w, natural_h, right in probe["images"]:
+        assert complete and natural_w == 1200 and natural_h > 0  # every image decoded in the browser
+        assert right <= width  # and drawn within the page
+    shot = tmp_path / "report.png"
+    r = _chromium(tmp_path, f"--window-size={width},2000", f"--screenshot={shot}",
+                  (reproduction / "report.html").as_uri())
+    with Image.open(shot) as im:
+        assert im.size == (width, 2000)
+        edge = np.asarray(im.convert("L"))[:, -8:]
+    assert edge.min() == 255, "something is drawn in the page's right margin"
 
 
 def test_claims_json(reproduction: Path) -> None:

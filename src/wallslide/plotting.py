@@ -40,12 +40,57 @@ def _single_axes(ax: Axes | None) -> tuple[Figure, Axes]:
     return fig, ax
 
 
-def _breakpoints(ax: Axes, result: SimulationResult) -> None:
-    s = result.scenario
+HOVER_COLOR = "#dbe8f4"
+JOIN_COLOR = "0.6"
+
+
+def joins(scenario: Any) -> list[float]:
+    """Times inside the run where the desired trajectory has a join or mu0 switches, s."""
+    s = scenario
     times = sorted(set(s.trajectory.breakpoints()) | set(s.plant.mu0.switch_times))
-    for tb in times:
-        if 0 < tb < s.duration:
-            ax.axvline(tb, color="0.85", lw=0.8, zorder=0)
+    return [float(tb) for tb in times if 0 < tb < s.duration]
+
+
+def hover_windows(scenario: Any) -> list[tuple[float, float]]:
+    """The intervals of the run where the desired height is constant (a hover), s."""
+    from .trajectories import AMP, C1, C2, C3, T_END, T_START
+
+    out: list[tuple[float, float]] = []
+    for row in scenario.trajectory.table():
+        if row[C1] == 0.0 and row[C2] == 0.0 and row[C3] == 0.0 and row[AMP] == 0.0:
+            t0, t1 = float(row[T_START]), min(float(row[T_END]), scenario.duration)
+            if t1 > t0:
+                if out and abs(out[-1][1] - t0) < 1e-12:
+                    out[-1] = (out[-1][0], t1)
+                else:
+                    out.append((t0, t1))
+    return out
+
+
+def shade_phases(ax: Axes, scenario: Any) -> list[Any]:
+    """Shade the hovers and mark the joins (and switches of mu0) of a run on ``ax``; returns the artists."""
+    drawn: list[Any] = [ax.axvspan(t0, t1, color=HOVER_COLOR, lw=0, zorder=0) for t0, t1 in hover_windows(scenario)]
+    drawn += [ax.axvline(tb, color=JOIN_COLOR, lw=0.8, ls="--", zorder=0.5) for tb in joins(scenario)]
+    return drawn
+
+
+def phase_legend_handles(scenario: Any) -> list[tuple[Any, str]]:
+    """Legend entries (handle, text) for what :func:`shade_phases` draws for this scenario."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    out: list[tuple[Any, str]] = []
+    if hover_windows(scenario):
+        out.append((Patch(color=HOVER_COLOR, lw=0), "hover"))
+    if joins(scenario):
+        what = ("join / mu0 change" if scenario.plant.mu0.switch_times and scenario.trajectory.breakpoints()
+                else "mu0 change" if scenario.plant.mu0.switch_times else "join")
+        out.append((Line2D([], [], color=JOIN_COLOR, lw=0.8, ls="--"), what))
+    return out
+
+
+def _breakpoints(ax: Axes, result: SimulationResult) -> None:
+    shade_phases(ax, result.scenario)
 
 
 def annotate_status(fig: Figure, result: SimulationResult) -> None:
@@ -55,7 +100,8 @@ def annotate_status(fig: Figure, result: SimulationResult) -> None:
         fig.suptitle(f"WARNING: {st.message}", color="#b00000", fontsize=10)
 
 
-def plot_states(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
+def plot_states(result: SimulationResult, axes: Sequence[Axes] | None = None, *,
+                legend: bool = True) -> tuple[Figure, list[Axes]]:
     """Height, vertical velocity, tilt and angular velocity against their references (cf. Figs. 3, 5, 7)."""
     fig, axs = _axes(4, axes, (7.0, 7.5))
     t = result.t
@@ -70,7 +116,8 @@ def plot_states(result: SimulationResult, axes: Sequence[Axes] | None = None) ->
         ax.set_ylabel(label)
         ax.grid(True, lw=0.4, alpha=0.6)
         _breakpoints(ax, result)
-    axs[0].legend(loc="best", fontsize=8)
+    if legend:
+        axs[0].legend(loc="best", fontsize=8)
     axs[-1].set_xlabel("time t [s]")
     axs[0].set_title(_title(result), fontsize=10)
     if axes is None:
@@ -79,7 +126,8 @@ def plot_states(result: SimulationResult, axes: Sequence[Axes] | None = None) ->
 
 
 def plot_estimates(result: SimulationResult, ax: Axes | None = None, *, which: Sequence[str] | None = None,
-                   labels: Sequence[str] | None = None, show_bounds: bool = True) -> tuple[Figure, Axes]:
+                   labels: Sequence[str] | None = None, show_bounds: bool = True,
+                   legend: bool = True) -> tuple[Figure, Axes]:
     """The controller's estimates (default: all of them) against the true mu0(t), with the
     projection's bounds for a projected controller (cf. Figs. 4, 6, 8)."""
     created = ax is None
@@ -100,7 +148,8 @@ def plot_estimates(result: SimulationResult, ax: Axes | None = None, *, which: S
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("friction coefficient")
     ax.grid(True, lw=0.4, alpha=0.6)
-    ax.legend(loc="best", fontsize=8)
+    if legend:
+        ax.legend(loc="best", fontsize=8)
     _breakpoints(ax, result)
     ax.set_title(_title(result), fontsize=10)
     if created:
@@ -123,6 +172,44 @@ def plot_tracking_errors(result: SimulationResult, axes: Sequence[Axes] | None =
     axs[-1].set_xlabel("time t [s]")
     axs[0].set_title(_title(result), fontsize=10)
     if axes is None:
+        annotate_status(fig, result)
+    return fig, axs
+
+
+def plot_abs_errors(result: SimulationResult, axes: Sequence[Axes] | None = None, *, color: str | None = None,
+                    label: str | None = None) -> tuple[Figure, list[Axes]]:
+    """abs(y - y_d) and abs(theta - theta_d) on a log scale (exact zeros are not drawn), hovers shaded."""
+    fig, axs = _axes(2, axes, (7.0, 4.2))
+    t = result.t
+    for ax, (name, ref, ylabel) in zip(axs, (("y", "y_d", r"$|y - y_d|$ [m]"),
+                                             ("theta", "theta_d", r"$|\theta - \theta_d|$ [rad]"))):
+        err = np.abs(result.channel(name) - result.channel(ref))
+        ax.plot(t, np.where(err > 0, err, np.nan), color=color or COLORS["actual"], lw=1.0, label=label)
+        ax.set_yscale("log")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, which="major", lw=0.4, alpha=0.6)
+        _breakpoints(ax, result)
+    axs[-1].set_xlabel("time t [s]")
+    if axes is None:
+        axs[0].set_title(_title(result), fontsize=10)
+        annotate_status(fig, result)
+    return fig, axs
+
+
+def plot_inputs(result: SimulationResult, axes: Sequence[Axes] | None = None, *,
+                color: str | None = None) -> tuple[Figure, list[Axes]]:
+    """The inputs u1 (thrust, N) and u2 (torque, N m) and the wall's normal force N = u1 sin(theta)."""
+    fig, axs = _axes(3, axes, (7.0, 5.4))
+    t = result.t
+    for ax, (name, ylabel) in zip(axs, (("u1", "thrust $u_1$ [N]"), ("u2", "torque $u_2$ [N m]"),
+                                        ("normal_force", "normal force $N$ [N]"))):
+        ax.plot(t, result.channel(name), color=color or COLORS["actual"], lw=1.0)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, lw=0.4, alpha=0.6)
+        _breakpoints(ax, result)
+    axs[-1].set_xlabel("time t [s]")
+    if axes is None:
+        axs[0].set_title(_title(result), fontsize=10)
         annotate_status(fig, result)
     return fig, axs
 

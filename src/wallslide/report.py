@@ -21,7 +21,7 @@ from .claims import BOUND_MARGIN, SETTLE_THETA, SETTLE_Y, SLIGHT_SURGE
 from .config import dumps
 from .controllers import EstimatorForm
 from .outputs import dumps_json
-from .plotting import plot_estimates, plot_states
+from .plotting import COLORS, phase_legend_handles, plot_abs_errors, plot_estimates, plot_inputs, plot_states
 from .reproduce import PRESET_NAMES, SCENARIOS, Reproduction, Variant
 
 
@@ -42,53 +42,179 @@ def _fmt(v: Any, unit: str = "") -> str:
     return f"{text} {unit}" if unit and unit not in ("1", "episodes") else text
 
 
+COLUMN_TITLE = {"certified": "certified gains", "paper": "paper gains (Table 1)"}
+#: the report's figures are drawn this wide (inches) at FIGURE_DPI: 1200 pixels, the page's width
+FIGURE_WIDTH = 12.0
+FIGURE_DPI = 100
+
+
+def _side_by_side(rows: int, height: float) -> tuple[Figure, Any]:
+    fig = Figure(figsize=(FIGURE_WIDTH, height), layout="constrained")
+    axs = fig.subplots(rows, 2, sharex=True, sharey="row", squeeze=False)
+    return fig, axs
+
+
+def _preset_runs(rep: Reproduction, name: str, form: EstimatorForm = EstimatorForm.DERIVED) -> list[Any]:
+    return [rep.runs[(name, Variant(p, form))].default for p in PRESET_NAMES]
+
+
+def _column_title(preset: str, r: Any) -> str:
+    g = r.scenario.controller.gains
+    text = f"{COLUMN_TITLE[preset]}: k2 = {g.k2:g}, kv = {g.kv:g}"
+    return text if r.status.ok else f"{text} (run stopped: {r.status.message})"
+
+
+def _legend(fig: Figure, entries: list[tuple[Any, str]]) -> None:
+    """One legend for the figure, above the axes: never over the data (and the time axis labelled
+    only under the bottom row)."""
+    grid = fig.axes[0].get_subplotspec().get_gridspec() if fig.axes and fig.axes[0].get_subplotspec() else None
+    if grid is not None:
+        for ax in fig.axes:
+            spec = ax.get_subplotspec()
+            if spec is not None and spec.rowspan.stop < grid.nrows:
+                ax.set_xlabel("")
+    fig.legend([h for h, _ in entries], [t for _, t in entries], loc="outside upper center", ncol=min(len(entries), 6),
+               fontsize=9, frameon=False)
+
+
+def _line(color: str, ls: str = "-") -> Any:
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], color=color, lw=1.3, ls=ls)
+
+
+def figure_states(rep: Reproduction, name: str) -> Figure:
+    """The states against their references, both presets side by side, hovers and joins shaded."""
+    fig, axs = _side_by_side(4, 8.6)
+    runs = _preset_runs(rep, name)
+    for col, (preset, r) in enumerate(zip(PRESET_NAMES, runs)):
+        plot_states(r, axes=axs[:, col], legend=False)
+        axs[0, col].set_title(_column_title(preset, r), fontsize=10)
+        if col:
+            for ax in axs[:, col]:
+                ax.set_ylabel("")
+    _legend(fig, [(_line(COLORS["actual"]), "actual"), (_line(COLORS["desired"], "--"), "desired"),
+                  *phase_legend_handles(runs[0].scenario)])
+    return fig
+
+
+def figure_errors_inputs(rep: Reproduction, name: str) -> Figure:
+    """Tracking errors on a log scale, the inputs u1 and u2 and the normal force, both presets."""
+    fig, axs = _side_by_side(5, 10.0)
+    runs = _preset_runs(rep, name)
+    for col, (preset, r) in enumerate(zip(PRESET_NAMES, runs)):
+        plot_abs_errors(r, axes=axs[:2, col])
+        plot_inputs(r, axes=axs[2:, col])
+        axs[0, col].set_title(_column_title(preset, r), fontsize=10)
+        if col:
+            for ax in axs[:, col]:
+                ax.set_ylabel("")
+    _legend(fig, [(_line(COLORS["actual"]), "run (default seed)"), *phase_legend_handles(runs[0].scenario)])
+    return fig
+
+
+def figure_estimates(rep: Reproduction, name: str) -> Figure:
+    """Each estimate against the true mu0 with the projection bound, both presets."""
+    runs = _preset_runs(rep, name)
+    names = runs[0].estimate_names
+    fig, axs = _side_by_side(len(names), 1.4 + 2.6 * len(names))
+    for col, (preset, r) in enumerate(zip(PRESET_NAMES, runs)):
+        for row, est in enumerate(names):
+            ax = axs[row, col]
+            plot_estimates(r, ax=ax, which=(est,), legend=False)
+            ax.set_ylabel(f"{est}" if col == 0 else "")
+            ax.set_title(_column_title(preset, r) if row == 0 else "", fontsize=10)
+            if row < len(names) - 1:
+                ax.set_xlabel("")
+    _legend(fig, [(_line(COLORS["mu1"]), "mu1_hat (position channel)"), (_line(COLORS["mu2"]), "mu2_hat (attitude "
+                  "channel)"), (_line(COLORS["mu0"], "--"), "true mu0"), (_line(COLORS["bound"], ":"), "bound B + varsigma"),
+                 *phase_legend_handles(runs[0].scenario)])
+    return fig
+
+
+def _pair_figure(runs: list[Any], titles: list[str], which: str, entries: list[tuple[Any, str]]) -> Figure:
+    fig = Figure(figsize=(FIGURE_WIDTH, 4.0), layout="constrained")
+    axs = fig.subplots(1, 2, sharey=True)
+    for ax, r, title in zip(axs, runs, titles):
+        plot_estimates(r, ax=ax, which=(which,), legend=False)
+        ax.set_title(title, fontsize=10)
+    axs[1].set_ylabel("")
+    _legend(fig, entries)
+    return fig
+
+
 def write_figures(rep: Reproduction, out: Path) -> dict[str, str]:
     """The figures (PNG) of the report: file name -> caption."""
-    figs: dict[str, str] = {}
-    for preset in PRESET_NAMES:
-        v = Variant(preset, EstimatorForm.DERIVED)
-        for name in SCENARIOS:
-            r = rep.runs[(name, v)].default
-            fig, _ = plot_states(r)
-            fig.savefig(out / f"{name}_{preset}_states.png", dpi=110)
-            figs[f"{name}_{preset}_states.png"] = f"{name}, {preset} gains: states against their references"
-            fig, _ = plot_estimates(r)
-            fig.savefig(out / f"{name}_{preset}_estimates.png", dpi=110)
-            figs[f"{name}_{preset}_estimates.png"] = f"{name}, {preset} gains: estimates against mu0, with the bound"
-    fig = Figure(figsize=(11.0, 3.6))
-    axs = fig.subplots(1, 2, sharey=True)
-    fig.subplots_adjust(left=0.07, right=0.98, top=0.86, bottom=0.14, wspace=0.06)
-    for ax, preset in zip(axs, PRESET_NAMES):
-        r = rep.runs[("sine", Variant(preset, EstimatorForm.DERIVED))].default
-        plot_estimates(r, ax=ax, which=("mu1_hat",))
-        g = r.scenario.controller.gains
-        ax.set_title(f"sine, {preset} gains (k2 = {g.k2:g}, kv = {g.kv:g}): position-channel estimate", fontsize=9)
-    axs[1].set_ylabel("")
-    fig.savefig(out / "sine_mu1_presets.png", dpi=110)
-    figs["sine_mu1_presets.png"] = "sine: mu1_hat with the certified gains (left) and the paper's Table 1 gains (right)"
-    fig = Figure(figsize=(11.0, 3.6))
-    axs = fig.subplots(1, 2, sharey=True)
-    fig.subplots_adjust(left=0.07, right=0.98, top=0.86, bottom=0.14, wspace=0.06)
-    for ax, form in zip(axs, (EstimatorForm.DERIVED, EstimatorForm.PRINTED)):
-        r = rep.runs[("sine", Variant("certified", form))].default
-        plot_estimates(r, ax=ax, which=("mu2_hat",))
-        ax.set_title(f"sine, certified gains: mu2_hat with eq. (15) {form.value}", fontsize=9)
-    axs[1].set_ylabel("")
-    fig.savefig(out / "sine_mu2_forms.png", dpi=110)
-    figs["sine_mu2_forms.png"] = "sine: mu2_hat with the derivation-consistent (15) (left) and the printed (15) (right)"
-    return figs
+    figs: dict[str, tuple[Figure, str]] = {}
+    for name in SCENARIOS:
+        figs[f"{name}_states.png"] = (figure_states(rep, name), f"{name}: states against their references, "
+                                      "certified gains (left) and the paper's gains (right)")
+        figs[f"{name}_errors_inputs.png"] = (figure_errors_inputs(rep, name), f"{name}: tracking errors (log scale), "
+                                             "inputs u1 and u2, and the wall's normal force")
+        figs[f"{name}_estimates.png"] = (figure_estimates(rep, name), f"{name}: the estimates against mu0, with the "
+                                         "projection's bound")
+    runs = _preset_runs(rep, "sine")
+    common = [(_line(COLORS["mu0"], "--"), "true mu0"), (_line(COLORS["bound"], ":"), "bound B + varsigma")]
+    figs["sine_mu1_presets.png"] = (
+        _pair_figure(runs, [f"sine, {_column_title(p, r)}" for p, r in zip(PRESET_NAMES, runs)], "mu1_hat",
+                     [(_line(COLORS["mu1"]), "mu1_hat (position channel)"), *common]),
+        "sine: mu1_hat with the certified gains (left) and the paper's Table 1 gains (right)")
+    forms = (EstimatorForm.DERIVED, EstimatorForm.PRINTED)
+    runs = [rep.runs[("sine", Variant("certified", form))].default for form in forms]
+    figs["sine_mu2_forms.png"] = (
+        _pair_figure(runs, [f"sine, certified gains: eq. (15) {form.value}" for form in forms], "mu2_hat",
+                     [(_line(COLORS["mu2"]), "mu2_hat (attitude channel)"), *common]),
+        "sine: mu2_hat with the derivation-consistent (15) (left) and the printed (15) (right)")
+    for file, (fig, _) in figs.items():
+        fig.savefig(out / file, dpi=FIGURE_DPI)
+    return {file: caption for file, (_, caption) in figs.items()}
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A table cell: PASS or FAIL, the measured value, and how the seeds went."""
+
+    passed: bool | None  #: None: not measured for this variant
+    text: str
+    detail: str = ""
+
+    @property
+    def word(self) -> str:
+        return "" if self.passed is None else "PASS" if self.passed else "FAIL"
+
+
+#: the variants of the claims table, left to right, and their column titles
+TABLE_VARIANTS = (("certified", "derived", "certified gains"), ("paper", "derived", "paper gains"),
+                  ("certified", "printed", "certified, printed (15)"), ("paper", "printed", "paper gains, printed (15)"))
+
+
+def _verdict(c: dict[str, Any] | None) -> Verdict:
+    if c is None:
+        return Verdict(None, "-", "not about the estimates")
+    s = c["seeds"]
+    return Verdict(bool(c["passed"]), _fmt(c["measured"], c["unit"]),
+                   f"{s['passed']}/{s['n']} seeds; median {_fmt(s['median'], c['unit'])}, worst "
+                   f"{_fmt(s['worst'], c['unit'])}")
 
 
 def _claims_table(claims: list[dict[str, Any]], n_seeds: int) -> Block:
-    header = ["claim", "scenario", "gains", "eq. (15)", "the paper says", "paper", "test", "measured (seed 1)",
-              "result", f"median / worst over {n_seeds} seeds", "seeds passing"]
+    """One row per claim; the variants side by side, each cell the seed-1 verdict and the spread."""
+    by = {(c["id"], c["preset"], c["estimator_form"]): c for c in claims}
+    ids = list(dict.fromkeys(c["id"] for c in claims))
+    first = {c["id"]: c for c in reversed(claims)}
+    header = ["claim", "scenario", "the paper says", "paper", *(title for _, _, title in TABLE_VARIANTS)]
     rows = []
-    for c in claims:
-        rows.append([c["id"], c["scenario"], c["preset"], c["estimator_form"], c["claim"], c["paper_value"],
-                     c["criterion"], _fmt(c["measured"], c["unit"]), "PASS" if c["passed"] else "FAIL",
-                     f"{_fmt(c['seeds']['median'], c['unit'])} / {_fmt(c['seeds']['worst'], c['unit'])}",
-                     f"{c['seeds']['passed']}/{c['seeds']['n']}"])
+    for cid in ids:
+        c = first[cid]
+        rows.append([cid, c["scenario"], c["claim"], c["paper_value"],
+                     *(_verdict(by.get((cid, preset, form))) for preset, form, _ in TABLE_VARIANTS)])
     return Block("table", header, rows)
+
+
+def _criteria_table(claims: list[dict[str, Any]]) -> Block:
+    first = {c["id"]: c for c in reversed(claims)}
+    ids = list(dict.fromkeys(c["id"] for c in claims))
+    return Block("table", ["claim", "measured as"], [[cid, first[cid]["criterion"]] for cid in ids])
 
 
 def _summary_rows(claims: list[dict[str, Any]]) -> list[list[str]]:
@@ -163,6 +289,12 @@ def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> li
                    f"{BOUND_MARGIN:g} of B + varsigma; a 'slight' surge is at most {SLIGHT_SURGE:g} m (the bound of "
                    f"simulation 1). 'never' means the quantity never settles within the run."),
         _claims_table(rep.claims, rep.n_seeds),
+        Block("p", f"Each cell: the verdict and the value measured on the run with the default seed, then how many "
+                   f"of the {rep.n_seeds} initial states pass, with the median and the worst value over them. "
+                   "The printed (15) changes only the estimators, so only the claims about the estimates are "
+                   "measured with it."),
+        Block("h3", "How each claim is measured"),
+        _criteria_table(rep.claims),
         Block("p", f"About the hover of `piecewise` (certified gains): when the hover starts at t = {hov['t0']:g} s, "
                    f"the velocity step drives mu1_hat to the lower bound; in the hover f(v_rel) ~ 0 so it stays wrong "
                    f"(mu1_hat = {hov['mu1_hat_end']:.3f} at t = {hov['t1']:g} s against mu0 = {hov['mu0']:g}). The "
@@ -174,16 +306,32 @@ def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> li
         Block("pre", "$ wallslide certify --gains certified\n" + format_certificate(cert)),
         Block("pre", "$ wallslide certify --gains paper\n" + format_certificate(paper)),
         Block("h2", "Figures"),
-        Block("p", "Like the paper's Figs. 3-8, for each scenario and gain preset (default seed; grey lines mark the "
-                   "joins of the trajectory and the change of mu0)."),
+        Block("p", "Like the paper's Figs. 3-8, for each scenario: the certified gains on the left, the paper's on "
+                   "the right (default seed, derivation-consistent eq. (15)). Hovers are shaded; dashed grey lines "
+                   "mark the joins of the desired trajectory and the change of mu0. Tracking errors are on a log "
+                   "scale: the runs' errors span several decades."),
     ]
-    for preset in PRESET_NAMES:
-        blocks.append(Block("h3", f"{preset} gains"))
-        for name in SCENARIOS:
-            for kind in ("states", "estimates"):
-                f = f"{name}_{preset}_{kind}.png"
-                blocks.append(Block("img", f, figures[f]))
+    for name in SCENARIOS:
+        blocks.append(Block("h3", f"Simulation {SCENARIOS.index(name) + 1}: {name}"))
+        for kind in ("states", "errors_inputs", "estimates"):
+            f = f"{name}_{kind}.png"
+            blocks.append(Block("img", f, figures[f]))
+    blocks.insert(3, Block("toc", [(b.kind, b.content) for b in blocks if b.kind in ("h2", "h3")]))
     return blocks
+
+
+def slug(text: str) -> str:
+    """A heading's anchor, as GitHub makes them: lower case, punctuation dropped, spaces to '-'."""
+    import re
+
+    return re.sub(r"[^\w\- ]", "", text.lower()).strip().replace(" ", "-")
+
+
+def _md_cell(x: Any) -> str:
+    if isinstance(x, Verdict):
+        text = f"**{x.word}** {x.text}" if x.word else x.text
+        return f"{text}; {x.detail}" if x.detail else text
+    return str(x)
 
 
 def render_markdown(blocks: list[Block]) -> str:
@@ -191,6 +339,9 @@ def render_markdown(blocks: list[Block]) -> str:
     for b in blocks:
         if b.kind in ("h1", "h2", "h3"):
             out.append("#" * int(b.kind[1]) + " " + b.content)
+        elif b.kind == "toc":
+            out.append("**Contents**\n\n" + "\n".join(("  " if kind == "h3" else "") + f"- [{text}](#{slug(text)})"
+                                                     for kind, text in b.content))
         elif b.kind == "p":
             out.append(b.content)
         elif b.kind == "pre":
@@ -199,7 +350,7 @@ def render_markdown(blocks: list[Block]) -> str:
             out.append(f"![{b.extra}]({b.content})\n\n*{b.extra}*")
         elif b.kind == "table":
             header, rows = b.content, b.extra
-            cell = lambda x: str(x).replace("|", "\\|")  # noqa: E731
+            cell = lambda x: _md_cell(x).replace("|", "\\|")  # noqa: E731
             out.append("| " + " | ".join(map(cell, header)) + " |\n|" + "---|" * len(header) + "\n"
                        + "\n".join("| " + " | ".join(map(cell, r)) + " |" for r in rows))
         out.append("")
@@ -215,11 +366,58 @@ def _inline(text: str) -> str:
     return out
 
 
+def _html_cell(x: Any) -> str:
+    if isinstance(x, Verdict):
+        cls = {True: "pass", False: "fail", None: "na"}[x.passed]
+        word = f'<span class="verdict">{x.word}</span> ' if x.word else ""
+        detail = f'<span class="seeds">{html.escape(x.detail)}</span>' if x.detail else ""
+        return f'<td class="{cls}">{word}{html.escape(x.text)}{detail}</td>'
+    return f"<td>{html.escape(str(x))}</td>"
+
+
+STYLE = ("body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;line-height:1.45;"
+         "overflow-wrap:break-word}"
+         "h2,h3{scroll-margin-top:0.5em}nav.toc{background:#f7f7f7;padding:0.6em 1.2em;margin:1em 0}"
+         "nav.toc ul{margin:0.2em 0;padding-left:1.2em}nav.toc>ul>li{margin:0.15em 0}"
+         ".scroll{overflow-x:auto;max-width:100%}"
+         "table{border-collapse:collapse;font-size:0.85em;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 6px;"
+         "vertical-align:top;text-align:left}th{background:#f3f3f3}td.pass{background:#dff3df}"
+         "td.fail{background:#f8dcdc}td.na{color:#777}.verdict{font-weight:bold}"
+         ".seeds{display:block;font-size:0.9em;color:#444}"
+         "pre{background:#f7f7f7;padding:0.8em;overflow-x:auto;font-size:0.85em}code{overflow-wrap:anywhere}"
+         "figure{margin:1.2em 0}img{display:block;width:100%;height:auto}figcaption{font-style:italic;color:#444}")
+
+
+def _html_toc(headings: list[tuple[str, str]]) -> str:
+    """Nested lists of links: the h2 headings, each with its h3 headings inside."""
+    parts = ['<nav class="toc"><b>Contents</b><ul>']
+    in_h2, in_sub = False, False
+    for kind, text in headings:
+        link = f'<a href="#{slug(text)}">{html.escape(text)}</a>'
+        if kind == "h3" and in_h2:
+            if not in_sub:
+                parts.append("<ul>")
+                in_sub = True
+            parts.append(f"<li>{link}</li>")
+            continue
+        if in_sub:
+            parts.append("</ul>")
+            in_sub = False
+        if in_h2:
+            parts.append("</li>")
+        parts.append(f"<li>{link}")
+        in_h2 = True
+    parts.append(("</ul>" if in_sub else "") + ("</li>" if in_h2 else "") + "</ul></nav>")
+    return "".join(parts)
+
+
 def render_html(blocks: list[Block], folder: Path) -> str:
     body: list[str] = []
     for b in blocks:
         if b.kind in ("h1", "h2", "h3"):
-            body.append(f"<{b.kind}>{html.escape(b.content)}</{b.kind}>")
+            body.append(f'<{b.kind} id="{slug(b.content)}">{html.escape(b.content)}</{b.kind}>')
+        elif b.kind == "toc":
+            body.append(_html_toc(b.content))
         elif b.kind == "p":
             body.append(f"<p>{_inline(b.content)}</p>")
         elif b.kind == "pre":
@@ -231,21 +429,12 @@ def render_html(blocks: list[Block], folder: Path) -> str:
         elif b.kind == "table":
             header, rows = b.content, b.extra
             head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-            trs = []
-            for r in rows:
-                tds = []
-                for x in r:
-                    cls = ' class="pass"' if x == "PASS" else (' class="fail"' if x == "FAIL" else "")
-                    tds.append(f"<td{cls}>{html.escape(str(x))}</td>")
-                trs.append("<tr>" + "".join(tds) + "</tr>")
-            body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(trs)}</tbody></table>")
-    style = ("body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;line-height:1.45}"
-             "table{border-collapse:collapse;font-size:0.85em;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 6px;"
-             "vertical-align:top}th{background:#f3f3f3}td.pass{background:#dff3df;font-weight:bold}"
-             "td.fail{background:#f8dcdc;font-weight:bold}pre{background:#f7f7f7;padding:0.8em;overflow-x:auto;"
-             "font-size:0.85em}figure{margin:1.2em 0}img{max-width:100%}figcaption{font-style:italic;color:#444}")
-    return (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>wallslide reproduction"
-            f"</title><style>{style}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+            trs = ["<tr>" + "".join(_html_cell(x) for x in r) + "</tr>" for r in rows]
+            body.append(f'<div class="scroll"><table><thead><tr>{head}</tr></thead><tbody>{"".join(trs)}</tbody>'
+                        "</table></div>")
+    return (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><meta name=\"viewport\" "
+            f"content=\"width=device-width, initial-scale=1\"><title>wallslide reproduction</title>"
+            f"<style>{STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
 
 
 def write_reproduction(rep: Reproduction, folder: Path, command: str) -> None:
