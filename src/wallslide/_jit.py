@@ -17,13 +17,16 @@ from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+#: why numba could not be imported (None when it was, or when it is disabled by NUMBA_DISABLE_JIT)
+NUMBA_IMPORT_ERROR: str | None = None
 try:  # pragma: no cover - exercised by whichever environment runs the tests
     import numba as _numba
 
     HAVE_NUMBA = os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
-except ImportError:  # pragma: no cover
+except Exception as _err:  # pragma: no cover - not installed, or broken (e.g. built for another numpy)
     _numba = None
     HAVE_NUMBA = False
+    NUMBA_IMPORT_ERROR = f"{type(_err).__name__}: {_err}".splitlines()[0][:200]
 
 
 STAMP_NAME = "wallslide-kernels.stamp"

@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from .._version import __version__
-from .._jit import HAVE_NUMBA, as_jitable, compile_kernel, jitable, package_digest, prange
+from .._jit import HAVE_NUMBA, NUMBA_IMPORT_ERROR, as_jitable, compile_kernel, jitable, package_digest, prange
 from ..controllers import Controller, controller_spec
 from ..layout import N_PLANT
 from ..friction import BUILTIN_LAWS, FrictionLaw
@@ -273,8 +273,20 @@ def kernels_for(parts: Parts) -> Kernels:
     """The kernels of a combination of parts: compiled when numba is available and the laws compile
     (see :func:`fall_back`), else plain Python."""
     if not HAVE_NUMBA or parts in _FAILED:
+        _numba_missing_notice()
         return python_kernels(parts)
     return compiled_kernels(parts)
+
+
+_NOTICED: list[bool] = []
+
+
+def _numba_missing_notice() -> None:
+    """Once per process: numba could not be imported, so everything runs as plain Python."""
+    if NUMBA_IMPORT_ERROR is not None and not _NOTICED:
+        _NOTICED.append(True)
+        warnings.warn(f"numba cannot be imported ({NUMBA_IMPORT_ERROR}), so the simulation runs as plain Python "
+                      "(much slower); `pip install numba` brings it back", PythonFallbackWarning, stacklevel=4)
 
 
 def compile_error() -> type[Exception]:
