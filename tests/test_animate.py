@@ -197,12 +197,19 @@ def test_frames_are_rendered_by_blitting_as_a_full_draw_would_draw_them(runs: di
     scene = animate.build_scene(read_run_dir(runs["adaptive"]), fps=10, dpi=60)
     scene.render(0)
     blitted = np.asarray(scene.render(17)).copy()
-    full = animate.build_scene(read_run_dir(runs["adaptive"]), fps=10, dpi=60).still(17)
+    other = animate.build_scene(read_run_dir(runs["adaptive"]), fps=10, dpi=60)
+    full = other.still(17)
     full.canvas.draw()
-    drawn = np.asarray(full.canvas.buffer_rgba())
+    drawn = np.asarray(full.canvas.buffer_rgba()).copy()
     assert blitted.shape == drawn.shape == (270, 480, 4)
     differ = np.any(blitted != drawn, axis=-1)
     assert differ.mean() < 0.002  # the same picture, up to antialiasing where moving artists overlap
+    moved = np.any(np.asarray(scene.render(0)) != blitted, axis=-1).mean()
+    assert moved > 0.002  # frame 0 differs from frame 17 by more than that
+    # after a still, rendering starts from the static parts again: frame 17 as before, no trace of the still
+    again = np.asarray(other.render(17)).copy()
+    assert np.any(again != drawn, axis=-1).mean() < 0.002
+    assert np.any(np.asarray(other.render(0)) != np.asarray(scene.render(0)), axis=-1).mean() == 0.0
 
 
 BAD = [

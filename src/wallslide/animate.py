@@ -155,7 +155,9 @@ class Scene:
     def render(self, k: int) -> memoryview:
         """Frame ``k`` as RGBA bytes (blitted: the static parts restored, the moving ones drawn)."""
         canvas = self.figure.canvas
-        if self._background is None:
+        if self._background is None:  # the static parts alone (again after a still)
+            for a in self.artists:
+                a.set_animated(True)
             canvas.draw()
             self._background = canvas.copy_from_bbox(self.figure.bbox)
         canvas.restore_region(self._background)
@@ -165,7 +167,8 @@ class Scene:
         return canvas.buffer_rgba()
 
     def still(self, k: int) -> Figure:
-        """The figure showing frame ``k`` in full (a normal draw, for savefig)."""
+        """The figure showing frame ``k`` in full (a normal draw, for savefig; :meth:`render`
+        afterwards starts from the static parts again)."""
         self._update(k)
         for a in self.artists:
             a.set_animated(False)

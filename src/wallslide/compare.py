@@ -225,7 +225,8 @@ def _figure(n_rows: int, height: float) -> tuple[Figure, list[Axes]]:
     return fig, axs
 
 
-def _legend(fig: Figure, runs: Sequence[RunOutput], labels: Sequence[str], extra: Sequence[tuple[Any, str]] = ()) -> None:
+def _legend(fig: Figure, runs: Sequence[RunOutput], labels: Sequence[str],
+            extra: Sequence[tuple[Any, str]] = ()) -> None:
     """One legend for the whole figure, above the axes (outside the data)."""
     from matplotlib.lines import Line2D
 

@@ -126,9 +126,9 @@ def figure_estimates(rep: Reproduction, name: str) -> Figure:
             ax.set_title(_column_title(preset, r) if row == 0 else "", fontsize=10)
             if row < len(names) - 1:
                 ax.set_xlabel("")
-    _legend(fig, [(_line(COLORS["mu1"]), "mu1_hat (position channel)"), (_line(COLORS["mu2"]), "mu2_hat (attitude "
-                  "channel)"), (_line(COLORS["mu0"], "--"), "true mu0"), (_line(COLORS["bound"], ":"), "bound B + varsigma"),
-                 *phase_legend_handles(runs[0].scenario)])
+    _legend(fig, [(_line(COLORS["mu1"]), "mu1_hat (position channel)"),
+                  (_line(COLORS["mu2"]), "mu2_hat (attitude channel)"), (_line(COLORS["mu0"], "--"), "true mu0"),
+                  (_line(COLORS["bound"], ":"), "bound B + varsigma"), *phase_legend_handles(runs[0].scenario)])
     return fig
 
 
@@ -185,7 +185,8 @@ class Verdict:
 
 #: the variants of the claims table, left to right, and their column titles
 TABLE_VARIANTS = (("certified", "derived", "certified gains"), ("paper", "derived", "paper gains"),
-                  ("certified", "printed", "certified, printed (15)"), ("paper", "printed", "paper gains, printed (15)"))
+                  ("certified", "printed", "certified, printed (15)"),
+                  ("paper", "printed", "paper gains, printed (15)"))
 
 
 def _verdict(c: dict[str, Any] | None) -> Verdict:
