@@ -403,20 +403,17 @@ def encode(scene: Scene, target: Path, fmt: str, fps: int) -> None:
         writer = _BlitPillowWriter(fps=fps)
     scene.render(0)  # draws the background at the figure's dpi before the writer looks at the size
     writer.setup(fig, str(target), dpi=fig.dpi)
-    ok = False
     try:
         for k in range(scene.n_frames):
             scene.render(k)
             writer.grab_frame()
-        ok = True
-    finally:
-        if ok:
-            writer.finish()
-        else:
-            proc = getattr(writer, "_proc", None)
-            if proc is not None:  # stop ffmpeg: nothing of this file is kept
-                proc.kill()
-                proc.communicate()
+        writer.finish()
+    except BaseException:
+        proc = getattr(writer, "_proc", None)
+        if proc is not None and proc.poll() is None:  # stop ffmpeg: nothing of this file is kept
+            proc.kill()
+            proc.communicate()
+        raise
 
 
 def write_animation(run: Any, out: str | Path, fps: int = 30, *, force: bool = False, fmt: str | None = None,
