@@ -103,8 +103,8 @@ def test_cli_writes_figures_and_a_table_equal_to_each_summary(dirs: dict[str, Pa
     first = stdout.splitlines()[0].split()
     assert first[0] == "metric" and stdout.strip().splitlines()[-1] == f"written to {out}"
     for line in stdout.splitlines():
-        if line.startswith("max_abs_y_error"):
-            assert line.split()[1:] == [f"{summary_metrics(dirs[n])['max_abs_y_error']:.4g}"
+        if line.startswith("max_abs_y_error_settled"):
+            assert line.split()[1:] == [f"{summary_metrics(dirs[n])['max_abs_y_error_settled']:.4g}"
                                         for n in ("base", "k2", "known")]
 
 
@@ -160,8 +160,8 @@ def test_from_results_as_from_their_directories(dirs: dict[str, Path]) -> None:
     from_dirs = compare.compare_runs([dirs["base"], dirs["k2"]], figures=False)
     assert from_results.labels == from_dirs.labels == ["gains.k2 = 1.0", "gains.k2 = 10.0"]
     assert from_results.table == from_dirs.table
-    assert from_dirs.table.value("max_abs_y_error", "gains.k2 = 10.0") == summary_metrics(dirs["k2"])[
-        "max_abs_y_error"]
+    assert from_dirs.table.value("max_abs_y_error_settled", "gains.k2 = 10.0") == summary_metrics(dirs["k2"])[
+        "max_abs_y_error_settled"]
 
 
 def test_a_run_that_stopped_is_marked_in_the_legend(dirs: dict[str, Path], tmp_path: Path) -> None:

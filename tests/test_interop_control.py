@@ -71,7 +71,7 @@ def test_closed_loop_right_hand_side_and_inputs_are_the_engines(name: str) -> No
         iv = interval_at(tables_of(batch, i), t)
         expected = ks.rhs(batch, i, t, zi, iv.row, iv.mu0_plant, iv.mu0_model)
         np.testing.assert_allclose(loop.dynamics(t, zi, []), expected, rtol=1e-12, atol=1e-12)
-        ks.channels(pack([s], zi[None], compiled=False), np.array([t]), zi[None, None], channels[i:i + 1])
+        ks.channels(pack([s], zi[None], compiled=False), 0, 1, np.array([t]), zi[None, None], channels[i:i + 1])
         np.testing.assert_allclose(loop.output(t, zi, [])[4:], channels[i, 0, :2], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(loop.output(t, zi, [])[:4], zi[:4], rtol=0, atol=0)
 
