@@ -86,6 +86,20 @@ def hold_sample(system, params, tables, z, u1, u2, k, settings):  # type: ignore
 
 
 @jitable
+def control_sample(system, params, tables, z, k, settings, out):  # type: ignore[no-untyped-def]
+    """One controller sample of digital mode from outside the engine (the MuJoCo cross-check): at
+    ``t_k = k / rate`` the command for the plant and estimate states in ``z``, written into ``out``
+    as ``(u1, u2, divisor)`` (N, N m, -), then the estimates in ``z`` updated over the sample period,
+    exactly as :func:`sample_run` does before it holds the command."""
+    t = k / settings.rate
+    cmd, _ = control(system, t, z, system.estimates_of(z), params, interval_at(tables, t))
+    out[0] = cmd.u1
+    out[1] = cmd.u2
+    out[2] = cmd.divisor
+    system.estimate_step(z, cmd.estimate_rates, 1.0 / settings.rate, params.projection)
+
+
+@jitable
 def sample_run(system, params, tables, z0, settings, z_out, events, stats):  # type: ignore[no-untyped-def]
     """Simulate ``settings.n_samples`` sample periods of one run; output every ``settings.stride``
     samples into ``z_out``."""

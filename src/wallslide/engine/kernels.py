@@ -93,7 +93,9 @@ class Kernels:
     chunks of a batch in parallel threads.
     ``rhs(batch, i, t, z, row, mu0_plant, mu0_model) -> dz`` (the closed loop of run i),
     ``hold_sample(batch, i, z, u1, u2, k, settings) -> n_substeps`` (digital mode's plant over sample
-    period k of run i with u1, u2 held; z's plant states updated in place).
+    period k of run i with u1, u2 held; z's plant states updated in place),
+    ``control_sample(batch, i, z, k, settings, out)`` (digital mode's controller at sample k of run i:
+    ``out[:3] = (u1, u2, divisor)``, then z's estimates updated over the period).
     """
 
     run_continuous: Callable[..., None]
@@ -103,6 +105,7 @@ class Kernels:
     hold_sample: Callable[..., Any]
     compiled: bool
     parts: Parts
+    control_sample: Callable[..., None]
 
 
 # --- the kernels, written once: a generated module, an exec'd namespace, or plain Python ----------------
@@ -166,12 +169,18 @@ def rhs(batch, i, t, z, row, mu0p, mu0c):
 def hold_sample(batch, i, z, u1, u2, k, settings):
     system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_shape, model_shape)
     return _cl.with_run(_digital.hold_sample, system, batch, i, z, u1, u2, k, settings)
+
+
+@compile_kernel(cache=CACHE)
+def control_sample(batch, i, z, k, settings, out):
+    system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_shape, model_shape)
+    _cl.with_run(_digital.control_sample, system, batch, i, z, k, settings, out)
 '''
 
 
 def _kernels_from(namespace: dict[str, Any], parts: Parts, compiled: bool) -> Kernels:
     return Kernels(namespace["run_continuous"], namespace["run_digital"], namespace["channels"], namespace["rhs"],
-                   namespace["hold_sample"], compiled, parts)
+                   namespace["hold_sample"], compiled, parts, namespace["control_sample"])
 
 
 def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:

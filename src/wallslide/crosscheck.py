@@ -1,0 +1,630 @@
+"""The MuJoCo cross-check: the same scenario and controller in MuJoCo and in the wallslide engine.
+
+Extra ``mujoco`` (``pip install "wallslide[mujoco]"``, ``mujoco >= 3.1``); see ``docs/crosscheck.md``.
+
+Both sides sample the controller identically: digital mode at ``engine.rate`` (default 1 kHz), the
+command held over each sample period (zero-order hold), the estimates updated once per sample by
+the engine's own digital-mode step (:func:`wallslide.projection.projected_euler_step` for a
+projected controller). On the MuJoCo side the controller is evaluated by the compiled kernel
+``control_sample`` of the scenario's parts (the engine's ``closed_loop.control`` and
+``estimate_step``), so any controller of the protocol runs, at the engine's speed.
+
+The MuJoCo model (:func:`model_xml`) is planar: a sphere of radius ``r`` (the cage; a cylinder
+touches a plane at 2-4 points and loses the wall) on three joints, ``slide`` along x (e1, away
+from the wall), ``slide`` along z (e2, up: ``y``) and a ``hinge`` about -y (so that theta is
+counter-clockwise positive in the (e1, e2) plane); the wall is the plane x = 0 with normal +x, on
+the vehicle's left, touching the cage at ``-r e1`` from its centre. The thrust u1 is a motor on a
+site at the centre along the body's z axis, world direction ``(-sin theta, cos theta)``; the torque
+u2 a motor on the hinge. Gravity ``-g e2``. Two modes:
+
+``model``
+    A frictionless contact (``condim = 1``) holds the cage against the wall; the scenario's
+    friction law is applied as an external force, ``xfrc_applied`` of the cage body: ``-mu N e2``
+    at the contact point, i.e. that force at the centre and the torque ``+r mu N`` about the
+    hinge, with ``mu = mu0(t) f(v_rel)``, ``v_rel = v_y - r omega``, evaluated at the start of
+    every MuJoCo step and held over it. ``N`` is ``u1 sin(theta)`` by default (``normal =
+    "thrust"``: the engine's definition, exact when the horizontal position is fixed, and known
+    at the start of the step) or MuJoCo's contact normal force (``normal = "contact"``:
+    :func:`mujoco.mj_contactForce` of the contact that the previous step left in ``mjData``).
+``native``
+    MuJoCo's own Coulomb contact (``condim = 3``) with friction coefficient ``mu0(t)``, and no
+    applied friction force: the cone (``pyramidal`` or ``elliptic``) and the contact softness
+    ``solref``, ``solimp`` are in the model file.
+
+The run stops where the engine's digital mode would (contact lost by ``u1 sin(theta) <= 0``, the
+controller's divisor, divergence: :func:`wallslide.engine.closed_loop.record_events`), and also when
+the cage has left the wall (its gap to the wall beyond :data:`LEFT_WALL_GAP`), which only MuJoCo can
+do. A tilt outside [0, pi/4] is recorded and the run goes on, as in the engine.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .config import ConfigError
+from .engine.closed_loop import record_events
+from .layout import EVENT_NAMES, N_EVENTS, N_PLANT, OMEGA, THETA, VY, Y
+from .scenario import MAX_OUTPUT_SAMPLES, Mode, Scenario
+
+__all__ = ["CrossCheck", "INSTALL_HINT", "LEFT_WALL_GAP", "MODES", "MujocoOptions", "MujocoRun", "crosscheck",
+           "default_options", "model_xml", "plot_crosscheck", "require_mujoco", "run_mujoco", "write_crosscheck"]
+
+MODES = ("model", "native")
+NORMAL_SOURCES = ("thrust", "contact")
+INTEGRATORS = ("RK4", "implicitfast", "implicit", "Euler")
+CONES = ("pyramidal", "elliptic")
+MUJOCO_MINIMUM = (3, 1)
+INSTALL_HINT = "the MuJoCo cross-check needs mujoco >= 3.1: pip install \"wallslide[mujoco]\""
+#: the cage has left the wall when its gap to the wall exceeds this, m (the contact's own make-and-break
+#: chatter of native mode stays below 1 mm; see docs/crosscheck.md)
+LEFT_WALL_GAP = 0.01
+#: MuJoCo's default contact softness (solref: time constant s, damping ratio; solimp: dmin, dmax, width m,
+#: midpoint, power)
+MUJOCO_SOLREF = (0.02, 1.0)
+MUJOCO_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+
+
+def require_mujoco() -> Any:
+    """The ``mujoco`` module; :class:`~wallslide.config.ConfigError` (one line, how to install) if it
+    is missing or older than 3.1."""
+    try:
+        import mujoco
+    except ImportError:
+        raise ConfigError(INSTALL_HINT) from None
+    try:
+        version = tuple(int(p) for p in str(mujoco.__version__).split(".")[:2])
+    except ValueError:  # pragma: no cover - a development build
+        version = MUJOCO_MINIMUM
+    if version < MUJOCO_MINIMUM:
+        raise ConfigError(f"{INSTALL_HINT} (found mujoco {mujoco.__version__})")
+    return mujoco
+
+
+@dataclass(frozen=True)
+class MujocoOptions:
+    """How MuJoCo simulates the cross-check (see the module docstring and ``docs/crosscheck.md``).
+
+    Attributes
+    ----------
+    integrator : str
+        MuJoCo's integrator: ``"RK4"`` (default), ``"implicitfast"``, ``"implicit"`` or ``"Euler"``.
+    substeps : int
+        MuJoCo steps per controller sample: the time step is ``1 / (rate * substeps)`` s.
+    cone : str
+        Native mode: the friction cone, ``"pyramidal"`` or ``"elliptic"`` (MuJoCo's default is
+        pyramidal; ``"elliptic"`` is the exact Coulomb cone).
+    solref : tuple of float
+        Contact softness: time constant (s, at least two time steps) and damping ratio.
+    solimp : tuple of float
+        Contact impedance: dmin, dmax (in (0, 1)), width (m), midpoint, power.
+    normal : str
+        Model mode: where the friction force's ``N`` comes from, ``"thrust"`` (``u1 sin(theta)``,
+        default) or ``"contact"`` (MuJoCo's contact normal force).
+    """
+
+    integrator: str = "RK4"
+    substeps: int = 1
+    cone: str = "pyramidal"
+    solref: tuple[float, float] = MUJOCO_SOLREF
+    solimp: tuple[float, float, float, float, float] = MUJOCO_SOLIMP
+    normal: str = "thrust"
+
+    def __post_init__(self) -> None:
+        for key, value, choices in (("integrator", self.integrator, INTEGRATORS), ("cone", self.cone, CONES),
+                                    ("normal", self.normal, NORMAL_SOURCES)):
+            if value not in choices:
+                raise ConfigError(f"mujoco.{key} = {value!r}: must be one of {', '.join(choices)}")
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)) or not (
+                1 <= self.substeps <= 1000):
+            raise ConfigError(f"mujoco.substeps = {self.substeps!r}: must be an integer in [1, 1000]")
+        solref = tuple(float(v) for v in self.solref)
+        solimp = tuple(float(v) for v in self.solimp)
+        if len(solref) != 2 or not all(math.isfinite(v) and v > 0 for v in solref):
+            raise ConfigError(f"mujoco.solref = {list(self.solref)!r}: must be two numbers > 0 (time constant s, "
+                              "damping ratio)")
+        if len(solimp) != 5 or not (0 < solimp[0] < 1 and 0 < solimp[1] < 1 and solimp[2] > 0
+                                    and 0 < solimp[3] < 1 and solimp[4] >= 1):
+            raise ConfigError(f"mujoco.solimp = {list(self.solimp)!r}: must be dmin, dmax in (0, 1), width > 0 m, "
+                              "midpoint in (0, 1), power >= 1")
+        object.__setattr__(self, "solref", solref)
+        object.__setattr__(self, "solimp", solimp)
+
+    def timestep(self, rate: float) -> float:
+        """MuJoCo's time step for a controller sampled at ``rate`` (Hz), s."""
+        return 1.0 / (rate * self.substeps)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+                for f in dataclasses.fields(self)}
+
+
+def default_options(mode: str) -> MujocoOptions:
+    """The options ``wallslide crosscheck`` uses for ``mode``: RK4 at one step per sample, MuJoCo's
+    default contact softness, and in native mode MuJoCo's default (pyramidal) cone."""
+    _check_mode(mode)
+    return MujocoOptions()
+
+
+def _check_mode(mode: str) -> None:
+    if mode not in MODES:
+        raise ConfigError(f"--mode = {mode!r}: must be one of {', '.join(MODES)}")
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def model_xml(scenario: Scenario, mode: str = "model", options: MujocoOptions | None = None) -> str:
+    """The MJCF text of the cross-check's MuJoCo model of ``scenario`` (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its true vehicle (m kg, J kg m^2, r m, g m/s^2) and, in native mode, ``mu0`` at t = 0 (the
+        run updates the friction at the schedule's switches).
+    mode : str
+        ``"model"`` or ``"native"``.
+    options : MujocoOptions, optional
+        Integrator, time step (``engine.rate`` times ``substeps``), cone, solref, solimp.
+    """
+    _check_mode(mode)
+    opt = options or default_options(mode)
+    v = scenario.plant.vehicle
+    h = opt.timestep(scenario.engine.rate)
+    if opt.solref[0] < 2.0 * h * (1 - 1e-12):
+        raise ConfigError(f"mujoco.solref = {list(opt.solref)!r}: the time constant must be at least two time "
+                          f"steps ({2 * h:g} s)")
+    native = mode == "native"
+    condim = 3 if native else 1
+    mu0 = float(scenario.plant.mu0(0.0))
+    contact = (f'condim="{condim}" friction="{_num(mu0) if native else "0"} 0 0" '
+               f'solref="{" ".join(map(_num, opt.solref))}" solimp="{" ".join(map(_num, opt.solimp))}"')
+    what = ("MuJoCo's own Coulomb contact with friction mu0" if native else
+            "a frictionless contact; the friction law is applied as xfrc_applied on the cage")
+    return f"""<mujoco model="wallslide {scenario.name} ({mode} mode)">
+  <!-- written by wallslide.crosscheck: {what}.
+       e1 = x (away from the wall), e2 = z (up), theta about -y (counter-clockwise positive). -->
+  <compiler angle="radian"/>
+  <option timestep="{_num(h)}" integrator="{opt.integrator}" cone="{opt.cone}" gravity="0 0 {_num(-v.g)}"/>
+  <worldbody>
+    <!-- the wall: the plane x = 0, normal +x, on the vehicle's left -->
+    <geom name="wall" type="plane" zaxis="1 0 0" size="0 0 0.1" {contact}/>
+    <body name="cage" pos="{_num(v.r)} 0 0">
+      <joint name="x" type="slide" axis="1 0 0"/>
+      <joint name="y" type="slide" axis="0 0 1"/>
+      <joint name="theta" type="hinge" axis="0 -1 0"/>
+      <inertial pos="0 0 0" mass="{_num(v.m)}" diaginertia="{_num(v.J)} {_num(v.J)} {_num(v.J)}"/>
+      <geom name="cage" type="sphere" size="{_num(v.r)}" {contact}/>
+      <site name="thrust" pos="0 0 0"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <!-- u1 along the body's z axis, world direction (-sin theta, 0, cos theta); u2 about the hinge -->
+    <motor name="u1" site="thrust" gear="0 0 1 0 0 0"/>
+    <motor name="u2" joint="theta" gear="1"/>
+  </actuator>
+</mujoco>
+"""
+
+
+@dataclass
+class MujocoRun:
+    """The MuJoCo side of a cross-check, at the engine's output samples.
+
+    Attributes
+    ----------
+    t : ndarray (T,)
+        Sample times, s.
+    states : ndarray (T, n)
+        ``(y, vy, theta, omega)`` (m, m/s, rad, rad/s) then the controller's estimates, as the
+        controller read them at each sample (NaN after the run stopped).
+    u1, u2 : ndarray (T,)
+        The command computed at each sample, N and N m.
+    gap : ndarray (T,)
+        Distance of the cage from the wall (negative: MuJoCo's contact penetration), m.
+    contact_normal : ndarray (T,)
+        MuJoCo's contact normal force (:func:`mujoco.mj_contactForce`) left in ``mjData`` by the
+        step before the sample, N (0 without contact).
+    contact_tangential : ndarray (T,)
+        The vertical (e2) component of MuJoCo's contact force on the cage, N (native mode's friction).
+    events : dict
+        First time (s) of each event seen: the engine's names, and ``"left_wall"``.
+    in_contact : float
+        Fraction of MuJoCo steps at whose start the cage touched the wall (gap <= 0).
+    steps : int
+        MuJoCo steps taken.
+    seconds : float
+        Wall-clock time of the MuJoCo loop (model compiled), s.
+    warnings : dict
+        MuJoCo's warning counters that are not zero.
+    """
+
+    t: NDArray[np.float64]
+    states: NDArray[np.float64]
+    u1: NDArray[np.float64]
+    u2: NDArray[np.float64]
+    gap: NDArray[np.float64]
+    contact_normal: NDArray[np.float64]
+    contact_tangential: NDArray[np.float64]
+    events: dict[str, float]
+    in_contact: float
+    steps: int
+    seconds: float
+    warnings: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def end_time(self) -> float:
+        """Time of the last sample the run reached, s."""
+        ok = np.isfinite(self.states[:, 0])
+        return float(self.t[ok][-1]) if ok.any() else 0.0
+
+
+def digital_scenario(scenario: Scenario) -> Scenario:
+    """``scenario`` in digital mode at its own rate, with an output at every sample (or every few
+    samples, to stay within the engine's output limit): what both sides of the cross-check run."""
+    e = scenario.engine
+    n_samples = int(round(scenario.duration * e.rate))
+    stride = max(1, math.ceil(n_samples / MAX_OUTPUT_SAMPLES))
+    try:
+        return dataclasses.replace(scenario, engine=dataclasses.replace(e, mode=Mode.DIGITAL,
+                                                                        output_interval=stride / e.rate))
+    except ValueError as err:
+        raise ConfigError(f"{scenario.name}: cannot run in digital mode: {err}") from None
+
+
+def _kernels(scenario: Scenario) -> tuple[Any, Any]:
+    from .engine.inputs import pack
+    from .engine.kernels import Parts, kernels_for
+
+    ks = kernels_for(Parts.of(scenario))
+    return ks, pack([scenario], np.zeros((1, scenario.layout.size)), ks.compiled)
+
+
+def run_mujoco(scenario: Scenario, mode: str = "model", options: MujocoOptions | None = None,
+               initial_state: NDArray[np.float64] | None = None, xml: str | None = None) -> MujocoRun:
+    """Run ``scenario``'s controller on MuJoCo's model of the vehicle (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its engine settings give the sample rate and the output samples (use
+        :func:`digital_scenario` for an output at every sample).
+    mode : str
+        ``"model"`` or ``"native"``.
+    options : MujocoOptions, optional
+        Default :func:`default_options`.
+    initial_state : ndarray, optional
+        ``(y, vy, theta, omega, estimates...)``; default the scenario's draw (``initial.seed``). The
+        cage starts touching the wall (gap 0) at rest horizontally.
+    xml : str, optional
+        The model text (default :func:`model_xml`).
+    """
+    mujoco = require_mujoco()
+    _check_mode(mode)
+    opt = options or default_options(mode)
+    s = scenario
+    rate = float(s.engine.rate)
+    n_samples = int(round(s.duration * rate))
+    stride = max(1, int(round(s.engine.output_interval * rate)))
+    h = opt.timestep(rate)
+    m = mujoco.MjModel.from_xml_string(xml if xml is not None else model_xml(s, mode, opt))
+    d = mujoco.MjData(m)
+    z = np.array(s.draw_initial_state() if initial_state is None else initial_state, dtype=float)
+    if z.shape != (s.layout.size,):
+        raise ValueError(f"initial_state must have {s.layout.size} entries ({', '.join(s.layout.names)})")
+    qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
+    qpos[:] = (0.0, z[Y], z[THETA])
+    qvel[:] = (0.0, z[VY], z[OMEGA])
+    mujoco.mj_forward(m, d)
+    from .engine.inputs import solver_settings
+    from .engine.kernels import compile_error, fall_back
+
+    ks, batch = _kernels(s)
+    settings = solver_settings(s)
+    n_out = n_samples // stride + 1
+    states = np.full((n_out, z.size), np.nan)
+    u1s, u2s, gaps, normals, tangentials = (np.full(n_out, np.nan) for _ in range(5))
+    events = np.full(N_EVENTS, np.nan)
+    left_wall = math.nan
+    out = np.zeros(3)
+    f6 = np.zeros(6)
+    r = s.plant.vehicle.r
+    law = s.plant.law
+    shape = type(law).shape
+    mu0 = s.plant.mu0
+    switches, values = list(mu0.switch_times), list(mu0.values)
+    next_switch = 0
+    while next_switch < len(switches) and switches[next_switch] <= 0.0:
+        next_switch += 1
+    mu0_now = values[next_switch]
+    body = m.body("cage").id
+    xfrc = d.xfrc_applied[body]
+    friction_geoms = [m.geom("wall").id, m.geom("cage").id]
+    model_mode = mode == "model"
+    from_contact = opt.normal == "contact"
+    n_sub = opt.substeps
+    touching = 0
+    steps = 0
+    start = time.perf_counter()
+    for k in range(n_samples + 1):
+        t = k / rate
+        z[Y], z[VY], z[THETA], z[OMEGA] = qpos[1], qvel[1], qpos[2], qvel[2]
+        gap = float(qpos[0])
+        record = k % stride == 0
+        if record:
+            j = k // stride
+            states[j] = z
+            gaps[j] = gap
+            if d.ncon:
+                mujoco.mj_contactForce(m, d, 0, f6)
+                frame = d.contact.frame[0]
+                normals[j] = f6[0]
+                tangentials[j] = f6[0] * frame[2] + f6[1] * frame[5] + f6[2] * frame[8]
+            else:
+                normals[j] = tangentials[j] = 0.0
+        try:
+            ks.control_sample(batch, 0, z, k, settings, out)
+        except compile_error() as err:  # a law numba cannot compile: the same code as plain Python
+            if not ks.compiled:
+                raise
+            from .engine.inputs import pack
+
+            ks = fall_back(ks.parts, err)
+            batch = pack([s], np.zeros((1, s.layout.size)), False)
+            ks.control_sample(batch, 0, z, k, settings, out)
+        u1, u2 = float(out[0]), float(out[1])
+        if record:
+            u1s[j], u2s[j] = u1, u2
+        stop = bool(record_events(t, z, u1, float(out[2]), events))
+        if gap > LEFT_WALL_GAP:
+            left_wall = t
+            stop = True
+        if stop or k == n_samples:
+            break
+        ctrl[0] = u1
+        ctrl[1] = u2
+        for i in range(n_sub):
+            ts = t + i * h
+            while next_switch < len(switches) and switches[next_switch] <= ts + 1e-9 * max(1.0, ts):
+                next_switch += 1
+                mu0_now = values[next_switch]
+                if not model_mode:
+                    for g in friction_geoms:
+                        m.geom_friction[g, 0] = mu0_now
+            if qpos[0] <= 0.0:
+                touching += 1
+            if model_mode:
+                if from_contact:
+                    normal = 0.0
+                    if d.ncon:
+                        mujoco.mj_contactForce(m, d, 0, f6)
+                        normal = float(f6[0])
+                else:
+                    normal = u1 * math.sin(qpos[2])
+                mu = mu0_now * float(shape(qvel[1] - r * qvel[2], law))
+                xfrc[2] = -mu * normal  # the friction force -mu N e2 ...
+                xfrc[4] = -r * mu * normal  # ... at -r e1: torque about +y, i.e. +r mu N about the hinge (-y)
+            mujoco.mj_step(m, d)
+            steps += 1
+    seconds = time.perf_counter() - start
+    seen = {EVENT_NAMES[i]: float(v) for i, v in enumerate(events) if not np.isnan(v)}
+    if not math.isnan(left_wall):
+        seen["left_wall"] = left_wall
+    warn = {str(mujoco.mjtWarning(i).name): int(w.number) for i, w in enumerate(d.warning) if w.number}
+    t_out = np.arange(n_out) * stride / rate
+    return MujocoRun(t_out, states, u1s, u2s, gaps, normals, tangentials, seen, touching / max(1, steps), steps,
+                     seconds, warn)
+
+
+#: the rows of the table of differences: (state name, unit)
+def _rows(scenario: Scenario) -> list[tuple[str, str]]:
+    units = {"y": "m", "vy": "m/s", "theta": "rad", "omega": "rad/s"}
+    return [(name, units.get(name, "")) for name in scenario.layout.names]
+
+
+@dataclass
+class CrossCheck:
+    """A cross-check: the engine's digital-mode run and MuJoCo's, of the same scenario and controller.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The digital-mode scenario both ran (:func:`digital_scenario`).
+    mode : str
+        ``"model"`` or ``"native"``.
+    options : MujocoOptions
+    xml : str
+        The MuJoCo model.
+    engine : SimulationResult
+        The engine's run.
+    mujoco : MujocoRun
+        MuJoCo's run, at the same samples.
+    differences : list of dict
+        Per state (``quantity``): ``max_abs_difference`` (MuJoCo minus engine, its unit) over the
+        samples both runs reached, and ``at_t`` (s) where it is largest.
+    engine_seconds : float
+        Wall-clock time of the engine's run, s.
+    """
+
+    scenario: Scenario
+    mode: str
+    options: MujocoOptions
+    xml: str
+    engine: Any
+    mujoco: MujocoRun
+    differences: list[dict[str, Any]]
+    engine_seconds: float
+
+    def max_difference(self, name: str) -> float:
+        """The largest |MuJoCo - engine| of state ``name`` over the compared samples."""
+        for row in self.differences:
+            if row["quantity"] == name:
+                return float(row["max_abs_difference"])
+        raise KeyError(f"no state '{name}' (states: {', '.join(r['quantity'] for r in self.differences)})")
+
+    @property
+    def compared_until(self) -> float:
+        """The last sample time both runs reached, s."""
+        return min(self.mujoco.end_time, float(self.engine.status.end_time))
+
+    def summary(self) -> dict[str, Any]:
+        """What ``summary.json`` holds: settings, statuses, events, the differences, timings."""
+        import mujoco
+
+        mj = self.mujoco
+        e = self.engine
+        ok = np.isfinite(mj.gap)
+        return {
+            "scenario": self.scenario.name,
+            "mode": self.mode,
+            "rate_hz": float(self.scenario.engine.rate),
+            "mujoco_version": str(mujoco.__version__),
+            "mujoco": {**self.options.as_dict(), "timestep_s": self.options.timestep(self.scenario.engine.rate),
+                       "friction": "applied (xfrc_applied), N = " + ("u1 sin(theta)" if self.options.normal ==
+                                                                      "thrust" else "MuJoCo's contact normal force")
+                       if self.mode == "model" else "MuJoCo's Coulomb contact, mu = mu0"},
+            "seed": self.scenario.initial.seed,
+            "initial_state": dict(zip(self.scenario.layout.names, map(float, e.states[0]))),
+            "engine_status": e.status.message,
+            "engine_end_time_s": float(e.status.end_time),
+            "mujoco_events": mj.events,
+            "mujoco_end_time_s": mj.end_time,
+            "compared_until_s": self.compared_until,
+            "differences": self.differences,
+            "mujoco_in_contact_fraction": mj.in_contact,
+            "mujoco_max_gap_m": float(np.max(mj.gap[ok])) if ok.any() else None,
+            "mujoco_max_penetration_m": float(-np.min(mj.gap[ok])) if ok.any() else None,
+            "mujoco_warnings": mj.warnings,
+            "mujoco_steps": mj.steps,
+            "mujoco_seconds": mj.seconds,
+            "engine_seconds": self.engine_seconds,
+        }
+
+
+def differences(scenario: Scenario, engine_states: NDArray[np.float64], mj: MujocoRun) -> list[dict[str, Any]]:
+    """The table of differences (see :class:`CrossCheck`), over the samples both runs reached."""
+    ok = np.isfinite(engine_states[:, 0]) & np.isfinite(mj.states[:, 0])
+    rows = []
+    for i, (name, unit) in enumerate(_rows(scenario)):
+        diff = np.abs(mj.states[ok, i] - engine_states[ok, i])
+        k = int(np.argmax(diff)) if diff.size else 0
+        rows.append({"quantity": name, "unit": unit,
+                     "max_abs_difference": float(diff[k]) if diff.size else math.nan,
+                     "at_t": float(mj.t[ok][k]) if diff.size else math.nan})
+    return rows
+
+
+def crosscheck(scenario: Scenario, mode: str = "model", options: MujocoOptions | None = None) -> CrossCheck:
+    """Run ``scenario`` in MuJoCo and in the engine (digital mode at its rate, same initial state).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Any scenario (its ``engine.mode`` is replaced by digital mode at ``engine.rate``).
+    mode : str
+        ``"model"`` (the scenario's friction law applied in MuJoCo) or ``"native"`` (MuJoCo's
+        Coulomb contact with friction ``mu0``).
+    options : MujocoOptions, optional
+        Default :func:`default_options`.
+    """
+    require_mujoco()
+    _check_mode(mode)
+    opt = options or default_options(mode)
+    s = digital_scenario(scenario)
+    xml = model_xml(s, mode, opt)
+    from .engine import simulate
+
+    z0 = s.draw_initial_state()
+    start = time.perf_counter()
+    engine = simulate(s, z0)
+    engine_seconds = time.perf_counter() - start
+    mj = run_mujoco(s, mode, opt, z0, xml)
+    return CrossCheck(s, mode, opt, xml, engine, mj, differences(s, engine.states, mj), engine_seconds)
+
+
+def plot_crosscheck(check: CrossCheck) -> Any:
+    """The cross-check's figure: y, theta and the estimates of both runs (left), their differences
+    MuJoCo - engine (right)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    s = check.scenario
+    e = check.engine
+    mj = check.mujoco
+    names = list(s.layout.names)
+    shown = ["y", "theta"] + names[N_PLANT:]
+    fig, axes = plt.subplots(len(shown), 2, figsize=(11, 2.3 * len(shown) + 0.6), sharex=True, squeeze=False)
+    t = mj.t
+    for row, name in enumerate(shown):
+        i = names.index(name)
+        unit = dict(_rows(s))[name]
+        ax, dx = axes[row]
+        ax.plot(t, e.states[:, i], lw=1.2, label="wallslide engine")
+        ax.plot(t, mj.states[:, i], lw=1.0, ls="--", label="MuJoCo")
+        if name == "y":
+            ax.plot(t, e.channel("y_d"), lw=0.8, color="0.6", label="y_d")
+        ax.set_ylabel(f"{name} ({unit})" if unit else name)
+        dx.plot(t, mj.states[:, i] - e.states[:, i], lw=0.9, color="C3")
+        dx.set_ylabel(f"MuJoCo - engine ({unit})" if unit else "MuJoCo - engine")
+        dx.axhline(0.0, color="0.7", lw=0.6)
+        if row == 0:
+            ax.legend(loc="best", fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    friction = ("friction law applied, N = u1 sin(theta)" if check.options.normal == "thrust" else
+                "friction law applied, N from MuJoCo's contact") if check.mode == "model" else (
+        f"MuJoCo Coulomb contact, {check.options.cone} cone, solref {list(check.options.solref)}")
+    fig.suptitle(f"{s.name}: MuJoCo ({check.mode} mode: {friction}; {check.options.integrator}, "
+                 f"{check.options.timestep(s.engine.rate) * 1e3:g} ms) vs the engine (digital, "
+                 f"{s.engine.rate:g} Hz)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def write_crosscheck(out: Path, check: CrossCheck, *, reservation: Any = None) -> dict[str, Any]:
+    """Write the cross-check into ``out`` atomically (see :func:`wallslide.outputs.atomic_dir`):
+    ``crosscheck.png``, ``differences.csv``, ``trajectories.csv`` (both runs, every output sample
+    of the scenario's ``output_interval``... of the compared samples), ``model.xml``, ``config.toml``
+    and ``summary.json``. Returns the summary."""
+    import matplotlib.pyplot as plt
+
+    from ._version import __version__
+    from .config import dumps
+    from .outputs import atomic_dir, dumps_json
+
+    summary = check.summary()
+    s = check.scenario
+    e = check.engine
+    mj = check.mujoco
+    with atomic_dir(out, reservation=reservation) as tmp:
+        lines = ["quantity,unit,max_abs_difference,at_t"]
+        lines += [f"{r['quantity']},{r['unit']},{r['max_abs_difference']!r},{r['at_t']!r}" for r in check.differences]
+        (tmp / "differences.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        (tmp / "model.xml").write_text(check.xml, encoding="utf-8")
+        header = (f"Configuration of a MuJoCo cross-check written by wallslide {__version__} ({check.mode} mode):\n"
+                  f"the engine's side is `wallslide run` of this file.")
+        (tmp / "config.toml").write_text(dumps(s, header=header), encoding="utf-8")
+        (tmp / "summary.json").write_text(dumps_json(summary), encoding="utf-8")
+        names = s.layout.names
+        every = max(1, int(round(0.01 * s.engine.rate / max(1, s.engine.stride))))  # about 10 ms apart
+        cols = [mj.t] + [e.states[:, i] for i in range(len(names))] + [mj.states[:, i] for i in range(len(names))]
+        cols += [mj.u1, mj.u2, mj.gap, mj.contact_normal, mj.contact_tangential]
+        table = np.column_stack(cols)[::every]
+        table = table[np.isfinite(table[:, 1]) | np.isfinite(table[:, 1 + len(names)])]
+        head = ["t"] + [f"engine_{n}" for n in names] + [f"mujoco_{n}" for n in names] + [
+            "mujoco_u1", "mujoco_u2", "mujoco_gap", "mujoco_contact_normal", "mujoco_contact_vertical"]
+        np.savetxt(tmp / "trajectories.csv", table, fmt="%.12g", delimiter=",", header=",".join(head), comments="")
+        fig = plot_crosscheck(check)
+        fig.savefig(tmp / "crosscheck.png", dpi=120)
+        plt.close(fig)
+    return summary
