@@ -85,6 +85,18 @@ def _rate(text: str) -> float:
     return value
 
 
+def _solref(text: str) -> tuple[float, float]:
+    """--solref: two finite numbers > 0, 'TIMECONST,DAMPRATIO' (s, -)."""
+    parts = text.split(",")
+    try:
+        values = tuple(float(v) for v in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 2 or not all(0.0 < v < float("inf") for v in values):
+        raise argparse.ArgumentTypeError(f"--solref = {text!r}: must be two numbers > 0, TIMECONST,DAMPRATIO (s, -)")
+    return values  # type: ignore[return-value]
+
+
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", metavar="NAME", help="override controller.type: adaptive, known, module:Class "
                    "or file.py:Class")
@@ -148,6 +160,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=("continuous", "digital"), help="override engine.mode")
     p.add_argument("--rate", type=_rate, metavar="HZ", help="digital mode: the controller's sample rate (overrides "
                                                             "engine.rate)")
+
+    p = sub.add_parser("crosscheck", help="run a scenario in MuJoCo and in the engine and compare them (extra "
+                       "'mujoco'; docs/crosscheck.md)")
+    p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(BUILTIN)}) or a TOML file")
+    p.add_argument("--mode", choices=("model", "native"), default="model",
+                   help="model: MuJoCo's frictionless contact + the scenario's friction law applied (default); "
+                        "native: MuJoCo's own Coulomb contact with friction mu0")
+    p.add_argument("--cone", choices=("pyramidal", "elliptic"), help="MuJoCo's friction cone (default pyramidal)")
+    p.add_argument("--solref", type=_solref, metavar="TIMECONST,DAMPRATIO",
+                   help="MuJoCo's contact softness (default 0.02,1)")
+    p.add_argument("--seed", type=_seed, help="seed of the initial-state draw (overrides initial.seed)")
+    p.add_argument("--out", type=Path, help="output directory (default: a new out/NAME-crosscheck-MODE[-k])")
+    p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
     p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
@@ -331,6 +356,22 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_crosscheck(args: argparse.Namespace) -> int:
+    from . import config
+    from .crosscheck import crosscheck, format_report, options_for, require_mujoco, write_crosscheck
+
+    require_mujoco()
+    scenario = config.load(args.scenario, seed=args.seed)
+    options = options_for(args.cone, args.solref)
+    with _reserve_out(args, scenario.name, f"-crosscheck-{args.mode}") as res:
+        check = crosscheck(scenario, args.mode, options)
+        write_crosscheck(res.path, check, reservation=res)
+    print(format_report(check))
+    print(f"written to {res.path} (crosscheck.png, differences.csv, model.xml, config.toml, summary.json, "
+          "trajectories.csv)")
+    return 0
+
+
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from .config import builtin_summary
 
@@ -348,6 +389,7 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "certify": cmd_certify, "reproduce": cmd_reproduce, "montecarlo": cmd_montecarlo, "scenarios": cmd_scenarios, "show": cmd_show,
+    "crosscheck": cmd_crosscheck,
 }
 
 
@@ -442,7 +484,7 @@ def _stdout_failed(guard: _GuardedStdout, status: int | None) -> None:
             pass
     assert guard.error is not None
     if guard.error.errno != errno.EPIPE:  # e.g. `wallslide show sine | head`: stop quietly
-        written = status == 0 and guard.command in ("run", "reproduce", "montecarlo")
+        written = status == 0 and guard.command in ("run", "reproduce", "montecarlo", "crosscheck")
         sys.stderr.write(f"wallslide: warning: could not write to standard output ({guard.error.strerror})"
                          + ("; the outputs are written" if written else "") + "\n")
 

@@ -55,7 +55,8 @@ from .layout import EVENT_NAMES, N_EVENTS, N_PLANT, OMEGA, THETA, VY, Y
 from .scenario import MAX_OUTPUT_SAMPLES, Mode, Scenario
 
 __all__ = ["CrossCheck", "INSTALL_HINT", "LEFT_WALL_GAP", "MODES", "MujocoOptions", "MujocoRun", "crosscheck",
-           "default_options", "model_xml", "plot_crosscheck", "require_mujoco", "run_mujoco", "write_crosscheck"]
+           "default_options", "digital_scenario", "format_report", "model_xml", "options_for", "plot_crosscheck",
+           "require_mujoco", "run_mujoco", "write_crosscheck"]
 
 MODES = ("model", "native")
 NORMAL_SOURCES = ("thrust", "contact")
@@ -589,6 +590,45 @@ def plot_crosscheck(check: CrossCheck) -> Any:
                  f"{s.engine.rate:g} Hz)", fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def format_report(check: CrossCheck) -> str:
+    """The cross-check in a few lines of text (what ``wallslide crosscheck`` prints)."""
+    s = check.scenario
+    mj = check.mujoco
+    opt = check.options
+    sm = check.summary()
+    c = s.controller
+    preset = f", gains '{c.preset}'" if c.preset else ""
+    how = (f"frictionless contact + the friction law applied, N = "
+           f"{'u1 sin(theta)' if opt.normal == 'thrust' else 'the contact normal force'}" if check.mode == "model"
+           else f"MuJoCo's Coulomb contact, mu = mu0, {opt.cone} cone")
+    events = ", ".join(f"{k} at {v:g} s" for k, v in mj.events.items()) or "no event"
+    lines = [
+        f"scenario: {s.name} ({c.label} controller{preset}, seed {s.initial.seed}); both sides digital at "
+        f"{s.engine.rate:g} Hz",
+        f"MuJoCo {sm['mujoco_version']}, {check.mode} mode: {how}; {opt.integrator}, "
+        f"{opt.timestep(s.engine.rate) * 1e3:g} ms steps, solref {list(opt.solref)}, solimp {list(opt.solimp)}",
+        f"engine: {check.engine.status.message}; MuJoCo: {events} (stopped at {mj.end_time:g} s)",
+        f"compared from 0 to {check.compared_until:g} s:",
+    ]
+    width = max(len(r["quantity"]) for r in check.differences)
+    lines.append(f"  {'quantity':<{width}}  {'max |MuJoCo - engine|':>22}  at t (s)")
+    for r in check.differences:
+        value = f"{r['max_abs_difference']:.3g} {r['unit']}".rstrip()
+        lines.append(f"  {r['quantity']:<{width}}  {value:>22}  {r['at_t']:g}")
+    gap, pen = sm["mujoco_max_gap_m"], sm["mujoco_max_penetration_m"]
+    lines.append(f"MuJoCo's cage touched the wall at the start of {100 * mj.in_contact:.1f} % of its steps (largest gap "
+                 f"{max(gap, 0.0) * 1e3:.3g} mm, deepest penetration {max(pen, 0.0) * 1e3:.3g} mm)"
+                 + (f"; MuJoCo warnings: {mj.warnings}" if mj.warnings else ""))
+    lines.append(f"time: MuJoCo {mj.seconds:.2f} s for {mj.steps} steps, engine {check.engine_seconds:.2f} s")
+    return "\n".join(lines)
+
+
+def options_for(cone: str | None = None, solref: tuple[float, float] | None = None) -> MujocoOptions:
+    """:func:`default_options` with the command line's ``--cone`` and ``--solref`` applied."""
+    base = MujocoOptions()
+    return dataclasses.replace(base, cone=cone or base.cone, solref=solref or base.solref)
 
 
 def write_crosscheck(out: Path, check: CrossCheck, *, reservation: Any = None) -> dict[str, Any]:
