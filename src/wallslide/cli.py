@@ -358,11 +358,12 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
 def cmd_crosscheck(args: argparse.Namespace) -> int:
     from . import config
-    from .crosscheck import crosscheck, format_report, options_for, require_mujoco, write_crosscheck
+    from .crosscheck import crosscheck, format_report, model_xml, options_for, require_mujoco, write_crosscheck
 
     require_mujoco()
     scenario = config.load(args.scenario, seed=args.seed)
     options = options_for(args.cone, args.solref)
+    model_xml(scenario, args.mode, options)  # its checks (e.g. solref against the time step), before --out
     with _reserve_out(args, scenario.name, f"-crosscheck-{args.mode}") as res:
         check = crosscheck(scenario, args.mode, options)
         write_crosscheck(res.path, check, reservation=res)

@@ -55,8 +55,8 @@ from .layout import EVENT_NAMES, N_EVENTS, N_PLANT, OMEGA, THETA, VY, Y
 from .scenario import MAX_OUTPUT_SAMPLES, Mode, Scenario
 
 __all__ = ["CrossCheck", "INSTALL_HINT", "LEFT_WALL_GAP", "MODES", "MujocoOptions", "MujocoRun", "crosscheck",
-           "default_options", "digital_scenario", "format_report", "model_xml", "options_for", "plot_crosscheck",
-           "require_mujoco", "run_mujoco", "write_crosscheck"]
+           "default_options", "digital_scenario", "format_report", "friction_wrench", "model_xml", "options_for",
+           "plot_crosscheck", "require_mujoco", "run_mujoco", "write_crosscheck"]
 
 MODES = ("model", "native")
 NORMAL_SOURCES = ("thrust", "contact")
@@ -268,6 +268,32 @@ class MujocoRun:
         return float(self.t[ok][-1]) if ok.any() else 0.0
 
 
+def friction_wrench(mu: float, normal: float, r: float) -> tuple[float, float]:
+    """The wall's friction on the cage as MuJoCo's ``xfrc_applied`` of the cage body (at its centre).
+
+    The force ``-mu N e2`` acts at the contact point ``-r e1`` from the centre: at the centre it is
+    the same force plus the torque ``(-r e1) x (-mu N e2) = -r mu N e_y``, i.e. ``+r mu N`` about the
+    hinge axis -y (counter-clockwise positive), eq. (1d).
+
+    Parameters
+    ----------
+    mu : float
+        Friction coefficient ``mu0(t) f(v_rel)``.
+    normal : float
+        Normal force N, N.
+    r : float
+        Cage radius, m.
+
+    Returns
+    -------
+    (float, float)
+        ``xfrc_applied[body, 2]`` (force along z = e2, N) and ``xfrc_applied[body, 4]`` (torque about
+        +y, N m).
+    """
+    force = -mu * normal
+    return force, r * force
+
+
 def digital_scenario(scenario: Scenario) -> Scenario:
     """``scenario`` in digital mode at its own rate, with an output at every sample (or every few
     samples, to stay within the engine's output limit): what both sides of the cross-check run."""
@@ -410,9 +436,7 @@ def run_mujoco(scenario: Scenario, mode: str = "model", options: MujocoOptions |
                         normal = float(f6[0])
                 else:
                     normal = u1 * math.sin(qpos[2])
-                mu = mu0_now * float(shape(qvel[1] - r * qvel[2], law))
-                xfrc[2] = -mu * normal  # the friction force -mu N e2 ...
-                xfrc[4] = -r * mu * normal  # ... at -r e1: torque about +y, i.e. +r mu N about the hinge (-y)
+                xfrc[2], xfrc[4] = friction_wrench(mu0_now * float(shape(qvel[1] - r * qvel[2], law)), normal, r)
             mujoco.mj_step(m, d)
             steps += 1
     seconds = time.perf_counter() - start
