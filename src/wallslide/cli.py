@@ -95,6 +95,8 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate", type=_rate, metavar="HZ", help="digital mode: the controller's sample rate (overrides "
                                                             "engine.rate)")
     p.add_argument("--seed", type=_seed, help="seed of the initial-state draw (overrides initial.seed)")
+    p.add_argument("--sensors", action="store_true", help="digital mode: the controller reads noisy, biased sensors "
+                   "([sensors] of the file, or the datasheet defaults; docs/sensors.md)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -148,6 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=("continuous", "digital"), help="override engine.mode")
     p.add_argument("--rate", type=_rate, metavar="HZ", help="digital mode: the controller's sample rate (overrides "
                                                             "engine.rate)")
+    p.add_argument("--sensors", action="store_true", help="digital mode: the controller reads noisy, biased sensors "
+                   "([sensors] of the file, or the datasheet defaults; docs/sensors.md)")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
     p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
@@ -179,7 +183,7 @@ def _load(args: argparse.Namespace) -> Any:
     from . import config
 
     return config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, seed=args.seed,
-                       rate=args.rate)
+                       rate=args.rate, sensors=args.sensors or None)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -271,7 +275,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     from .outputs import write_montecarlo, write_run
 
     cluster = cluster_options(args.scheduler, args.cluster, args.workers, args.scheduler_timeout, args.replay)
-    scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, rate=args.rate)
+    scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, rate=args.rate,
+                           sensors=args.sensors or None)
     seed = scenario.initial.seed if args.seed is None else args.seed
     base_doc = config.scenario_to_dict(scenario)
     varies = [parse_vary(text, base_doc) for text in args.vary]
@@ -311,7 +316,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         elapsed = time.perf_counter() - start
         command = "wallslide montecarlo " + " ".join(
             [args.scenario, f"--runs {args.runs}", f"--seed {seed}"] + [f"--vary '{v.text}'" for v in varies]
-            + [f"--{k} {getattr(args, k)}" for k in ("controller", "gains", "mode", "rate") if getattr(args, k)])
+            + [f"--{k} {getattr(args, k)}" for k in ("controller", "gains", "mode", "rate") if getattr(args, k)]
+            + (["--sensors"] if args.sensors else []))
         summary = write_montecarlo(res.path, mc, command, reservation=res)
     out = res.path
     counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items())

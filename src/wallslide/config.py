@@ -27,6 +27,10 @@ The schema (every key optional unless marked; defaults in brackets)::
     [engine]      mode ["continuous"] | "digital", rate [1000 Hz], output_interval [0.01 s],
                   rtol [6e-7], atol [1e-9], plant_substep [5e-4 s], max_steps [2e7],
                   newton_max_iterations [6], initial_step [1e-4 s], max_step [0.1 s], min_step [1e-12 s]
+    [sensors]     digital mode: what the controller measures (wallslide.sensors); given, it is on unless
+                  enabled = false; seed [from initial.seed]; per channel c = y, vy, theta, omega:
+                  c_noise_std, c_bias_rw [datasheet values at engine.rate], c_delay [0 samples],
+                  c_quantisation [none]
 
 Plug-ins (a controller or a friction law in a user's file) are resolved relative to the scenario
 file's directory; written configurations record their absolute paths.
@@ -55,6 +59,7 @@ from .friction import DEFAULT_LAW, FrictionLaw, Mu0Schedule, check_law, law_spec
 from .plugins import PluginError
 from .projection import Projection
 from .scenario import MAX_SEED, EngineSettings, InitialConditions, Mode, Scenario
+from .sensors import CHANNELS as SENSOR_CHANNELS, DATASHEET_BIAS_RW, Sensors, datasheet_noise_std
 from .trajectories import ConstantVelocityTrajectory, PiecewiseTrajectory, Segment, SineTrajectory, Trajectory
 
 
@@ -62,9 +67,9 @@ class ConfigError(ValueError):
     """A scenario file or setting that cannot be used. ``str(err)`` is the one-line explanation."""
 
 
-NUMBER, INTEGER, STRING, RANGE, NUMBER_OR_LIST, LIST, TABLE, TABLES = (
+NUMBER, INTEGER, STRING, RANGE, NUMBER_OR_LIST, LIST, TABLE, TABLES, BOOLEAN = (
     "a number", "an integer", "a string", "a [low, high] pair of numbers", "a number or a list of numbers",
-    "a list of numbers", "a table", "an array of tables")
+    "a list of numbers", "a table", "an array of tables", "true or false")
 
 TRAJECTORY_KEYS = {
     "sine": {"mean": NUMBER, "amplitude": NUMBER, "period": NUMBER, "phase": NUMBER, "theta_d": NUMBER},
@@ -78,6 +83,10 @@ PROJECTION_KEYS = ("B", "varsigma", "epsilon", "n")
 ENGINE_KEYS = {"mode": STRING, "rate": NUMBER, "output_interval": NUMBER, "rtol": NUMBER, "atol": NUMBER,
                "plant_substep": NUMBER, "max_steps": INTEGER, "newton_max_iterations": INTEGER,
                "initial_step": NUMBER, "max_step": NUMBER, "min_step": NUMBER}
+SENSOR_KEYS = {"enabled": BOOLEAN, "seed": INTEGER,
+               **{f"{c}_{k}": kind for c in SENSOR_CHANNELS
+                  for k, kind in (("noise_std", NUMBER), ("bias_rw", NUMBER), ("delay", INTEGER),
+                                  ("quantisation", NUMBER))}}
 INITIAL_KEYS = {"seed": INTEGER, "y_offset": RANGE, "vy_offset": RANGE, "theta_offset": RANGE,
                 "omega_offset": RANGE, "y": NUMBER, "vy": NUMBER, "theta": NUMBER, "omega": NUMBER}
 
@@ -93,6 +102,7 @@ SCHEMA: dict[str, dict[str, str]] = {
     "projection": {"B": NUMBER, "varsigma": NUMBER, "epsilon": NUMBER, "n": INTEGER},
     "initial": INITIAL_KEYS,
     "engine": ENGINE_KEYS,
+    "sensors": SENSOR_KEYS,
 }
 REQUIRED = (("scenario", "duration"), ("friction", "mu0"), ("trajectory", "type"))
 CHOICES = {
@@ -189,6 +199,7 @@ _TYPE_CHECKS = {
     LIST: lambda v: isinstance(v, list) and all(_is_number(x) for x in v),
     TABLE: lambda v: isinstance(v, dict),
     TABLES: lambda v: isinstance(v, list) and all(isinstance(x, dict) for x in v),
+    BOOLEAN: lambda v: isinstance(v, bool),
 }
 
 
@@ -371,11 +382,32 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "", base_dir: Path 
     eng = {k: (int(v) if ENGINE_KEYS[k] == INTEGER else float(v)) if k != "mode" else Mode(v)
            for k, v in sec["engine"].items()}
     engine = _build("engine", EngineSettings, **eng)
+    sensors = _sensors(doc["sensors"], engine) if "sensors" in doc else Sensors()
     scen = sec["scenario"]
     name = scen.get("name", Path(source).stem if source else "custom")
     return _build("", Scenario, name=name, description=scen.get("description", ""),
                   duration=float(scen["duration"]), plant=plant, trajectory=_trajectory(sec["trajectory"]),
-                  controller=controller, initial=initial, engine=engine)
+                  controller=controller, initial=initial, engine=engine, sensors=sensors)
+
+
+def _sensors(table: dict[str, Any], engine: EngineSettings) -> Sensors:
+    """``[sensors]``: on unless ``enabled = false``; each channel's missing values from the datasheet
+    defaults at ``engine.rate`` (:mod:`wallslide.sensors`)."""
+    if not table.get("enabled", True):
+        return Sensors()
+    noise = datasheet_noise_std(engine.rate)
+    args: dict[str, Any] = {
+        "enabled": True, "seed": table.get("seed"),
+        "noise_std": tuple(table.get(f"{c}_noise_std", d) for c, d in zip(SENSOR_CHANNELS, noise)),
+        "bias_rw": tuple(table.get(f"{c}_bias_rw", d) for c, d in zip(SENSOR_CHANNELS, DATASHEET_BIAS_RW)),
+        "delay": tuple(table.get(f"{c}_delay", 0) for c in SENSOR_CHANNELS),
+        "quantisation": tuple(table.get(f"{c}_quantisation") for c in SENSOR_CHANNELS),
+    }
+    for c in SENSOR_CHANNELS:  # a step <= 0 is refused by name (None would mean "none")
+        q = table.get(f"{c}_quantisation")
+        if q is not None and not q > 0:
+            raise ConfigError(f"sensors.{c}_quantisation = {_show(q)}: must be a step > 0 (leave it out for none)")
+    return _build("sensors", Sensors, **args)
 
 
 def loads(text: str, *, source: str = "", base_dir: Path | None = None, **overrides: Any) -> Scenario:
@@ -408,7 +440,7 @@ def _parse_toml(text: str, source: str) -> dict[str, Any]:
 
 def apply_overrides(doc: dict[str, Any], *, controller: str | None = None, gains: str | None = None,
                     mode: str | None = None, seed: int | None = None, rate: float | None = None,
-                    base_dir: Path | None = None) -> dict[str, Any]:
+                    sensors: bool | None = None, base_dir: Path | None = None) -> dict[str, Any]:
     """A copy of a scenario document with the command line's overrides: ``--controller`` (any
     controller name; the gains and options of the file's controller are dropped when it changes),
     ``--gains`` (the whole preset: every gain and the projection), ``--mode``, ``--rate`` (digital mode),
@@ -442,6 +474,8 @@ def apply_overrides(doc: dict[str, Any], *, controller: str | None = None, gains
         out.setdefault("engine", {})["rate"] = float(rate)
     if seed is not None:
         out.setdefault("initial", {})["seed"] = seed
+    if sensors:  # --sensors: on, the file's values or the datasheet defaults
+        out.setdefault("sensors", {})["enabled"] = True
     return out
 
 
@@ -644,6 +678,18 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
                      "atol": e.atol, "plant_substep": e.plant_substep, "max_steps": e.max_steps,
                      "newton_max_iterations": e.newton_max_iterations, "initial_step": e.initial_step,
                      "max_step": e.max_step, "min_step": e.min_step}
+    if s.sensors.enabled:
+        sn = s.sensors
+        table: dict[str, Any] = {"enabled": True}
+        if sn.seed is not None:
+            table["seed"] = int(sn.seed)
+        for i, c in enumerate(SENSOR_CHANNELS):
+            table[f"{c}_noise_std"] = sn.noise_std[i]
+            table[f"{c}_bias_rw"] = sn.bias_rw[i]
+            table[f"{c}_delay"] = sn.delay[i]
+            if sn.quantisation[i] is not None:
+                table[f"{c}_quantisation"] = sn.quantisation[i]
+        out["sensors"] = table
     return out
 
 

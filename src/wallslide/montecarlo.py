@@ -41,7 +41,7 @@ FIXED_KEYS = ("scenario.duration", "scenario.name", "scenario.description", "tra
               "initial.seed")
 #: where a bare key is looked for, in order
 BARE_ORDER = ("vehicle", "friction", "trajectory", "gains", "projection", "initial", "controller.model", "engine",
-              "scenario")
+              "scenario", "sensors")
 DISTRIBUTIONS = {"uniform": 2, "normal": 2, "loguniform": 2, "choice": -1}
 ENVELOPE_QUANTILES = (0.05, 0.5, 0.95)
 CHUNK = 64

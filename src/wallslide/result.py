@@ -22,6 +22,7 @@ from .layout import (EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_ESTIMATE_BOUND, EV_
                      EV_STEP_COLLAPSED, EV_TILT,
                      N_EVENTS, PLANT_STATES, PLANT_UNITS, STATS_FIELDS, TERMINATING, StateLayout)
 from .scenario import Scenario
+from .sensors import MEASURED
 
 
 class Status(str, Enum):
@@ -97,7 +98,7 @@ CONTROL_CHANNELS = ("u1", "u2", "divisor", "v_rel", "normal_force", "friction_fo
 CSV_CONTROL_CHANNELS = ("u1", "u2", "v_rel", "normal_force", "friction_force", "mu", "divisor")
 UNITS = {"t": "s", **dict(zip(PLANT_STATES, PLANT_UNITS)), "y_d": "m", "vy_d": "m/s", "ay_d": "m/s^2",
          "theta_d": "rad", "mu0": "1", "u1": "N", "u2": "N m", "v_rel": "m/s", "normal_force": "N",
-         "friction_force": "N", "mu": "1", "divisor": "1"}
+         "friction_force": "N", "mu": "1", "divisor": "1", **dict(zip(MEASURED, PLANT_UNITS))}
 
 
 def channels_of(layout: StateLayout) -> tuple[str, ...]:
@@ -125,6 +126,9 @@ class SimulationResult:
     compute_seconds: float = 0.0
     #: (T, N, n) states -> (T, N, len(CONTROL_CHANNELS)) derived channels (the engine's kernels)
     derive: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
+    #: digital mode with sensors: what the controller read of (y, vy, theta, omega), (T, 4) or (T, N, 4)
+    #: (channels ``y_meas``, ``vy_meas``, ``theta_meas``, ``omega_meas``); None with sensors off
+    measured: NDArray[np.float64] | None = None
     _cache: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # --- configuration and status -------------------------------------------------------------
@@ -139,8 +143,9 @@ class SimulationResult:
 
     @property
     def channels(self) -> tuple[str, ...]:
-        """Every channel by name (the columns of trajectory.csv)."""
-        return channels_of(self.layout)
+        """Every channel by name (the columns of trajectory.csv); with sensors, what the controller
+        read last (``y_meas`` ... ``omega_meas``)."""
+        return channels_of(self.layout) + (MEASURED if self.measured is not None else ())
 
     @property
     def estimate_names(self) -> tuple[str, ...]:
@@ -175,7 +180,8 @@ class SimulationResult:
             return parent._derived()[:, i:i + 1]
 
         return SimulationResult(self.t, self.states[:, i, :], (self.scenarios[i],), self.layout,
-                                self.event_times[i:i + 1], self.stats[i:i + 1], False, self.compute_seconds, derive)
+                                self.event_times[i:i + 1], self.stats[i:i + 1], False, self.compute_seconds, derive,
+                                None if self.measured is None else self.measured[:, i, :])
 
     # --- channels --------------------------------------------------------------------------------
     def _derived(self) -> NDArray[np.float64]:
@@ -204,6 +210,8 @@ class SimulationResult:
             return self.states[..., self.layout.index(name)]
         if name in REFERENCE_CHANNELS:
             return self._reference()[name]
+        if name in MEASURED and self.measured is not None:
+            return self.measured[..., MEASURED.index(name)]
         if name in CONTROL_CHANNELS:
             out = self._derived()[..., CONTROL_CHANNELS.index(name)]
             return out if self.batch else out[:, 0]

@@ -19,6 +19,7 @@ from ._validate import MAGNITUDE, ParameterError, require_finite, require_positi
 from .controllers import AdaptiveController, Controller
 from .dynamics import WallContactPlant
 from .layout import N_PLANT, StateLayout
+from .sensors import MAX_SENSOR_SAMPLES, Sensors
 from .trajectories import Reference, Trajectory
 
 DEFAULT_SEED = 1
@@ -204,6 +205,8 @@ class Scenario:
     initial: InitialConditions = InitialConditions()
     engine: EngineSettings = EngineSettings()
     description: str = ""
+    #: digital mode: what the controller measures (:mod:`wallslide.sensors`); off by default
+    sensors: Sensors = Sensors()
 
     def __post_init__(self) -> None:
         require_positive("scenario.duration", self.duration)
@@ -231,6 +234,15 @@ class Scenario:
                 raise ParameterError("scenario.duration", self.duration,
                                      f"must be a whole number of sample periods 1/rate = {1.0 / self.engine.rate:g} s "
                                      "in digital mode")
+        if self.sensors.enabled:
+            if e.mode is not Mode.DIGITAL:
+                raise ParameterError("sensors.enabled", True, f"sensors need engine.mode = \"digital\" (engine.mode is "
+                                                             f"\"{e.mode.value}\": the controller of continuous mode "
+                                                             "reads the true states)")
+            if self.duration * e.rate > MAX_SENSOR_SAMPLES:
+                raise ParameterError("engine.rate", e.rate, f"{both} gives {self.duration * e.rate:.3g} controller "
+                                                             f"samples; with sensors on at most {MAX_SENSOR_SAMPLES:.0e} "
+                                                             "per run (their noise is held in memory, 32 bytes a sample)")
         theta_d0 = float(self.trajectory.reference(0.0).theta_d)
         ini = self.initial
         lo, hi = (ini.theta, ini.theta) if ini.theta is not None else (

@@ -19,6 +19,7 @@ from ..friction import FrictionLaw, MagicFormula, Mu0Schedule
 from ..layout import N_PLANT, OMEGA, PLANT_STATES, VY
 from ..plugins import PluginError
 from ..projection import Projection
+from ..sensors import MEASURED
 from ..trajectories import Reference
 
 
@@ -247,7 +248,7 @@ def _last_axis(values: ArrayLike, size: int, name: str) -> Any:
 
 
 RESERVED = frozenset(PLANT_STATES) | {"t", "y_d", "vy_d", "ay_d", "theta_d", "mu0", "u1", "u2", "v_rel",
-                                      "normal_force", "friction_force", "mu", "divisor"}
+                                      "normal_force", "friction_force", "mu", "divisor", *MEASURED}
 
 
 def check_controller_class(cls: Any, spec: str = "") -> None:

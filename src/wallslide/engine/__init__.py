@@ -16,9 +16,10 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..layout import N_EVENTS
+from ..layout import N_EVENTS, N_PLANT
 from ..result import SimulationResult
 from ..scenario import Mode, Scenario
+from ..sensors import pack_sensors
 from .inputs import new_stats, pack, solver_settings
 from .invariants import check_projection_bound
 from .kernels import (N_CHANNELS, Kernels, Parts, PythonFallbackWarning, compile_error, fall_back, kernels_for,
@@ -91,6 +92,8 @@ def simulate_runs(scenarios: Sequence[Scenario], z0: ArrayLike) -> SimulationRes
             raise ValueError("all runs of a batch need the same duration and engine settings")
         if Parts.of(s) != parts:
             raise ValueError("all runs of a batch need the same controller and friction laws")
+        if s.sensors.enabled != first.sensors.enabled:
+            raise ValueError("all runs of a batch need sensors on, or all off")
     layout = first.layout
     z0 = np.asarray(z0, dtype=float)
     if z0.shape != (len(scenarios), layout.size):
@@ -101,18 +104,22 @@ def simulate_runs(scenarios: Sequence[Scenario], z0: ArrayLike) -> SimulationRes
     t_out = first.output_times()
     start = time.perf_counter()
     ks = kernels_for(parts)
+    run = _run_sensed if first.sensors.enabled else _run
+    measured = None
     if ks.compiled:
         try:
-            z_out, events, stats = _run(ks, scenarios, z0, first, t_out)
+            z_out, events, stats, *measured_ = run(ks, scenarios, z0, first, t_out)
         except compile_error() as err:  # a law numba cannot compile: the same code as plain Python
             ks = fall_back(parts, err)
     if not ks.compiled:
-        z_out, events, stats = _run(ks, scenarios, z0, first, t_out)
+        z_out, events, stats, *measured_ = run(ks, scenarios, z0, first, t_out)
+    if measured_:
+        measured = np.moveaxis(measured_[0], 0, 1)
     check_projection_bound(scenarios, t_out, z_out, events)
     elapsed = time.perf_counter() - start
     return SimulationResult(t=t_out, states=np.moveaxis(z_out, 0, 1), scenarios=scenarios, layout=layout,
                             event_times=events, stats=np.asarray(stats), batch=True, compute_seconds=elapsed,
-                            derive=_channel_function(ks, scenarios, t_out))
+                            derive=_channel_function(ks, scenarios, t_out, measured), measured=measured)
 
 
 def _run(ks: Kernels, scenarios: tuple[Scenario, ...], z0: NDArray[np.float64], scenario: Scenario,
@@ -135,8 +142,33 @@ def _run(ks: Kernels, scenarios: tuple[Scenario, ...], z0: NDArray[np.float64], 
     return z_out, events, stats
 
 
-def _channel_function(ks: Kernels, scenarios: tuple[Scenario, ...], t_out: NDArray[np.float64]):  # type: ignore[no-untyped-def]
-    """The derived channels of the result's samples, computed on demand by the same kernels."""
+def _run_sensed(ks: Kernels, scenarios: tuple[Scenario, ...], z0: NDArray[np.float64], scenario: Scenario,
+                t_out: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.void],
+                                                     NDArray[np.float64]]:
+    """:func:`_run` in digital mode with sensors: also what the controller read, (N, T, 4)."""
+    n = len(scenarios)
+    batch = pack(scenarios, z0, ks.compiled)
+    settings = solver_settings(scenario)
+    sensors = pack_sensors(scenarios, settings.n_samples)
+    z_out = np.full((n, t_out.shape[0], z0.shape[1]), np.nan)
+    m_out = np.full((n, t_out.shape[0], N_PLANT), np.nan)
+    events = np.full((n, N_EVENTS), np.nan)
+    stats = new_stats(n, ks.compiled)
+    n_rows = settings.n_samples // settings.stride + 1
+    n_keep = min(t_out.shape[0], n_rows)
+    z_tmp = np.full((n, n_rows, z0.shape[1]), np.nan)
+    m_tmp = np.full((n, n_rows, N_PLANT), np.nan)
+    with np.errstate(all="ignore"):
+        run_in_threads(ks.run_digital_sensed, n, batch, settings, sensors, z_tmp, m_tmp, events, stats)
+    z_out[:, :n_keep] = z_tmp[:, :n_keep]
+    m_out[:, :n_keep] = m_tmp[:, :n_keep]
+    return z_out, events, stats, m_out
+
+
+def _channel_function(ks: Kernels, scenarios: tuple[Scenario, ...], t_out: NDArray[np.float64],  # type: ignore[no-untyped-def]
+                      measured: NDArray[np.float64] | None = None):
+    """The derived channels of the result's samples, computed on demand by the same kernels (with
+    sensors, the command from what the controller read: ``measured`` (T, N, 4))."""
 
     def derive(states: NDArray[np.float64]) -> NDArray[np.float64]:
         """``states`` (T, N, n) -> channels (T, N, N_CHANNELS)."""
@@ -145,7 +177,11 @@ def _channel_function(ks: Kernels, scenarios: tuple[Scenario, ...], t_out: NDArr
         batch = pack(scenarios, by_run[:, 0], ks.compiled)
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", PythonFallbackWarning)
-            run_in_threads(ks.channels, by_run.shape[0], batch, t_out, by_run, out)
+            if measured is None:
+                run_in_threads(ks.channels, by_run.shape[0], batch, t_out, by_run, out)
+            else:
+                m = np.ascontiguousarray(np.moveaxis(measured, 1, 0))
+                run_in_threads(ks.channels_sensed, by_run.shape[0], batch, t_out, by_run, m, out)
         return np.moveaxis(out, 0, 1)
 
     return derive

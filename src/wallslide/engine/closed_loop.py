@@ -290,3 +290,26 @@ def output_channels(system, params, tables, t, z, out):  # type: ignore[no-untyp
     out[4] = cmd.u1 * s
     out[5] = -mu * cmd.u1 * s
     out[6] = mu
+
+
+@jitable
+def run_channels_sensed(system, params, tables, t, states, measured, out):  # type: ignore[no-untyped-def]
+    """:func:`run_channels` of a run with sensors: the command from what the controller read
+    (``measured`` (T, 4), with the true estimates), the plant's quantities from the true states."""
+    for k in range(states.shape[0]):
+        if np.isfinite(states[k, 0]):
+            z = states[k]
+            zc = z.copy()
+            for c in range(4):
+                zc[c] = measured[k, c]
+            iv = interval_at(tables, t[k])
+            cmd, _ = control(system, t[k], zc, system.estimates_of(z), params, iv)
+            mu = iv.mu0_plant * plant_friction_shape(system, z, params)
+            s = np.sin(z[THETA])
+            out[k, 0] = cmd.u1
+            out[k, 1] = cmd.u2
+            out[k, 2] = cmd.divisor
+            out[k, 3] = relative_velocity(z[VY], z[OMEGA], params.vehicle.r)
+            out[k, 4] = cmd.u1 * s
+            out[k, 5] = -mu * cmd.u1 * s
+            out[k, 6] = mu

@@ -108,3 +108,47 @@ def sample_run(system, params, tables, z0, settings, z_out, events, stats):  # t
                            k1, k2, k3, k4, tmp)
         stats.rhs_evaluations += 4 * n_sub
         stats.accepted_steps += n_sub
+
+
+@jitable
+def sample_run_sensed(system, params, tables, z0, settings, noise, delay, step, z_out, m_out, events,  # type: ignore[no-untyped-def]
+                      stats):
+    """:func:`sample_run` with sensors (:mod:`wallslide.sensors`): at sample k the controller reads
+    channel c of the plant as ``Q_c(x_c[k - delay[c]] + noise[k, c])`` (the state at sample 0 before
+    ``delay[c]`` samples have passed; ``Q_c`` rounds to a multiple of ``step[c]``, none if 0) and its own
+    estimates as they are. The true states go to ``z_out``, what the controller read to ``m_out``;
+    the plant, the estimates' update and the checks are those of :func:`sample_run`."""
+    rate = settings.rate
+    dt_s = 1.0 / rate
+    stride = settings.stride
+    n_samples = settings.n_samples
+    z = z0.copy()
+    zc = z0.copy()
+    k1, k2, k3, k4, tmp = rk4_scratch(z)
+    depth = 1
+    for c in range(N_PLANT):
+        depth = max(depth, delay[c] + 1)
+    hist = np.empty((depth, N_PLANT))
+    for k in range(n_samples + 1):
+        t = k / rate
+        for c in range(N_PLANT):
+            hist[k % depth, c] = z[c]
+        for c in range(N_PLANT):
+            x = hist[max(k - delay[c], 0) % depth, c] + noise[k, c]
+            if step[c] > 0.0:
+                x = step[c] * math.floor(x / step[c] + 0.5)
+            zc[c] = x
+        for i in range(N_PLANT, z.shape[0]):
+            zc[i] = z[i]
+        cmd, _ = control(system, t, zc, system.estimates_of(z), params, interval_at(tables, t))
+        stats.rhs_evaluations += 1
+        if k % stride == 0:
+            z_out[k // stride, :] = z
+            m_out[k // stride, :] = zc[:N_PLANT]
+        if record_events(t, z, cmd.u1, cmd.divisor, events) or k == n_samples:
+            return
+        system.estimate_step(z, cmd.estimate_rates, dt_s, params.projection)
+        n_sub = hold_plant(system, params, tables, z, cmd.u1, cmd.u2, t, (k + 1) / rate, settings.plant_substep,
+                           k1, k2, k3, k4, tmp)
+        stats.rhs_evaluations += 4 * n_sub
+        stats.accepted_steps += n_sub

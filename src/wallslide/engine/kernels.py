@@ -103,6 +103,10 @@ class Kernels:
     hold_sample: Callable[..., Any]
     compiled: bool
     parts: Parts
+    #: digital mode with sensors (wallslide.sensors): ``run_digital_sensed(batch, start, stop, settings, sensors,
+    #: z_out, m_out, events, stats)`` and ``channels_sensed(batch, start, stop, t, states, measured, out)``
+    run_digital_sensed: Callable[..., None] | None = None
+    channels_sensed: Callable[..., None] | None = None
 
 
 # --- the kernels, written once: a generated module, an exec'd namespace, or plain Python ----------------
@@ -150,6 +154,21 @@ def run_digital(batch, start, stop, settings, z_out, events, stats):
 
 
 @compile_kernel(cache=CACHE)
+def run_digital_sensed(batch, start, stop, settings, sensors, z_out, m_out, events, stats):
+    for i in range(start, stop):
+        system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_shape, model_shape)
+        _cl.with_run(_digital.sample_run_sensed, system, batch, i, batch.z0[i], settings, sensors.noise[i],
+                     sensors.delay[i], sensors.step[i], z_out[i], m_out[i], events[i], stats[i])
+
+
+@compile_kernel(cache=CACHE)
+def channels_sensed(batch, start, stop, t, states, measured, out):
+    for i in range(start, stop):
+        system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_shape, model_shape)
+        _cl.with_run(_cl.run_channels_sensed, system, batch, i, t, states[i], measured[i], out[i])
+
+
+@compile_kernel(cache=CACHE)
 def channels(batch, start, stop, t, states, out):
     for i in range(start, stop):
         system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_shape, model_shape)
@@ -171,7 +190,8 @@ def hold_sample(batch, i, z, u1, u2, k, settings):
 
 def _kernels_from(namespace: dict[str, Any], parts: Parts, compiled: bool) -> Kernels:
     return Kernels(namespace["run_continuous"], namespace["run_digital"], namespace["channels"], namespace["rhs"],
-                   namespace["hold_sample"], compiled, parts)
+                   namespace["hold_sample"], compiled, parts, namespace["run_digital_sensed"],
+                   namespace["channels_sensed"])
 
 
 def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
