@@ -118,6 +118,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gains", default="certified", metavar="certified|paper|FILE",
                    help="a preset, or a TOML file with a [gains] table (a scenario file works too)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
+    p.add_argument("--scenario", metavar="SCENARIO_OR_FILE", help="instead of the gains' certificate: the smallest "
+                   "sample rate at which the scenario's digital loop is stable with margin (docs/sampling.md)")
+    p.add_argument("--simulate", action="store_true", help="with --scenario: also find the rate below which digital "
+                   "runs oscillate, by bisection on simulated runs")
 
     p = sub.add_parser("reproduce", help="run Section 5 with both gain presets and check every claim of the paper")
     p.add_argument("--out", type=Path, help="output directory (default: a new out/reproduce[-k])")
@@ -197,6 +201,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             _warn(warning)
         result = simulate(scenario)
         summary = write_run(res.path, result, figures=not args.no_figures, reservation=res)
+    for warning in summary["warnings"][len(scenario.gain_warnings):]:  # what the run itself showed
+        _warn(warning)
     out = res.path
     m = summary["metrics"]
     preset = f", gains '{scenario.controller.preset}'" if scenario.controller.preset else ""
@@ -231,6 +237,10 @@ def cmd_certify(args: argparse.Namespace) -> int:
     from .config import load_gains
     from .outputs import dumps_json
 
+    if args.scenario is not None:
+        return _certify_sampled(args)
+    if args.simulate:
+        raise ConfigError("--simulate: applies with --scenario")
     gains = load_gains(args.gains)
     cert = certify(gains)
     if args.json:
@@ -238,6 +248,28 @@ def cmd_certify(args: argparse.Namespace) -> int:
     else:
         print(format_certificate(cert))
     return 0 if cert.certified else 1
+
+
+def _certify_sampled(args: argparse.Namespace) -> int:
+    from . import config
+    from .outputs import dumps_json
+    from .sampling import format_sampled, sampled_certificate, simulated_onset
+
+    scenario = config.load(args.scenario)
+    cert = sampled_certificate(scenario)
+    onset = simulated_onset(scenario) if args.simulate else None
+    if args.json:
+        out = {"sampled_data": cert.as_dict()}
+        if onset is not None:
+            out["simulated"] = onset.as_dict()
+        sys.stdout.write(dumps_json(out))
+    else:
+        print(format_sampled(cert))
+        if onset is not None:
+            found = f"{onset.rate:g} Hz" if onset.rate is not None else f"above {onset.high:g} Hz"
+            print(f"simulated: digital runs oscillate below {found} (bisection on a {10:g} Hz grid over "
+                  f"{len(onset.runs)} runs; the oscillation criterion of docs/sampling.md)")
+    return 0 if cert.min_rate is not None else 1
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:

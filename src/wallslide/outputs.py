@@ -57,9 +57,16 @@ def dumps_json(x: Any) -> str:
 
 
 def run_summary(result: SimulationResult, metrics: RunMetrics, initial_state: np.ndarray) -> dict[str, Any]:
+    from .sampling import oscillation, run_warnings
+
     st = result.status
     s = result.scenario
     units = units_of(result)
+    extra: dict[str, Any] = {}
+    if s.engine.mode.value == "digital":  # the late-window oscillation measures (docs/sampling.md)
+        extra["oscillation"] = oscillation(result).as_dict()
+    if s.sensors.enabled:
+        extra["sensors"] = {"seed": s.sensors.seed, "derived_from_initial_seed": s.sensors.seed is None}
     return jsonable({
         "status": st.status.value,
         "status_time": st.time,
@@ -73,7 +80,8 @@ def run_summary(result: SimulationResult, metrics: RunMetrics, initial_state: np
         "mode": s.engine.mode.value,
         "seed": s.initial.seed,
         "initial_state": dict(zip(result.layout.names, [float(v) for v in initial_state])),
-        "warnings": s.gain_warnings,
+        "warnings": s.gain_warnings + run_warnings(result),
+        **extra,
         "trajectory_csv_units": {c: units[c] for c in result.channels},
         "engine": {"backend": backend_name(), **result.solver_stats(0)},
         "wallslide_version": __version__,

@@ -179,6 +179,7 @@ def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> li
         Block("h2", "Stability certificates"),
         Block("pre", "$ wallslide certify --gains certified\n" + format_certificate(cert)),
         Block("pre", "$ wallslide certify --gains paper\n" + format_certificate(paper)),
+        *_sampled_blocks(rep),
         Block("h2", "Figures"),
         Block("p", "Like the paper's Figs. 3-8, for each scenario and gain preset (default seed; grey lines mark the "
                    "joins of the trajectory and the change of mu0)."),
@@ -190,6 +191,27 @@ def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> li
                 f = f"{name}_{preset}_{kind}.png"
                 blocks.append(Block("img", f, figures[f]))
     return blocks
+
+
+def _sampled_blocks(rep: Reproduction) -> list[Block]:
+    """How fast the digital controller must run (wallslide.sampling), certified gains."""
+    if not rep.sampled:
+        return []
+    rows = []
+    for name, c in rep.sampled.items():
+        w = c.worst
+        rows.append([name, _fmt(c.min_rate, "Hz"), _fmt(c.neutral_rate, "Hz"),
+                     "n/a" if w is None else f"t = {w.t:g} s, v_d = {w.v_d:.3g} m/s, theta_d = {w.theta_d:g}, "
+                                             f"mu0 = {w.mu0:g}",
+                     f"{c.engine_rate:g} Hz", "yes" if c.min_rate is not None and c.engine_rate >= c.min_rate else "no"])
+    return [Block("h2", "How fast must the digital controller run"),
+            Block("p", "The digital loop (ZOH plant, the estimators' implicit projected step, linearised inside the "
+                       "bound) at every 0.05 s of the reference, frozen in time: the smallest rate at which its "
+                       "spectral radius is at most exp(-0.5 sigma_c / rate), sigma_c the continuous loop's decay rate "
+                       "there (`wallslide certify --scenario NAME`; docs/sampling.md). Below it the attitude "
+                       "estimator limit-cycles."),
+            Block("table", ["scenario", "certified minimum rate", "stability boundary", "worst operating point",
+                            "engine.rate", "enough"], rows)]
 
 
 def render_markdown(blocks: list[Block]) -> str:
@@ -260,7 +282,8 @@ def write_reproduction(rep: Reproduction, folder: Path, command: str) -> None:
     (folder / "claims.json").write_text(dumps_json(rep.claims), encoding="utf-8")
     extra = {"certificates": {p: c.as_dict() for p, c in rep.certificates.items()},
              "diagnosis": rep.diagnosis.values, "n_seeds": rep.n_seeds, "wallslide_version": __version__,
-             "backend": backend_name(), "command": command}
+             "backend": backend_name(), "command": command,
+             "sampled_data": {name: c.as_dict() for name, c in rep.sampled.items()}}
     (folder / "summary.json").write_text(dumps_json(extra), encoding="utf-8")
     configs = folder / "configs"
     configs.mkdir()

@@ -180,6 +180,8 @@ class Reproduction:
     claims: list[dict[str, Any]]
     certificates: dict[str, Certificate]
     diagnosis: Diagnosis
+    #: the sampled-data answer (wallslide.sampling) of each scenario with the certified gains
+    sampled: dict[str, Any] = field(default_factory=dict)
 
 
 def estimate_memory(n_seeds: int) -> int:
@@ -202,7 +204,11 @@ def reproduce(n_seeds: int = 20) -> Reproduction:
                 continue
             records.append(claim_record(c, runs[(c.scenario, v)]))
     certificates = {p: certify(PRESETS[p][0]) for p in PRESET_NAMES}
-    return Reproduction(n_seeds, runs, records, certificates, diagnose(runs, certificates))
+    from .sampling import sampled_certificate
+
+    sampled = {name: sampled_certificate(variant_scenario(name, Variant("certified", EstimatorForm.DERIVED)))
+               for name in SCENARIOS}
+    return Reproduction(n_seeds, runs, records, certificates, diagnose(runs, certificates), sampled)
 
 
 __all__ = ["reproduce", "Reproduction", "VARIANTS", "Variant"]
