@@ -107,6 +107,8 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate", type=_rate, metavar="HZ", help="digital mode: the controller's sample rate (overrides "
                                                             "engine.rate)")
     p.add_argument("--seed", type=_seed, help="seed of the initial-state draw (overrides initial.seed)")
+    p.add_argument("--sensors", action="store_true", help="digital mode: the controller reads noisy, biased sensors "
+                   "([sensors] of the file, or the datasheet defaults; docs/sensors.md)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -128,6 +130,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gains", default="certified", metavar="certified|paper|FILE",
                    help="a preset, or a TOML file with a [gains] table (a scenario file works too)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
+    p.add_argument("--scenario", metavar="SCENARIO_OR_FILE", help="instead of the gains' certificate: the smallest "
+                   "sample rate at which the scenario's digital loop is stable with margin (docs/sampling.md)")
+    p.add_argument("--simulate", action="store_true", help="with --scenario: also find the rate below which digital "
+                   "runs oscillate, by bisection on simulated runs")
 
     p = sub.add_parser("reproduce", help="run Section 5 with both gain presets and check every claim of the paper")
     p.add_argument("--out", type=Path, help="output directory (default: a new out/reproduce[-k])")
@@ -164,6 +170,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=("continuous", "digital"), help="override engine.mode")
     p.add_argument("--rate", type=_rate, metavar="HZ", help="digital mode: the controller's sample rate (overrides "
                                                             "engine.rate)")
+    p.add_argument("--sensors", action="store_true", help="digital mode: the controller reads noisy, biased sensors "
+                   "([sensors] of the file, or the datasheet defaults; docs/sensors.md)")
 
     p = sub.add_parser("animate", help="draw a run (an output of run, or of montecarlo --replay) as a movie")
     p.add_argument("outdir", metavar="OUTDIR", help="the output directory of `wallslide run` or `montecarlo --replay`")
@@ -224,7 +232,7 @@ def _load(args: argparse.Namespace) -> Any:
     from . import config
 
     return config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, seed=args.seed,
-                       rate=args.rate)
+                       rate=args.rate, sensors=args.sensors or None)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -238,6 +246,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             _warn(warning)
         result = simulate(scenario)
         summary = write_run(res.path, result, figures=not args.no_figures, reservation=res)
+    for warning in summary["warnings"][len(scenario.gain_warnings):]:  # what the run itself showed
+        _warn(warning)
     out = res.path
     m = summary["metrics"]
     preset = f", gains '{scenario.controller.preset}'" if scenario.controller.preset else ""
@@ -272,6 +282,10 @@ def cmd_certify(args: argparse.Namespace) -> int:
     from .config import load_gains
     from .outputs import dumps_json
 
+    if args.scenario is not None:
+        return _certify_sampled(args)
+    if args.simulate:
+        raise ConfigError("--simulate: applies with --scenario")
     gains = load_gains(args.gains)
     cert = certify(gains)
     if args.json:
@@ -279,6 +293,28 @@ def cmd_certify(args: argparse.Namespace) -> int:
     else:
         print(format_certificate(cert))
     return 0 if cert.certified else 1
+
+
+def _certify_sampled(args: argparse.Namespace) -> int:
+    from . import config
+    from .outputs import dumps_json
+    from .sampling import format_sampled, sampled_certificate, simulated_onset
+
+    scenario = config.load(args.scenario)
+    cert = sampled_certificate(scenario)
+    onset = simulated_onset(scenario) if args.simulate else None
+    if args.json:
+        out = {"sampled_data": cert.as_dict()}
+        if onset is not None:
+            out["simulated"] = onset.as_dict()
+        sys.stdout.write(dumps_json(out))
+    else:
+        print(format_sampled(cert))
+        if onset is not None:
+            found = f"{onset.rate:g} Hz" if onset.rate is not None else f"above {onset.high:g} Hz"
+            print(f"simulated: digital runs oscillate below {found} (bisection on a {10:g} Hz grid over "
+                  f"{len(onset.runs)} runs; the oscillation criterion of docs/sampling.md)")
+    return 0 if cert.min_rate is not None else 1
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -330,7 +366,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     from .outputs import write_montecarlo, write_run
 
     cluster = cluster_options(args.scheduler, args.cluster, args.workers, args.scheduler_timeout, args.replay)
-    scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, rate=args.rate)
+    scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, rate=args.rate,
+                           sensors=args.sensors or None)
     seed = scenario.initial.seed if args.seed is None else args.seed
     base_doc = config.scenario_to_dict(scenario)
     varies = [parse_vary(text, base_doc) for text in args.vary]
@@ -370,7 +407,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         elapsed = time.perf_counter() - start
         command = "wallslide montecarlo " + " ".join(
             [args.scenario, f"--runs {args.runs}", f"--seed {seed}"] + [f"--vary '{v.text}'" for v in varies]
-            + [f"--{k} {getattr(args, k)}" for k in ("controller", "gains", "mode", "rate") if getattr(args, k)])
+            + [f"--{k} {getattr(args, k)}" for k in ("controller", "gains", "mode", "rate") if getattr(args, k)]
+            + (["--sensors"] if args.sensors else []))
         summary = write_montecarlo(res.path, mc, command, reservation=res)
     out = res.path
     counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items())

@@ -254,11 +254,20 @@ def event_margin(system, k, t, z, params, iv):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def run_channels(system, params, tables, t, states, out):  # type: ignore[no-untyped-def]
-    """:func:`output_channels` of every finite sample of one run (``states`` (T, n), ``out`` (T, 7))."""
+def run_channels(system, params, tables, t, states, measured, out):  # type: ignore[no-untyped-def]
+    """:func:`output_channels` of every finite sample of one run (``states`` (T, n), ``out`` (T, 7)).
+
+    With sensors, ``measured`` (T, 4) is what the controller read of the plant states (the command is
+    computed from it, the plant's quantities from the true states); empty without them."""
+    sensed = measured.shape[0] > 0
     for k in range(states.shape[0]):
         if np.isfinite(states[k, 0]):
-            output_channels(system, params, tables, t[k], states[k], out[k])
+            z = states[k]
+            zc = z.copy() if sensed else z
+            if sensed:
+                for c in range(measured.shape[1]):
+                    zc[c] = measured[k, c]
+            output_channels(system, params, tables, t[k], z, zc, sensed, out[k])
 
 
 @jitable
@@ -271,14 +280,18 @@ def rhs(system, params, tables, t, z, row, mu0_plant, mu0_model):  # type: ignor
 
 
 @jitable
-def output_channels(system, params, tables, t, z, out):  # type: ignore[no-untyped-def]
+def output_channels(system, params, tables, t, z, zc, sensed, out):  # type: ignore[no-untyped-def]
     """The derived channels at one output sample: u1, u2, divisor, v_rel, N, friction force, mu.
 
-    Evaluated with the pieces in force at ``t`` (right-continuous), as the engine integrated them.
+    Evaluated with the pieces in force at ``t`` (right-continuous), as the engine integrated them;
+    the command from what the controller read, ``zc`` (``z`` itself unless ``sensed``).
     """
     iv = interval_at(tables, t)
-    cmd, f_model = control(system, t, z, system.estimates_of(z), params, iv)
-    f_plant, _ = system.loop_friction(z, f_model, params)
+    cmd, f_model = control(system, t, zc, system.estimates_of(z), params, iv)
+    if sensed:  # the model's friction was evaluated at the measured state: not the wall's
+        f_plant, _ = system.plant_friction(z, params)
+    else:
+        f_plant, _ = system.loop_friction(z, f_model, params)
     mu = iv.mu0_plant * f_plant
     s = np.sin(z[THETA])
     out[0] = cmd.u1
@@ -288,3 +301,4 @@ def output_channels(system, params, tables, t, z, out):  # type: ignore[no-untyp
     out[4] = cmd.u1 * s
     out[5] = -mu * cmd.u1 * s
     out[6] = mu
+

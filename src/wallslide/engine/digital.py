@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from .._jit import jitable
+from ..layout import N_PLANT
 from .closed_loop import control, interval_at, plant_derivative, record_events, schedule_value
 
 
@@ -108,21 +109,46 @@ def control_sample(system, params, tables, z, k, settings, out):  # type: ignore
 
 
 @jitable
-def sample_run(system, params, tables, z0, settings, z_out, events, stats):  # type: ignore[no-untyped-def]
+def sample_run(system, params, tables, z0, settings, noise, delay, step, z_out, m_out, events,  # type: ignore[no-untyped-def]
+               stats):
     """Simulate ``settings.n_samples`` sample periods of one run; output every ``settings.stride``
-    samples into ``z_out``."""
+    samples into ``z_out``.
+
+    With sensors (:mod:`wallslide.sensors`; ``noise`` (n_samples + 1, 4), empty when off) the
+    controller reads channel c of the plant at sample k as ``Q_c(x_c[k - delay[c]] + noise[k, c])``
+    (the state at sample 0 before ``delay[c]`` samples have passed; ``Q_c`` rounds to a multiple of
+    ``step[c]``, none if 0) and its own estimates as they are; what it read goes to ``m_out``. Without
+    them it reads the true states. The plant, the estimates' update and the checks are the same."""
     rate = settings.rate
     dt_s = 1.0 / rate
     stride = settings.stride
     n_samples = settings.n_samples
+    sensed = noise.shape[0] > 0
     z = z0.copy()
+    zc = z0.copy() if sensed else z  # what the controller reads: the true state without sensors
     k1, k2, k3, k4, tmp = rk4_scratch(z, system.n_plant)
+    depth = 1
+    for c in range(N_PLANT):
+        depth = max(depth, delay[c] + 1)
+    hist = np.empty((depth, N_PLANT))
     for k in range(n_samples + 1):
         t = k / rate
-        cmd, _ = control(system, t, z, system.estimates_of(z), params, interval_at(tables, t))
+        if sensed:
+            for c in range(N_PLANT):
+                hist[k % depth, c] = z[c]
+            for c in range(N_PLANT):
+                x = hist[max(k - delay[c], 0) % depth, c] + noise[k, c]
+                if step[c] > 0.0:
+                    x = step[c] * math.floor(x / step[c] + 0.5)
+                zc[c] = x
+            for c in range(N_PLANT, z.shape[0]):
+                zc[c] = z[c]
+        cmd, _ = control(system, t, zc, system.estimates_of(z), params, interval_at(tables, t))
         stats.rhs_evaluations += 1
         if k % stride == 0:
             z_out[k // stride, :] = z
+            if sensed:
+                m_out[k // stride, :] = zc[:N_PLANT]
         if record_events(t, z, cmd.u1, cmd.divisor, events) or k == n_samples:
             return
         system.estimate_step(z, cmd.estimate_rates, dt_s, params.projection)

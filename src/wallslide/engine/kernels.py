@@ -104,9 +104,12 @@ class Kernels:
     """The kernels of one combination of parts.
 
     ``run_continuous(batch, start, stop, t_out, t_final, settings, z_out, events, stats)`` and
-    ``run_digital(batch, start, stop, settings, z_out, events, stats)`` simulate runs ``start`` to
-    ``stop - 1`` of a batch; ``channels(batch, start, stop, t, states, out)`` derives the channels of
-    their output samples ((N, T, N_CHANNELS)). They release the GIL: :func:`run_in_threads` runs
+    ``run_digital(batch, start, stop, settings, sensors, z_out, m_out, events, stats)`` simulate runs
+    ``start`` to ``stop - 1`` of a batch (digital mode's ``sensors``, a
+    :class:`~wallslide.sensors.SensorArrays` whose noise is (N, 0, 4) when they are off, and what they
+    read into ``m_out``); ``channels(batch, start, stop, t, states, measured, out)`` derives the
+    channels of their output samples ((N, T, N_CHANNELS); ``measured`` (N, T, 4) with sensors, else
+    (N, 0, 4)). They release the GIL: :func:`run_in_threads` runs
     chunks of a batch in parallel threads.
     ``rhs(batch, i, t, z, row, mu0_plant, mu0_model) -> dz`` (the closed loop of run i),
     ``hold_sample(batch, i, z, u1, u2, k, settings) -> n_substeps`` (digital mode's plant over sample
@@ -165,19 +168,20 @@ def run_continuous(batch, start, stop, t_out, t_final, settings, z_out, events, 
 
 
 @compile_kernel(cache=CACHE)
-def run_digital(batch, start, stop, settings, z_out, events, stats):
+def run_digital(batch, start, stop, settings, sensors, z_out, m_out, events, stats):
     for i in range(start, stop):
         system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
                            model_shape, N_PLANT_STATES)
-        _cl.with_run(_digital.sample_run, system, batch, i, batch.z0[i], settings, z_out[i], events[i], stats[i])
+        _cl.with_run(_digital.sample_run, system, batch, i, batch.z0[i], settings, sensors.noise[i], sensors.delay[i],
+                     sensors.step[i], z_out[i], m_out[i], events[i], stats[i])
 
 
 @compile_kernel(cache=CACHE)
-def channels(batch, start, stop, t, states, out):
+def channels(batch, start, stop, t, states, measured, out):
     for i in range(start, stop):
         system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
                            model_shape, N_PLANT_STATES)
-        _cl.with_run(_cl.run_channels, system, batch, i, t, states[i], out[i])
+        _cl.with_run(_cl.run_channels, system, batch, i, t, states[i], measured[i], out[i])
 
 
 @compile_kernel(cache=CACHE)
