@@ -128,3 +128,17 @@ def test_cli_byte_identical_outputs_and_both_states_in_the_csv(tmp_path: Path) -
     assert {"y", "omega", "y_meas", "omega_meas"} <= set(header)
     cfg = (tmp_path / "r1" / "config.toml").read_text()
     assert "[sensors]" in cfg and "omega_noise_std" in cfg
+
+
+def test_robustness_sensor_rows() -> None:
+    """Level 0 (digital at 4 kHz, no noise) reproduces the continuous eq. (2) row within 0.2 mm; ten
+    times the datasheet noise breaks the sine (tilt leaves its range near 5.4 s)."""
+    from wallslide.robustness import markdown, robustness, sensor_row
+
+    rob = robustness(n_seeds=1, laws=("magic_formula",), sensor_levels=(0.0, 10.0))
+    cell = {(c.law, c.scenario): c for c in rob.cells}
+    for name in ("sine", "piecewise", "texture"):
+        exact, sampled = cell[("magic_formula", name)], cell[(sensor_row(0.0), name)]
+        assert sampled.y_error_median == pytest.approx(exact.y_error_median, abs=2e-4)
+    assert cell[(sensor_row(10.0), "sine")].status_counts == {"tilt_out_of_range": 1}
+    assert "| sensors 10x datasheet @ 4000 Hz | sine | 0/1 | tilt_out_of_range 1 |" in markdown(rob)

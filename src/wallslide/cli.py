@@ -141,7 +141,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=_integer("--seeds", 1, SEED_LIMIT), default=20,
                    help="initial states per configuration for the spread of each claim (default 20)")
     p.add_argument("--robustness", action="store_true",
-                   help="also run the adaptive controller against every friction law (robustness.md, robustness.json)")
+                   help="also run the adaptive controller against every friction law and sensor noise level "
+                        "(robustness.md, robustness.json)")
     p.add_argument("--robustness-seeds", type=_integer("--robustness-seeds", 1, 1000), default=5, metavar="N",
                    help="initial states per law and scenario of the robustness study (default 5)")
 
@@ -347,7 +348,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
               f"    {_fmt(c['measured'], c['unit']):<18}  {c['seeds']['passed']}/{c['seeds']['n']}")
     print(f"report: {out / 'report.html'} (and report.md, claims.json, figures)")
     if rob is not None:
-        print(f"robustness against {len(rob.laws)} friction laws: {out / 'robustness.md'}")
+        print(f"robustness against {len(rob.laws) - len(rob.sensor_levels)} friction laws and "
+              f"{len(rob.sensor_levels)} sensor noise levels: {out / 'robustness.md'}")
         for c in rob.cells:
             print(f"  {c.law:<17} {c.scenario:<10} holds {c.holds}/{c.runs}  "
                   + ", ".join(f"{k} {v}" for k, v in sorted(c.status_counts.items())))

@@ -8,6 +8,11 @@ the transients of the reference (median and worst over seeds), the estimate erro
 how long the contact was stuck or rolling. The same mu0 as the scenario's is the law's mu0 (for
 Stribeck and LuGre, the static coefficient).
 
+Sensors: the same controller, on the eq. (2) wall, sampled at :data:`SENSOR_RATE` (above the rate
+the sampled-data certificate asks for on every paper scenario, so the sampling itself is not the
+cause) with the datasheet sensors of :mod:`wallslide.sensors` scaled by each of
+:data:`SENSOR_LEVELS` (noise std and bias random walk; level 0 is the digital loop without noise).
+
 Data flow: :func:`robustness` -> :class:`Robustness` -> :func:`write_robustness` (robustness.json,
 robustness.md). ``wallslide reproduce --robustness`` runs it beside the claims.
 """
@@ -25,11 +30,16 @@ from .controllers import ControllerModel
 from .engine import simulate_runs
 from .friction import BUILTIN_LAWS, MagicFormula, resolve_law
 from .metrics import run_metrics
-from .scenario import Scenario
+from .scenario import Mode, Scenario
+from .sensors import Sensors
 
 SCENARIOS = ("sine", "piecewise", "texture")
 #: a run "holds" when it completed with its settled height error at most this, m
 HOLDS_Y = 0.02
+#: Hz: the digital rate of the sensor rows (the certificate asks at most 2140 Hz of the paper scenarios)
+SENSOR_RATE = 4000.0
+#: multiples of the datasheet noise and bias random walk of the sensor rows
+SENSOR_LEVELS = (0.0, 1.0, 3.0, 10.0)
 
 
 @dataclass(frozen=True)
@@ -55,8 +65,14 @@ class Cell:
 @dataclass(frozen=True)
 class Robustness:
     n_seeds: int
-    laws: tuple[str, ...]
+    laws: tuple[str, ...]  #: the rows' names: the wall laws, then one per sensor level
     cells: list[Cell]
+    sensor_levels: tuple[float, ...] = ()
+
+
+def sensor_row(level: float) -> str:
+    """The name of a sensor level's row."""
+    return f"sensors {level:g}x datasheet @ {SENSOR_RATE:g} Hz"
 
 
 def _with_law(s: Scenario, law_name: str) -> Scenario:
@@ -70,12 +86,26 @@ def _median(values: list[float]) -> float | None:
     return float(np.median(values)) if values else None
 
 
-def robustness(n_seeds: int = 5, laws: tuple[str, ...] = tuple(BUILTIN_LAWS)) -> Robustness:
-    """Simulate every law x scenario x seed (one batch per law and scenario); no files written."""
+def _with_sensors(s: Scenario, level: float) -> Scenario:
+    """``s`` in digital mode at SENSOR_RATE with the datasheet sensors scaled by ``level``."""
+    k = int(round(s.engine.output_interval * SENSOR_RATE))
+    engine = replace(s.engine, mode=Mode.DIGITAL, rate=SENSOR_RATE, output_interval=k / SENSOR_RATE)
+    sheet = Sensors.datasheet(SENSOR_RATE)
+    sensors = replace(sheet, noise_std=tuple(level * v for v in sheet.noise_std),
+                      bias_rw=tuple(level * v for v in sheet.bias_rw))
+    return replace(s, engine=engine, sensors=sensors)
+
+
+def robustness(n_seeds: int = 5, laws: tuple[str, ...] = tuple(BUILTIN_LAWS),
+               sensor_levels: tuple[float, ...] = SENSOR_LEVELS) -> Robustness:
+    """Simulate every law (then sensor level) x scenario x seed (one batch per row and scenario); no
+    files written."""
     cells = []
-    for law in laws:
+    rows = [(law, lambda s, law=law: _with_law(s, law)) for law in laws]
+    rows += [(sensor_row(v), lambda s, v=v: _with_sensors(s, v)) for v in sensor_levels]
+    for law, make in rows:
         for name in SCENARIOS:
-            base = _with_law(load(name, gains="certified"), law)
+            base = make(load(name, gains="certified"))
             seeds = list(range(base.initial.seed, base.initial.seed + n_seeds))
             runs = [replace(base, initial=replace(base.initial, seed=k)) for k in seeds]
             batch = simulate_runs(runs, np.stack([r.draw_initial_state() for r in runs]))
@@ -100,7 +130,7 @@ def robustness(n_seeds: int = 5, laws: tuple[str, ...] = tuple(BUILTIN_LAWS)) ->
                     events.append(st.time)
             cells.append(Cell(law, name, len(runs), counts, events, _median(y_err), max(y_err) if y_err else None,
                               _median(mu_err), _median(stuck), _median(rolling), holds))
-    return Robustness(n_seeds, tuple(laws), cells)
+    return Robustness(n_seeds, tuple(r[0] for r in rows), cells, tuple(sensor_levels))
 
 
 def _fmt(v: float | None, scale: float = 1.0, unit: str = "", digits: int = 3) -> str:
@@ -114,7 +144,8 @@ def markdown(rob: Robustness) -> str:
         "",
         f"Adaptive controller, certified gains, its model of the wall eq. (2) (Magic Formula); the true wall "
         f"each built-in law with its defaults and the scenario's mu0; {rob.n_seeds} initial states (seeds) per "
-        f"cell. 'holds': completed with a settled height error (outside 3 s after the start and each join) at "
+        f"cell. The sensor rows: the eq. (2) wall, digital mode at {SENSOR_RATE:g} Hz, the datasheet sensors "
+        f"(docs/sensors.md) scaled by each level. 'holds': completed with a settled height error (outside 3 s after the start and each join) at "
         f"most {HOLDS_Y * 100:g} cm.",
         "",
         "| wall law | scenario | holds | statuses | settled max abs(y - y_d), median / worst | "
@@ -158,5 +189,7 @@ def write_robustness(rob: Robustness, out: Path) -> None:
     from .outputs import dumps_json
 
     (out / "robustness.json").write_text(dumps_json({"n_seeds": rob.n_seeds, "laws": list(rob.laws), "holds_y": HOLDS_Y,
+                                                     "sensor_levels": list(rob.sensor_levels),
+                                                     "sensor_rate": SENSOR_RATE,
                                                      "cells": [c.as_dict() for c in rob.cells]}), encoding="utf-8")
     (out / "robustness.md").write_text(markdown(rob), encoding="utf-8")

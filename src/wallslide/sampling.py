@@ -411,8 +411,15 @@ def run_warnings(result: Any, certificate: SampledCertificate | None = None) -> 
         need = cert.min_rate
     except Exception:  # the analysis is advice here: never let it stop a finished run from being written
         need = None
-    advice = (f"; the sampled-data analysis needs at least {need:.0f} Hz for this scenario (wallslide certify "
-              f"--scenario; docs/sampling.md)" if need is not None else "; see docs/sampling.md")
+    if need is None:
+        advice = "; see docs/sampling.md"
+    elif s.engine.rate < need:
+        advice = (f"; the sampled-data analysis needs at least {need:.0f} Hz for this scenario (wallslide certify "
+                  "--scenario; docs/sampling.md)")
+    else:  # fast enough for the noise-free loop: what remains is driven (sensors) or nonlinear
+        advice = (f"; the rate is above the {need:.0f} Hz the sampled-data analysis needs for this scenario"
+                  + (", so the sensors' noise and delay drive it (docs/sensors.md)" if s.sensors.enabled else
+                     " (docs/sampling.md)"))
     return [f"the loop oscillates persistently at engine.rate = {s.engine.rate:g} Hz: over the last half of the run "
             f"(outside the transients) {', '.join(parts)}{advice}"]
 
