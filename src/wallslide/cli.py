@@ -463,6 +463,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             write_comparison(cmp, tmp)
     print(format_table(cmp))
     print(f"written to {res.path}")
+    return 0
 def cmd_crosscheck(args: argparse.Namespace) -> int:
     from . import config
     from .crosscheck import crosscheck, format_report, model_xml, options_for, require_mujoco, write_crosscheck
