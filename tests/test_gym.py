@@ -73,6 +73,38 @@ def test_a_controller_through_the_env_is_the_engines_digital_mode(controller: st
     assert estimates.shape[1] == (2 if controller == "adaptive" else 0)
 
 
+def test_with_sensors_the_env_reads_what_the_engines_controller_reads() -> None:
+    """sine with sensors (datasheet noise and bias, a 3-sample delay of y), 2 s: the adaptive
+    controller through the env observes the engine's measured channels and the env's true states
+    (info["state"]) are the engine's states, at every sample to 1e-9 (measured 4e-15). (With a
+    quantiser the loop is discontinuous: the Python policy's last-bit differences from the compiled
+    controller flip a rounding after about a second, so that case is checked for its steps only.)"""
+    base = _every_sample(ws.load_scenario("sine"))
+    sens = ws.Sensors.datasheet(base.engine.rate, delay=(3, 0, 0, 0))
+    s = replace(base, duration=2.0, sensors=sens)
+    engine = ws.simulate(s)
+    env = WallSlideEnv(s)
+    policy = ControllerPolicy(s.controller, env)
+    obs, info = env.reset()
+    seen, true = [obs[:4]], [info["state"]]
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy(obs, info["t"]))
+        seen.append(obs[:4])
+        true.append(info["state"])
+        if terminated or truncated:
+            break
+    measured = np.stack([engine.channel(c) for c in ("y_meas", "vy_meas", "theta_meas", "omega_meas")], axis=1)
+    np.testing.assert_allclose(np.array(seen), measured, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.array(true), engine.states[:, :4], rtol=0, atol=1e-9)
+    assert np.abs(np.array(seen) - np.array(true)).max() > 1e-3  # the noise is there
+    np.testing.assert_array_equal(np.array(seen)[3:, 0] - np.array(true)[:-3, 0], measured[3:, 0] - engine.y[:-3])
+    quantised = WallSlideEnv(replace(s, sensors=replace(sens, quantisation=(None, None, None, 1e-3))))
+    obs, _ = quantised.reset()
+    for _ in range(50):
+        obs, *_ = quantised.step(np.zeros(2))
+        assert abs(obs[3] / 1e-3 - round(obs[3] / 1e-3)) < 1e-9
+
+
 def test_the_hold_restarts_at_a_switch_of_mu0_between_samples() -> None:
     """texture with mu0 0.1 -> 0.3 at 0.5005 s, off the sample grid, 1 s: known friction through the env
     is the engine's digital mode to 1e-9 at every sample. A hold that switched at the next sample

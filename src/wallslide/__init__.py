@@ -43,6 +43,7 @@ from .plugins import PluginError
 from .projection import Projection, projected_euler_step, smooth_projection
 from .result import RunStatus, SimulationResult, Status
 from .scenario import EngineSettings, InitialConditions, Mode, Scenario
+from .sensors import Sensors
 from .trajectories import ConstantVelocityTrajectory, PiecewiseTrajectory, Reference, Segment, SineTrajectory
 
 __all__ = [
@@ -50,7 +51,7 @@ __all__ = [
     "EngineSettings", "EstimatorForm", "FrictionLaw", "Gains", "InitialConditions", "KnownFrictionController",
     "MagicFormula", "Mode", "ModelView", "Mu0Schedule", "PRESETS", "ParameterError", "PiecewiseTrajectory",
     "PluginError", "Projection", "PythonFallbackWarning", "Reference", "RunMetrics", "RunStatus", "Scenario",
-    "Segment", "SimulationResult", "SineTrajectory", "SmoothedCoulomb", "StateLayout", "Status", "Vehicle",
+    "Segment", "Sensors", "SimulationResult", "SineTrajectory", "SmoothedCoulomb", "StateLayout", "Status", "Vehicle",
     "WallContactPlant", "__version__", "certificate_failures", "dump_scenario", "friction_force", "jitable",
     "load_scenario", "loads_scenario", "magic_formula", "normal_force", "projected_euler_step",
     "relative_velocity", "run_metrics", "simulate", "simulate_runs", "sliding_dynamics", "smooth_projection",

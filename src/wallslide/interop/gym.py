@@ -25,11 +25,17 @@ observation : ``Box(float64, (8,))``
     ``(y, vy, theta, omega, y_d, v_d, a_d, theta_d)`` at ``t_k``: the plant's state (m, m/s, rad,
     rad/s) and the desired trajectory (m, m/s, m/s^2, rad). Bounds: +-1e8 (the engine's divergence
     limit: an episode ends when a state reaches it) for the first seven, [0, pi/4] for theta_d.
+    With the scenario's sensors on (``[sensors]``, :mod:`wallslide.sensors`) the first four are what
+    the sensors read, exactly as the engine's digital mode gives them to a controller (noise, bias,
+    delay, quantisation); the true state is then ``info["state"]``. The noise of an episode is drawn
+    at ``reset`` from the seed the engine would use for that seed (``reset(seed=s)`` reads what a
+    digital run with ``initial.seed = s`` reads; a reset without a seed draws a seed from
+    ``np_random``).
 
 Reward, termination
 -------------------
 ``reward = -dt (w_y e_y^2 + w_v e_v^2 + w_theta e_theta^2 + w_omega omega^2 + w_u |a|^2)`` with
-``dt = 1 / rate``, the errors ``e = state - desired`` after the step, ``a`` the normalised action
+``dt = 1 / rate``, the errors ``e = state - desired`` after the step (the true state), ``a`` the normalised action
 and the weights of :class:`RewardWeights`; a return approximates minus the integral of the cost
 over the episode, whatever the rate.
 
@@ -225,6 +231,11 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
             seed = int(self.scenario.initial.seed)
         super().reset(seed=seed)
         self._seeded = True
+        sensors = self.scenario.sensors
+        if sensors.enabled:  # the noise of the episode, as digital mode draws it for this seed
+            noise_seed = seed if seed is not None else int(self.np_random.integers(0, 2**63 - 1))
+            self._noise = sensors.draw(noise_seed, self.n_samples, self.rate)
+            self._delay, self._step = sensors.kernel_arrays()
         options = dict(options or {})
         state = options.pop("initial_state", None)
         if options:
@@ -238,6 +249,7 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
                 raise ValueError(f"options['initial_state'] must be {N_PLANT} finite numbers "
                                  f"({', '.join(PLANT_STATES)}), got {state!r}")
         self._z = np.array(z, dtype=float)
+        self._history = [self._z.copy()]  # the true plant state at each sample (for the sensors' delays)
         self._k = 0
         self._events = np.full(N_EVENTS, np.nan)
         self._done = False
@@ -259,12 +271,14 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
         if not stop:
             self._hold(u1, u2)
             self._k += 1
+            if self.scenario.sensors.enabled:
+                self._history.append(self._z.copy())
             stop = bool(record_events(self._k / self.rate, self._z, u1, 1.0, self._events))
         terminated = stop or not np.isnan(self._events[EV_TILT])
         truncated = not terminated and self._k >= self.n_samples
         self._done = terminated or truncated
         obs = self._observation()
-        return obs, self._reward(obs, a), terminated, truncated, self._info(u1, u2)
+        return obs, self._reward(a), terminated, truncated, self._info(u1, u2)
 
     # --- internals -------------------------------------------------------------------------------
     def _hold(self, u1: float, u2: float) -> None:
@@ -282,12 +296,24 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
     def _reference(self, t: float) -> Reference:
         return Reference(*(float(v) for v in self.scenario.trajectory.reference(t)))
 
-    def _observation(self) -> NDArray[np.float64]:
-        return np.concatenate([self._z, self._reference(self._k / self.rate)]).astype(np.float64)
+    def _measured(self) -> NDArray[np.float64]:
+        """What the sensors read at sample k: channel c of the state ``delay[c]`` samples back (the
+        initial state before), plus the noise, rounded to the quantisation step (wallslide.sensors)."""
+        k = self._k
+        out = np.empty(N_PLANT)
+        for c in range(N_PLANT):
+            x = self._history[max(k - int(self._delay[c]), 0)][c] + self._noise[k, c]
+            out[c] = x if self._step[c] <= 0.0 else self._step[c] * np.floor(x / self._step[c] + 0.5)
+        return out
 
-    def _reward(self, obs: NDArray[np.float64], a: NDArray[np.float64]) -> float:
+    def _observation(self) -> NDArray[np.float64]:
+        plant = self._measured() if self.scenario.sensors.enabled else self._z
+        return np.concatenate([plant, self._reference(self._k / self.rate)]).astype(np.float64)
+
+    def _reward(self, a: NDArray[np.float64]) -> float:
         w = self.reward_weights
-        y, vy, theta, omega, y_d, v_d, _, theta_d = obs
+        y, vy, theta, omega = self._z
+        y_d, v_d, _, theta_d = self._reference(self._k / self.rate)
         cost = (w.position * (y - y_d) ** 2 + w.velocity * (vy - v_d) ** 2 + w.tilt * (theta - theta_d) ** 2
                 + w.angular_rate * omega**2 + w.action * float(a @ a))
         return float(-self.dt * cost)
@@ -295,6 +321,8 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
     def _info(self, *inputs: float) -> dict[str, Any]:
         events = {EVENT_NAMES[k]: float(v) for k, v in enumerate(self._events) if not np.isnan(v)}
         info: dict[str, Any] = {"t": self._k / self.rate, "events": events}
+        if self.scenario.sensors.enabled:
+            info["state"] = self._z.copy()
         if inputs:
             info["u1"], info["u2"] = inputs
         return info
