@@ -11,9 +11,14 @@ The schema (every key optional unless marked; defaults in brackets)::
     [trajectory]  type* = "sine" | "piecewise" | "constant_velocity"
                   sine:              mean (m), amplitude (m), period (s), phase (rad), theta_d (rad)
                   constant_velocity: y0 (m), vy (m/s), theta_d (rad)
-                  piecewise:         y0 (m), [[trajectory.segment]] duration (s), vy (m/s), theta_d (rad)
+                  piecewise:         y0 (m), blend [0 s: the paper's non-smooth joins; T > 0: C2
+                                     blends of T s centred on each join, docs/tilt-and-joins.md],
+                                     [[trajectory.segment]] duration (s), vy (m/s), theta_d (rad)
     [controller]  type ["adaptive"] | "known" | "module:Class" | "file.py:Class", and the
-                  controller's options (adaptive: estimator_form ["derived"] | "printed")
+                  controller's options (adaptive: estimator_form ["derived"] | "printed");
+                  tilt saturation of any controller (docs/tilt-and-joins.md): tilt_limits
+                  [none: off] = [theta_min, theta_max] rad with 0 < min < max < pi/4,
+                  tilt_braking [50 rad/s^2], tilt_decay [10 1/s], tilt_mu_bound [1.0]
     [controller.model]  m, J, r, g, mu0, switch_times, law and the law's parameters: the
                   controller's own copy of the model; each missing key takes the true value (a
                   different law starts from its own defaults), so by default the model is exact
@@ -50,6 +55,7 @@ from typing import Any
 
 from ._validate import ParameterError, _is_number
 from .controllers import Controller, ControllerModel, controller_spec, gain_fields, resolve_controller
+from .controllers.tilt_guard import TiltGuard
 from .dynamics import Vehicle, WallContactPlant
 from .friction import DEFAULT_LAW, FrictionLaw, Mu0Schedule, check_law, law_spec, resolve_law
 from .plugins import PluginError
@@ -69,7 +75,7 @@ NUMBER, INTEGER, STRING, RANGE, NUMBER_OR_LIST, LIST, TABLE, TABLES = (
 TRAJECTORY_KEYS = {
     "sine": {"mean": NUMBER, "amplitude": NUMBER, "period": NUMBER, "phase": NUMBER, "theta_d": NUMBER},
     "constant_velocity": {"y0": NUMBER, "vy": NUMBER, "theta_d": NUMBER},
-    "piecewise": {"y0": NUMBER, "segment": TABLES},
+    "piecewise": {"y0": NUMBER, "blend": NUMBER, "segment": TABLES},
 }
 SEGMENT_KEYS = {"duration": NUMBER, "vy": NUMBER, "theta_d": NUMBER}
 VEHICLE_KEYS = ("m", "J", "r", "g")
@@ -88,7 +94,8 @@ SCHEMA: dict[str, dict[str, str]] = {
     "vehicle": {k: NUMBER for k in VEHICLE_KEYS},
     "friction": {"law": STRING, **SCHEDULE_KEYS},
     "trajectory": {"type": STRING, **{k: v for keys in TRAJECTORY_KEYS.values() for k, v in keys.items()}},
-    "controller": {"type": STRING, "model": TABLE},
+    "controller": {"type": STRING, "model": TABLE, "tilt_limits": RANGE, "tilt_braking": NUMBER,
+                   "tilt_decay": NUMBER, "tilt_mu_bound": NUMBER},
     "gains": {"preset": STRING},
     "projection": {"B": NUMBER, "varsigma": NUMBER, "epsilon": NUMBER, "n": INTEGER},
     "initial": INITIAL_KEYS,
@@ -100,6 +107,26 @@ CHOICES = {
     "engine.mode": tuple(m.value for m in Mode),
 }
 BASE_CONTROLLER_FIELDS = {f.name for f in fields(Controller)}
+#: [controller] keys of the tilt saturation -> TiltGuard field
+TILT_KEYS = {"tilt_braking": "braking", "tilt_decay": "decay", "tilt_mu_bound": "mu_bound"}
+
+
+def _tilt_guard(ctl: dict[str, Any]) -> TiltGuard | None:
+    """The tilt saturation of a [controller] table (None without ``tilt_limits``)."""
+    if "tilt_limits" not in ctl:
+        extra = next((k for k in TILT_KEYS if k in ctl), None)
+        if extra is not None:
+            raise ConfigError(f"controller.{extra} = {_show(ctl[extra])}: needs controller.tilt_limits "
+                              "(the saturation is off without it)")
+        return None
+    lo, hi = (float(v) for v in ctl["tilt_limits"])
+    args = {field: float(ctl[key]) for key, field in TILT_KEYS.items() if key in ctl}
+    try:
+        return TiltGuard(theta_min=lo, theta_max=hi, **args)
+    except ParameterError as err:
+        key = err.key if err.key.startswith("tilt_") else f"tilt_{err.key}"
+        value = err.value if key != "tilt_limits" else ctl["tilt_limits"]
+        raise ConfigError(f"controller.{key} = {_show(value)}: {err.reason}") from None
 
 
 def _law_keys(cls: type[FrictionLaw]) -> dict[str, str]:
@@ -286,7 +313,9 @@ def _trajectory(t: dict[str, Any]) -> Trajectory:
             raise ConfigError(f"trajectory.segment[{i}].{missing[0]} is missing (required)")
         segments.append(_build(f"trajectory.segment[{i}]", Segment, duration=float(seg["duration"]),
                                v=float(seg["vy"]), theta_d=float(seg["theta_d"])))
-    return _build("trajectory", PiecewiseTrajectory, y0=float(args.get("y0", 0.0)), segments=tuple(segments))
+    blend = float(args.get("blend", 0.0))
+    return _build("trajectory", PiecewiseTrajectory, y0=float(args.get("y0", 0.0)), segments=tuple(segments),
+                  blend=blend)
 
 
 def _law(prefix: str, cls: type[FrictionLaw], table: dict[str, Any], base: FrictionLaw | None = None,
@@ -354,7 +383,7 @@ def _controller(doc: dict[str, Any], plant: WallContactPlant, base_dir: Path | N
                 value = type(default)(value)
             options[key] = value
     return _build("controller", cls, gains=gains, model=ControllerModel(c_vehicle, c_law, c_mu0),
-                  projection=projection, preset=preset, **options)
+                  projection=projection, preset=preset, tilt_guard=_tilt_guard(ctl), **options)
 
 
 def scenario_from_dict(doc: dict[str, Any], *, source: str = "", base_dir: Path | None = None) -> Scenario:
@@ -428,7 +457,7 @@ def apply_overrides(doc: dict[str, Any], *, controller: str | None = None, gains
         if old.get("type", "adaptive") != controller:
             old_cls = _resolve_controller(old.get("type", "adaptive"), base_dir)
             new_cls = _resolve_controller(controller, base_dir)
-            out["controller"] = {k: v for k, v in old.items() if k == "model"}
+            out["controller"] = {k: v for k, v in old.items() if k == "model" or k.startswith("tilt_")}
             out["controller"]["type"] = controller
             # what belonged to the file's controller and not to the new one
             initial = out.get("initial", {})
@@ -454,7 +483,7 @@ def apply_overrides(doc: dict[str, Any], *, controller: str | None = None, gains
     return out
 
 
-BUILTIN = ("sine", "piecewise", "texture")
+BUILTIN = ("sine", "piecewise", "texture", "tilt-guard")
 
 
 def builtin_text(name: str) -> str:
@@ -614,7 +643,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     elif isinstance(traj, ConstantVelocityTrajectory):
         t = {"type": "constant_velocity", "y0": traj.y0, "vy": traj.v, "theta_d": traj.theta_d}
     elif isinstance(traj, PiecewiseTrajectory):
-        t = {"type": "piecewise", "y0": traj.y0,
+        t = {"type": "piecewise", "y0": traj.y0, **({"blend": traj.blend} if traj.blend else {}),
              "segment": [{"duration": g.duration, "vy": g.v, "theta_d": g.theta_d} for g in traj.segments]}
     else:  # pragma: no cover - only the three families can be written
         raise TypeError(f"cannot write a {type(traj).__name__} to a scenario file")
@@ -634,6 +663,9 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     model = ctl.model
     controller: dict[str, Any] = {"type": controller_spec(type(ctl)),
                                   **{k: getattr(ctl, k) for k in _option_keys(type(ctl))},
+                                  **({"tilt_limits": [ctl.tilt_guard.theta_min, ctl.tilt_guard.theta_max],
+                                      **{k: getattr(ctl.tilt_guard, f) for k, f in TILT_KEYS.items()}}
+                                     if ctl.tilt_guard is not None else {}),
                                   "model": {**{k: getattr(model.vehicle, k) for k in VEHICLE_KEYS},
                                             **_law_table(model.law), **sched(model.mu0)}}
     gains: dict[str, Any] = {} if ctl.preset is None else {"preset": ctl.preset}

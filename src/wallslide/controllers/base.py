@@ -19,7 +19,8 @@ from ..friction import FrictionLaw, MagicFormula, Mu0Schedule
 from ..layout import N_PLANT, OMEGA, PLANT_STATES, VY
 from ..plugins import PluginError
 from ..projection import Projection
-from ..trajectories import Reference
+from ..trajectories import THETA_D, Reference
+from .tilt_guard import TiltGuard
 
 
 class Command(NamedTuple):
@@ -112,12 +113,16 @@ class Controller:
         For a projected controller, the projection of its estimates (None: the default preset's).
     preset : str or None
         Name of the preset the gains came from (a record, written to configurations).
+    tilt_guard : TiltGuard or None
+        The tilt saturation operator wrapped around the law's torque (``[controller] tilt_limits``,
+        :mod:`wallslide.controllers.tilt_guard`); None: the law's torque as it is (the paper's).
     """
 
     gains: Any = None
     model: ControllerModel = ControllerModel()
     projection: Projection | None = None
     preset: str | None = None
+    tilt_guard: TiltGuard | None = None
 
     name: ClassVar[str] = ""
     Gains: ClassVar[type] = NoGains
@@ -144,6 +149,8 @@ class Controller:
             object.__setattr__(self, "projection", base_proj if base_proj is not None else Projection())
         if not cls.projected and self.projection is not None:
             raise ParameterError("projection", self.projection, f"{cls.__name__} has no projected estimates")
+        if self.tilt_guard is not None and not isinstance(self.tilt_guard, TiltGuard):
+            raise ParameterError("tilt_guard", self.tilt_guard, "must be a TiltGuard")
         object.__setattr__(self, "preset", preset)
 
     # --- the law, from Python -------------------------------------------------------------------
@@ -174,7 +181,12 @@ class Controller:
             if not np.all(np.isfinite(value)):
                 raise ValueError(f"{'ref.' if name != 't' else ''}{name} must be finite")
         model = self.model.view(t, x)
-        return type(self).law(t, x, est, ref, model, self.parameter_record())
+        cmd = type(self).law(t, x, est, ref, model, self.parameter_record())
+        guard = self.tilt_guard
+        if guard is None or not (isinstance(cmd, tuple) and len(cmd) == 4):
+            return cmd
+        u2 = guard.torque(cmd[0], cmd[1], x[2], x[3], self.model.vehicle.J, self.model.vehicle.r)
+        return Command(cmd[0], u2 if np.ndim(u2) else float(u2), cmd[2], cmd[3])
 
     def estimate_derivatives(self, command: Command, estimates: ArrayLike) -> NDArray[np.float64]:
         """Time derivatives of the estimates as the continuous engine integrates them: the command's
@@ -214,6 +226,14 @@ class Controller:
             raise PluginError(f"{where}: its law failed at the desired initial state: {type(err).__name__}: "
                               f"{err}") from None
         check_command(self, cmd, where)
+        guard = self.tilt_guard
+        if guard is not None:
+            theta_d = scenario.trajectory.table()[:, THETA_D]  # a blend stays between its ends
+            lo, hi = float(theta_d.min()), float(theta_d.max())
+            if lo < guard.theta_min or hi > guard.theta_max:
+                raise ParameterError("controller.tilt_limits", [guard.theta_min, guard.theta_max],
+                                     f"must contain the desired tilt (theta_d from {lo:g} to {hi:g} rad): the "
+                                     "saturation would hold the vehicle away from its reference")
         if type(self).projected:
             assert self.projection is not None
             bound = self.projection.bound

@@ -15,7 +15,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .._jit import jitable, jitable_inline
-from ..controllers import ModelView
+from ..controllers import Command, ModelView
+from ..controllers.tilt_guard import guarded_torque
 from ..dynamics import relative_velocity, sliding_dynamics
 from ..layout import DIVERGENCE_LIMIT, EV_CONTACT, EV_DIVERGED, EV_DIVISOR, EV_TILT, OMEGA, THETA, VY, Y
 from ..projection import projected_euler_step, smooth_projection
@@ -36,6 +37,7 @@ class System(NamedTuple):
     friction_flow: Any  #: (rates, dz): writes the wall's states' derivatives into dz
     model_shape: Any  #: the controller's model of the wall's shape(v_rel, law) (a static law)
     n_plant: Any  #: how many states the plant integrates: its four and the wall law's
+    tilt: Any  #: (command, z, model, tilt record) -> command: the tilt saturation, or the identity
 
 
 class Params(NamedTuple):
@@ -48,6 +50,7 @@ class Params(NamedTuple):
     gains: Any  #: the controller's parameters
     projection: Any  #: B, varsigma, epsilon, n (read only by projected controllers)
     same_friction: Any  #: True when the model's friction (law, parameters, r) is the true one
+    tilt: Any  #: the tilt saturation's parameters (read only by kernels compiled with it)
 
 
 class Tables(NamedTuple):
@@ -71,7 +74,7 @@ def with_run(fn, system, batch, i, *args):  # type: ignore[no-untyped-def]
     """``fn(system, params, tables, *args)`` for run ``i`` of a batch: the one place a run's records
     are taken out of the batch (numba passes them on by reference but cannot return them)."""
     params = Params(batch.vehicle[i], batch.friction[i], batch.model_vehicle[i], batch.model_friction[i],
-                    batch.gains[i], batch.projection[i], batch.same_friction[i])
+                    batch.gains[i], batch.projection[i], batch.same_friction[i], batch.tilt[i])
     return fn(system, params, tables_of(batch, i), *args)
 
 
@@ -173,6 +176,21 @@ def plant_state(z):  # type: ignore[no-untyped-def]
     return (z[Y], z[VY], z[THETA], z[OMEGA])
 
 
+# --- the tilt saturation: a kernel is compiled with one of these two as System.tilt ------------------------
+@jitable
+def unguarded(cmd, z, model, tilt):  # type: ignore[no-untyped-def]
+    """No tilt saturation: the law's command as it is (the paper's)."""
+    return cmd
+
+
+@jitable
+def tilt_guarded(cmd, z, model, tilt):  # type: ignore[no-untyped-def]
+    """The law's command with its torque through :func:`~wallslide.controllers.tilt_guard.guarded_torque`."""
+    u2 = guarded_torque(cmd.u1, cmd.u2, z[THETA], z[OMEGA], model.J, model.r, tilt.theta_min, tilt.theta_max,
+                        tilt.braking, tilt.decay, tilt.mu_bound)
+    return Command(cmd.u1, u2, cmd.divisor, cmd.estimate_rates)
+
+
 # --- the loop ------------------------------------------------------------------------------------------
 @jitable_inline
 def control(system, t, z, estimates, params, iv):  # type: ignore[no-untyped-def]
@@ -186,7 +204,7 @@ def control(system, t, z, estimates, params, iv):  # type: ignore[no-untyped-def
     f = system.model_shape(relative_velocity(z[VY], z[OMEGA], mv.r), params.model_friction)
     model = ModelView(mv.m, mv.J, mv.r, mv.g, iv.mu0_model, f)
     cmd = system.law(t, plant_state(z), estimates, Reference(y_d, v_d, a_d, theta_d), model, params.gains)
-    return cmd, f
+    return system.tilt(cmd, z, model, params.tilt), f
 
 
 @jitable

@@ -17,6 +17,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from ..controllers.tilt_guard import NO_GUARD
 from ..layout import STATS_DTYPE
 from ..projection import Projection
 from ..trajectories import SEGMENT_COLUMNS, T_START
@@ -37,6 +38,7 @@ class Batch(NamedTuple):
     gains: Any  #: (N,) the controller's parameters
     projection: Any  #: (N,) B, varsigma, epsilon, n
     same_friction: NDArray[np.bool_]  #: (N,) the model's friction is exactly the true one
+    tilt: Any  #: (N,) the tilt saturation's theta_min, theta_max, braking, decay, mu_bound
     traj: NDArray[np.float64]  #: (N, S, SEGMENT_COLUMNS), unused rows start at +inf
     mu0p_times: NDArray[np.float64]  #: (N, K) the wall's mu0 switch times, +inf padded
     mu0p_values: NDArray[np.float64]  #: (N, K + 1)
@@ -154,6 +156,7 @@ def pack(scenarios: Sequence[Any], z0: NDArray[np.float64], compiled: bool = Tru
         gains=records([c.parameters() for c in ctl], compiled),
         projection=records([_projection(c.projection) for c in ctl], compiled),
         same_friction=np.array([same_friction(s) for s in scenarios], dtype=np.bool_),
+        tilt=records([c.tilt_guard.parameters() if c.tilt_guard is not None else NO_GUARD for c in ctl], compiled),
         traj=traj, mu0p_times=mp_t, mu0p_values=mp_v, mu0c_times=mc_t, mu0c_values=mc_v,
     )
 

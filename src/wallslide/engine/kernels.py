@@ -47,15 +47,18 @@ class PythonFallbackWarning(UserWarning):
 
 @dataclass(frozen=True)
 class Parts:
-    """What a kernel is specialised on: the controller class and the two friction-law classes."""
+    """What a kernel is specialised on: the controller class, the two friction-law classes, and whether
+    the controller's torque goes through the tilt saturation (:mod:`wallslide.controllers.tilt_guard`)."""
 
     controller: type[Controller]
     plant_law: type[FrictionLaw]
     model_law: type[FrictionLaw]
+    tilt_guard: bool = False
 
     @classmethod
     def of(cls, scenario: Any) -> "Parts":
-        return cls(type(scenario.controller), type(scenario.plant.law), type(scenario.controller.model.law))
+        return cls(type(scenario.controller), type(scenario.plant.law), type(scenario.controller.model.law),
+                   scenario.controller.tilt_guard is not None)
 
     def estimate_code(self) -> str:
         """``estimates_of``, ``estimate_flow`` and ``estimate_step`` for this controller, and
@@ -71,7 +74,8 @@ class Parts:
         lines += [f"    dz[{i}] = _cl.{rate}(rates[{k}], estimates[{k}], projection)" for k, i in enumerate(idx)]
         lines += ["    return None", "", "", "@jitable", "def estimate_step(z, rates, dt, projection):"]
         lines += [f"    z[{i}] = _cl.{update}(z[{i}], rates[{k}], dt, projection)" for k, i in enumerate(idx)]
-        lines += ["    return None", "", "", f"N_PLANT_STATES = {N_PLANT + n_fric}", ""]
+        lines += ["    return None", "", "", f"N_PLANT_STATES = {N_PLANT + n_fric}", "",
+                  f"tilt = _cl.{'tilt_guarded' if self.tilt_guard else 'unguarded'}", ""]
         v_rel = "_cl.relative_velocity(z[1], z[3], params.vehicle.r)"
         if not n_fric:  # a static law: f alone, shared with the model's when they are the same
             lines += ["@jitable", "def plant_friction(z, params):", f"    return plant_shape({v_rel}, params.friction), ()",
@@ -96,7 +100,7 @@ class Parts:
 
     def describe(self) -> str:
         c, p, m = self.specs()
-        return f"controller {c}, wall {p}, model {m}"
+        return f"controller {c}{' with tilt saturation' if self.tilt_guard else ''}, wall {p}, model {m}"
 
 
 @dataclass(frozen=True)
@@ -156,7 +160,7 @@ model_shape = as_jitable(_model.shape)
 def run_continuous(batch, start, stop, t_out, t_final, settings, z_out, events, stats):
     for i in range(start, stop):
         system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
-                           model_shape, N_PLANT_STATES)
+                           model_shape, N_PLANT_STATES, tilt)
         _cl.with_run(_continuous.integrate_run, system, batch, i, batch.z0[i], t_out, t_final, settings, z_out[i],
                      events[i], stats[i])
 
@@ -165,7 +169,7 @@ def run_continuous(batch, start, stop, t_out, t_final, settings, z_out, events, 
 def run_digital(batch, start, stop, settings, z_out, events, stats):
     for i in range(start, stop):
         system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
-                           model_shape, N_PLANT_STATES)
+                           model_shape, N_PLANT_STATES, tilt)
         _cl.with_run(_digital.sample_run, system, batch, i, batch.z0[i], settings, z_out[i], events[i], stats[i])
 
 
@@ -173,21 +177,21 @@ def run_digital(batch, start, stop, settings, z_out, events, stats):
 def channels(batch, start, stop, t, states, out):
     for i in range(start, stop):
         system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
-                           model_shape, N_PLANT_STATES)
+                           model_shape, N_PLANT_STATES, tilt)
         _cl.with_run(_cl.run_channels, system, batch, i, t, states[i], out[i])
 
 
 @compile_kernel(cache=CACHE)
 def rhs(batch, i, t, z, row, mu0p, mu0c):
     system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
-                           model_shape, N_PLANT_STATES)
+                           model_shape, N_PLANT_STATES, tilt)
     return _cl.with_run(_cl.rhs, system, batch, i, t, z, row, mu0p, mu0c)
 
 
 @compile_kernel(cache=CACHE)
 def hold_sample(batch, i, z, u1, u2, k, settings):
     system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
-                           model_shape, N_PLANT_STATES)
+                           model_shape, N_PLANT_STATES, tilt)
     return _cl.with_run(_digital.hold_sample, system, batch, i, z, u1, u2, k, settings)
 '''
 
