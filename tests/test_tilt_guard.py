@@ -1,0 +1,166 @@
+"""The tilt saturation (``[controller] tilt_limits``, :mod:`wallslide.controllers.tilt_guard`): the
+tilt-guard scenario with and without it, the command left exactly alone away from the bounds, the
+invariance of the viable set over initial conditions inside it (hypothesis), and bad input."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import wallslide as ws
+from wallslide import config
+from wallslide.controllers.tilt_guard import TiltGuard, guarded_torque
+
+TOL = 1e-9  # rad
+
+
+@pytest.fixture(scope="module")
+def guarded() -> ws.Scenario:
+    return config.load("tilt-guard")
+
+
+def unguarded(s: ws.Scenario) -> ws.Scenario:
+    return replace(s, controller=replace(s.controller, tilt_guard=None))
+
+
+def test_tilt_guard_keeps_theta_inside_its_limits_and_the_unsaturated_loop_leaves(guarded: ws.Scenario) -> None:
+    """With the saturation theta stays in [0.05, 0.7] rad to 1e-9 at every sample (1 ms apart) of the
+    20-s run; without it theta leaves (0, pi/4) at 0.61 s and the loop diverges at 6.2 s."""
+    g = guarded.controller.tilt_guard
+    assert (g.theta_min, g.theta_max) == (0.05, 0.7)
+    fine = replace(guarded, engine=replace(guarded.engine, output_interval=0.001))
+    r = ws.simulate(fine)
+    assert r.status.status.value == "completed"
+    assert r.status.events["tilt_out_of_range"] is None
+    assert float(r.theta.min()) >= g.theta_min - TOL and float(r.theta.max()) <= g.theta_max + TOL
+    assert float(r.theta.max()) > g.theta_max - 1e-3  # it does work: theta rides the upper limit
+    h_up, h_lo = g.barriers(r.theta, r.omega)
+    assert float(min(h_up.min(), h_lo.min())) >= -TOL
+    free = ws.simulate(unguarded(guarded))
+    events = free.status.events
+    assert events["tilt_out_of_range"] == pytest.approx(0.606, abs=0.01)
+    assert events["diverged"] == pytest.approx(6.21, abs=0.05)
+    assert float(np.nanmax(free.theta)) > math.pi / 4
+
+
+def test_far_from_the_bounds_the_command_is_the_laws_exactly() -> None:
+    """Where the barrier constraint is slack (omega = 0; or a small omega far from the limits) the
+    saturated torque is the law's own float, for both paper controllers."""
+    guard = TiltGuard(0.05, 0.7)
+    ref = ws.Reference(3.0, 0.2, 0.1, 0.3)
+    rng = np.random.default_rng(3)
+    for ctl in (ws.AdaptiveController(), ws.KnownFrictionController()):
+        with_guard = replace(ctl, tilt_guard=guard)
+        est = (0.3, 0.3) if type(ctl).estimates else ()
+        for _ in range(200):
+            state = (3.0 + rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.2, 0.45), rng.uniform(-0.5, 0.5))
+            a, b = ctl.command(0.0, state, est, ref), with_guard.command(0.0, state, est, ref)
+            assert (a.u1, a.u2, a.divisor) == (b.u1, b.u2, b.divisor)
+            assert tuple(a.estimate_rates) == tuple(b.estimate_rates)
+        # near the upper limit and rotating towards it the saturation acts
+        state = (3.0, 0.0, 0.69, 1.0)
+        assert with_guard.command(0.0, state, est, ref).u2 < ctl.command(0.0, state, est, ref).u2 - 1.0
+
+
+def test_saturated_torque_formula() -> None:
+    """omega > 0: u2_sat = J (-a + gamma a h_up / omega - D), D = mu_bar |u1 sin theta| r / J."""
+    J, r, u1, theta, omega = 0.02, 0.25, 10.0, 0.6, 1.5
+    a, gamma, mu_bar = 50.0, 10.0, 1.0
+    h = 0.7 - theta - omega**2 / (2 * a)
+    d = mu_bar * u1 * math.sin(theta) * r / J
+    expected = J * (-a + gamma * a * h / omega - d)
+    assert guarded_torque(u1, 5.0, theta, omega, J, r, 0.05, 0.7, a, gamma, mu_bar) == pytest.approx(expected, rel=1e-14)
+    assert guarded_torque(u1, expected - 1.0, theta, omega, J, r, 0.05, 0.7, a, gamma, mu_bar) == expected - 1.0
+    # the mirror image at the lower limit: omega < 0, u2_sat = J (a - gamma a h_lo / |omega| + D)
+    theta = 0.15
+    h = theta - 0.05 - omega**2 / (2 * a)
+    d = mu_bar * u1 * math.sin(theta) * r / J
+    lower = J * (a - gamma * a * h / omega + d)
+    assert guarded_torque(u1, -5.0, theta, -omega, J, r, 0.05, 0.7, a, gamma, mu_bar) == pytest.approx(lower, rel=1e-14)
+
+
+def test_a_guard_that_never_acts_changes_no_bit_of_a_paper_run() -> None:
+    """The adaptive controller on `sine` with tilt_limits = [0.05, 0.7]: the compiled kernel with the
+    saturation gives the very same states as the paper's (theta stays in [0.25, 0.35] there)."""
+    s = config.load("sine")
+    g = replace(s, controller=replace(s.controller, tilt_guard=TiltGuard(0.05, 0.7)))
+    a, b = ws.simulate(s), ws.simulate(g)
+    np.testing.assert_array_equal(a.states, b.states)
+    np.testing.assert_array_equal(a.u2, b.u2)
+
+
+@st.composite
+def viable_states(draw: st.DrawFn) -> tuple[float, float]:
+    """(theta(0), omega(0)) inside the viable set K of tilt-guard's limits: both barriers >= 0."""
+    lo, hi, a = 0.05, 0.7, 50.0
+    theta = draw(st.floats(lo + 1e-6, hi - 1e-6))
+    room = 2.0 * a * ((hi - theta) if draw(st.booleans()) else (theta - lo))
+    frac = draw(st.floats(0.0, 1.0))
+    sign = 1.0 if room == 2.0 * a * (hi - theta) else -1.0
+    return theta, sign * frac * math.sqrt(room)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(start=viable_states(), vy=st.floats(-1.0, 1.0), mu0=st.floats(0.05, 0.45))
+def test_viable_set_is_invariant(guarded: ws.Scenario, start: tuple[float, float], vy: float, mu0: float) -> None:
+    """From any (theta, omega) in K, any v_y and a wall with mu0 in [0.05, 0.45] (the controller still
+    believes 0.05), theta stays in [theta_min, theta_max] and both barriers >= 0 at every 1-ms sample."""
+    theta0, omega0 = start
+    s = replace(guarded, duration=2.0, engine=replace(guarded.engine, output_interval=0.001),
+                plant=replace(guarded.plant, mu0=ws.Mu0Schedule(values=(mu0,))),
+                initial=replace(guarded.initial, y=3.0, vy=vy, theta=theta0, omega=omega0))
+    g = s.controller.tilt_guard
+    r = ws.simulate(s)
+    assert r.status.status.value == "completed", r.status
+    assert float(r.theta.min()) >= g.theta_min - TOL and float(r.theta.max()) <= g.theta_max + TOL
+    h_up, h_lo = g.barriers(r.theta, r.omega)
+    assert float(min(h_up.min(), h_lo.min())) >= -TOL
+
+
+@pytest.mark.parametrize("edit,message", [
+    ("tilt_limits = [0.0, 0.7]", "controller.tilt_limits = [0.0, 0.7]: must satisfy 0 < theta_min < theta_max < pi/4"),
+    ("tilt_limits = [0.5, 0.3]", "controller.tilt_limits = [0.5, 0.3]: must satisfy 0 < theta_min"),
+    ("tilt_limits = [0.1, 0.8]", "controller.tilt_limits = [0.1, 0.8]: must satisfy"),
+    ("tilt_limits = [0.35, 0.7]", "controller.tilt_limits = [0.35, 0.7]: must contain the desired tilt"),
+    ("tilt_limits = 0.7", "controller.tilt_limits = 0.7: must be a [low, high] pair of numbers"),
+])
+def test_bad_tilt_limits_name_key_and_value(edit: str, message: str) -> None:
+    text = config.builtin_text("tilt-guard").replace("tilt_limits = [0.05, 0.7]", edit)
+    with pytest.raises(ws.ConfigError) as err:
+        config.loads(text)
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_bad_tilt_input_from_the_command_line_exits_2_with_one_line(tmp_path: Path) -> None:
+    cases = [("tilt_braking = 50.0", "tilt_braking = -1.0", "controller.tilt_braking = -1.0: must lie in (0, 1e+06]"),
+             ("tilt_limits = [0.05, 0.7]", "tilt_limits = [0.05, 0.9]",
+              "controller.tilt_limits = [0.05, 0.9]: must satisfy 0 < theta_min < theta_max < pi/4")]
+    env = dict(os.environ, PYTHONWARNINGS="ignore")
+    for old, new, message in cases:
+        path = tmp_path / "s.toml"
+        path.write_text(config.builtin_text("tilt-guard").replace(old, new))
+        r = subprocess.run([sys.executable, "-m", "wallslide", "run", str(path), "--out", str(tmp_path / "o")],
+                           capture_output=True, text=True, env=env, timeout=300)
+        assert r.returncode == 2
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0], r.stderr
+    text = config.builtin_text("tilt-guard").replace("tilt_limits = [0.05, 0.7]", "")
+    with pytest.raises(ws.ConfigError, match="controller.tilt_braking = 50.0: needs controller.tilt_limits"):
+        config.loads(text)
+
+
+def test_tilt_guard_round_trips_and_survives_a_controller_switch() -> None:
+    s = config.load("tilt-guard")
+    assert config.loads(config.dumps(s)) == s
+    a = config.load("tilt-guard", controller="adaptive")
+    assert a.controller.tilt_guard == s.controller.tilt_guard
+    assert type(a.controller) is ws.AdaptiveController
