@@ -125,7 +125,7 @@ def test_bad_blend_from_the_command_line_exits_2_with_one_line(tmp_path: Path, v
     path.write_text(text)
     env = dict(os.environ, PYTHONWARNINGS="ignore")
     r = subprocess.run([sys.executable, "-m", "wallslide", "run", str(path), "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, env=env, timeout=300)
+                       capture_output=True, text=True, env=env, timeout=300, check=False)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("wallslide: error: ") and message in lines[0], r.stderr

@@ -103,10 +103,10 @@ def viable_states(draw: st.DrawFn) -> tuple[float, float]:
     """(theta(0), omega(0)) inside the viable set K of tilt-guard's limits: both barriers >= 0."""
     lo, hi, a = 0.05, 0.7, 50.0
     theta = draw(st.floats(lo + 1e-6, hi - 1e-6))
-    room = 2.0 * a * ((hi - theta) if draw(st.booleans()) else (theta - lo))
+    towards_upper = draw(st.booleans())
+    room = 2.0 * a * ((hi - theta) if towards_upper else (theta - lo))  # omega^2 that stops at the limit
     frac = draw(st.floats(0.0, 1.0))
-    sign = 1.0 if room == 2.0 * a * (hi - theta) else -1.0
-    return theta, sign * frac * math.sqrt(room)
+    return theta, (1.0 if towards_upper else -1.0) * frac * math.sqrt(room)
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -149,7 +149,7 @@ def test_bad_tilt_input_from_the_command_line_exits_2_with_one_line(tmp_path: Pa
         path = tmp_path / "s.toml"
         path.write_text(config.builtin_text("tilt-guard").replace(old, new))
         r = subprocess.run([sys.executable, "-m", "wallslide", "run", str(path), "--out", str(tmp_path / "o")],
-                           capture_output=True, text=True, env=env, timeout=300)
+                           capture_output=True, text=True, env=env, timeout=300, check=False)
         assert r.returncode == 2
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and message in lines[0], r.stderr

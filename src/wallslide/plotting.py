@@ -47,7 +47,10 @@ JOIN_COLOR = "0.6"
 def joins(scenario: Any) -> list[float]:
     """Times inside the run where the desired trajectory has a join or mu0 switches, s."""
     s = scenario
-    times = sorted(set(s.trajectory.breakpoints()) | set(s.plant.mu0.switch_times))
+    traj = s.trajectory
+    # a blended piecewise trajectory: its joins' centres, not both ends of every blend
+    tj = traj.joins() if getattr(traj, "blend", 0.0) else traj.breakpoints()
+    times = sorted(set(tj) | set(s.plant.mu0.switch_times))
     return [float(tb) for tb in times if 0 < tb < s.duration]
 
 
