@@ -109,15 +109,23 @@ def viable_states(draw: st.DrawFn) -> tuple[float, float]:
     return theta, (1.0 if towards_upper else -1.0) * frac * math.sqrt(room)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(start=viable_states(), vy=st.floats(-1.0, 1.0), mu0=st.floats(0.05, 0.45))
-def test_viable_set_is_invariant(guarded: ws.Scenario, start: tuple[float, float], vy: float, mu0: float) -> None:
-    """From any (theta, omega) in K, any v_y and a wall with mu0 in [0.05, 0.45] (the controller still
-    believes 0.05), theta stays in [theta_min, theta_max] and both barriers >= 0 at every 1-ms sample."""
+@pytest.fixture(scope="module")
+def guarded_adaptive() -> ws.Scenario:
+    return config.load("tilt-guard", controller="adaptive")
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(start=viable_states(), vy=st.floats(-1.0, 1.0), mu0=st.floats(0.05, 0.45), adaptive=st.booleans())
+def test_viable_set_is_invariant(guarded: ws.Scenario, guarded_adaptive: ws.Scenario, start: tuple[float, float],
+                                 vy: float, mu0: float, adaptive: bool) -> None:
+    """From any (theta, omega) in K, any v_y and a wall with mu0 in [0.05, 0.45] (the known-friction
+    controller still believing 0.05; or the adaptive one from estimates 0), theta stays in
+    [theta_min, theta_max] and both barriers >= 0 at every 1-ms sample."""
     theta0, omega0 = start
-    s = replace(guarded, duration=2.0, engine=replace(guarded.engine, output_interval=0.001),
-                plant=replace(guarded.plant, mu0=ws.Mu0Schedule(values=(mu0,))),
-                initial=replace(guarded.initial, y=3.0, vy=vy, theta=theta0, omega=omega0))
+    base = guarded_adaptive if adaptive else guarded
+    s = replace(base, duration=2.0, engine=replace(guarded.engine, output_interval=0.001),
+                plant=replace(base.plant, mu0=ws.Mu0Schedule(values=(mu0,))),
+                initial=replace(base.initial, y=3.0, vy=vy, theta=theta0, omega=omega0))
     g = s.controller.tilt_guard
     r = ws.simulate(s)
     assert r.status.status.value == "completed", r.status
