@@ -52,6 +52,18 @@ def test_tilt_guard_keeps_theta_inside_its_limits_and_the_unsaturated_loop_leave
     assert float(np.nanmax(free.theta)) > math.pi / 4
 
 
+def test_compiled_saturation_matches_the_plain_python_closed_loop(guarded: ws.Scenario) -> None:
+    """The first 8 s of tilt-guard (theta rides theta_max from 6 to 8.5 s): the compiled engine
+    against scipy LSODA (rtol 1e-9) on the same closed loop run as plain Python: within 1e-6."""
+    from wallslide.engine.reference import reference_solution
+
+    s = replace(guarded, duration=8.0)
+    ref = reference_solution(s, s.draw_initial_state(), compiled=False, rtol=1e-9, atol=1e-11)
+    r = ws.simulate(s)
+    assert float(ref.states[:, 2].max()) > s.controller.tilt_guard.theta_max - 1e-3
+    np.testing.assert_allclose(r.states, ref.states, rtol=0, atol=1e-6)
+
+
 def test_far_from_the_bounds_the_command_is_the_laws_exactly() -> None:
     """Where the barrier constraint is slack (omega = 0; or a small omega far from the limits) the
     saturated torque is the law's own float, for both paper controllers."""
