@@ -1,6 +1,6 @@
 """The tilt-guard scenario with and without the tilt saturation, for both paper controllers and both modes.
 
-Prints a Markdown table: status and events, the tilt's range, the time theta spends within 1 mrad
+Prints a Markdown table: status and events, the tilt's range, the time theta spends within 10 mrad
 of theta_max, the height error after 3 s, the largest torque::
 
     python benchmarks/tilt_guard.py      # about a minute with warm kernels
@@ -26,12 +26,12 @@ def row(label: str, s: ws.Scenario) -> str:
     late = v & (r.t >= 3.0 - 1e-9)
     y_err = f"{np.max(np.abs(r.y - r.y_d)[late]):.3f}" if late.any() else "-"
     return (f"| {label} | {r.status.status.value} | {events} | {th.min():.4f} .. {th.max():.4f} | "
-            f"{np.count_nonzero(th >= g.theta_max - 1e-3) * dt:.2f} | {y_err} | {np.max(np.abs(r.u2[v])):.3g} |")
+            f"{np.count_nonzero(th >= g.theta_max - 1e-2) * dt:.2f} | {y_err} | {np.max(np.abs(r.u2[v])):.3g} |")
 
 
 def main() -> None:
     base = config.load("tilt-guard")
-    print("| run | status | events | theta min .. max (rad) | time within 1 mrad of theta_max (s) | "
+    print("| run | status | events | theta min .. max (rad) | time within 10 mrad of theta_max (s) | "
           "max \\|y - y_d\\| after 3 s (m) | max \\|u2\\| (N m) |")
     print("|---|---|---|---|---|---|---|")
     for controller in ("known", "adaptive"):

@@ -34,7 +34,8 @@ def unguarded(s: ws.Scenario) -> ws.Scenario:
 
 def test_tilt_guard_keeps_theta_inside_its_limits_and_the_unsaturated_loop_leaves(guarded: ws.Scenario) -> None:
     """With the saturation theta stays in [0.05, 0.7] rad to 1e-9 at every sample (1 ms apart) of the
-    20-s run; without it theta leaves (0, pi/4) at 0.61 s and the loop diverges at 6.2 s."""
+    20-s run, and both barriers >= 0; without it theta leaves (0, pi/4) at 0.61 s and the loop
+    diverges at 6.2 s."""
     g = guarded.controller.tilt_guard
     assert (g.theta_min, g.theta_max) == (0.05, 0.7)
     fine = replace(guarded, engine=replace(guarded.engine, output_interval=0.001))
@@ -42,7 +43,7 @@ def test_tilt_guard_keeps_theta_inside_its_limits_and_the_unsaturated_loop_leave
     assert r.status.status.value == "completed"
     assert r.status.events["tilt_out_of_range"] is None
     assert float(r.theta.min()) >= g.theta_min - TOL and float(r.theta.max()) <= g.theta_max + TOL
-    assert float(r.theta.max()) > g.theta_max - 1e-3  # it does work: theta rides the upper limit
+    assert float(r.theta.max()) > 0.69  # it does work: theta is held just below the upper limit (0.6934)
     h_up, h_lo = g.barriers(r.theta, r.omega)
     assert float(min(h_up.min(), h_lo.min())) >= -TOL
     free = ws.simulate(unguarded(guarded))
@@ -53,14 +54,14 @@ def test_tilt_guard_keeps_theta_inside_its_limits_and_the_unsaturated_loop_leave
 
 
 def test_compiled_saturation_matches_the_plain_python_closed_loop(guarded: ws.Scenario) -> None:
-    """The first 8 s of tilt-guard (theta rides theta_max from 6 to 8.5 s): the compiled engine
+    """The first 8 s of tilt-guard (theta held near theta_max from 0.6 to 2 s and 6 to 8.5 s): the compiled engine
     against scipy LSODA (rtol 1e-9) on the same closed loop run as plain Python: within 1e-6."""
     from wallslide.engine.reference import reference_solution
 
     s = replace(guarded, duration=8.0)
     ref = reference_solution(s, s.draw_initial_state(), compiled=False, rtol=1e-9, atol=1e-11)
     r = ws.simulate(s)
-    assert float(ref.states[:, 2].max()) > s.controller.tilt_guard.theta_max - 1e-3
+    assert float(ref.states[:, 2].max()) > 0.69  # the saturation acts (the free loop passes pi/4 at 0.61 s)
     np.testing.assert_allclose(r.states, ref.states, rtol=0, atol=1e-6)
 
 
@@ -84,20 +85,31 @@ def test_far_from_the_bounds_the_command_is_the_laws_exactly() -> None:
 
 
 def test_saturated_torque_formula() -> None:
-    """omega > 0: u2_sat = J (-a + gamma a h_up / omega - D), D = mu_bar |u1 sin theta| r / J."""
-    J, r, u1, theta, omega = 0.02, 0.25, 10.0, 0.6, 1.5
-    a, gamma, mu_bar = 50.0, 10.0, 1.0
-    h = 0.7 - theta - omega**2 / (2 * a)
-    d = mu_bar * u1 * math.sin(theta) * r / J
-    expected = J * (-a + gamma * a * h / omega - d)
-    assert guarded_torque(u1, 5.0, theta, omega, J, r, 0.05, 0.7, a, gamma, mu_bar) == pytest.approx(expected, rel=1e-14)
-    assert guarded_torque(u1, expected - 1.0, theta, omega, J, r, 0.05, 0.7, a, gamma, mu_bar) == expected - 1.0
-    # the mirror image at the lower limit: omega < 0, u2_sat = J (a - gamma a h_lo / |omega| + D)
-    theta = 0.15
-    h = theta - 0.05 - omega**2 / (2 * a)
-    d = mu_bar * u1 * math.sin(theta) * r / J
-    lower = J * (a - gamma * a * h / omega + d)
-    assert guarded_torque(u1, -5.0, theta, -omega, J, r, 0.05, 0.7, a, gamma, mu_bar) == pytest.approx(lower, rel=1e-14)
+    """u2_sat = J clip(alpha, L + D, U - D), U = lam^2 (theta_max - theta) - 2 lam omega,
+    L = -lam^2 (theta - theta_min) - 2 lam omega, D = mu_bar |u1 sin theta| r / J."""
+    J, r, u1, lam, mu_bar, lo, hi = 0.02, 0.25, 10.0, 100.0, 1.0, 0.05, 0.7
+    for theta, omega in ((0.69, 1.5), (0.6, 8.0), (0.06, -1.5), (0.2, -14.0)):
+        d = mu_bar * u1 * math.sin(theta) * r / J
+        upper = J * (lam**2 * (hi - theta) - 2 * lam * omega - d)
+        lower = J * (-(lam**2) * (theta - lo) - 2 * lam * omega + d)
+        assert lower < upper
+        assert guarded_torque(u1, upper + 1.0, theta, omega, J, r, lo, hi, lam, mu_bar) == pytest.approx(upper, rel=1e-14)
+        assert guarded_torque(u1, lower - 1.0, theta, omega, J, r, lo, hi, lam, mu_bar) == pytest.approx(lower, rel=1e-14)
+        inside = 0.5 * (upper + lower)
+        assert guarded_torque(u1, inside, theta, omega, J, r, lo, hi, lam, mu_bar) == inside
+    # a thrust too large for both: the midpoint of the two bounds
+    u1 = 1000.0
+    d = mu_bar * u1 * math.sin(0.4) * r / J
+    mid = J * (lam**2 * (hi - 0.4 - (0.4 - lo)) / 2 - 2 * lam * 0.0)
+    assert guarded_torque(u1, 0.0, 0.4, 0.0, J, r, lo, hi, lam, mu_bar) == pytest.approx(mid, rel=1e-12)
+    assert d > lam**2 * (hi - lo) / 2
+
+
+def test_a_rate_too_low_for_the_hover_thrust_is_refused() -> None:
+    text = config.builtin_text("tilt-guard").replace("tilt_rate = 100.0", "tilt_rate = 15.0")
+    with pytest.raises(ws.ConfigError, match=r"controller.tilt_rate = 15.0: is too low: .* holds only for "
+                                             r"\|u1\| <= 9.08 N, below the hover thrust 12.8 N"):
+        config.loads(text)
 
 
 def test_a_guard_that_never_acts_changes_no_bit_of_a_paper_run() -> None:
@@ -112,13 +124,13 @@ def test_a_guard_that_never_acts_changes_no_bit_of_a_paper_run() -> None:
 
 @st.composite
 def viable_states(draw: st.DrawFn) -> tuple[float, float]:
-    """(theta(0), omega(0)) inside the viable set K of tilt-guard's limits: both barriers >= 0."""
-    lo, hi, a = 0.05, 0.7, 50.0
+    """(theta(0), omega(0)) inside the viable set K of tilt-guard's limits and rate:
+    -lam (theta - theta_min) <= omega <= lam (theta_max - theta)."""
+    lo, hi, lam = 0.05, 0.7, 100.0
     theta = draw(st.floats(lo + 1e-6, hi - 1e-6))
-    towards_upper = draw(st.booleans())
-    room = 2.0 * a * ((hi - theta) if towards_upper else (theta - lo))  # omega^2 that stops at the limit
     frac = draw(st.floats(0.0, 1.0))
-    return theta, (1.0 if towards_upper else -1.0) * frac * math.sqrt(room)
+    omega = -lam * (theta - lo) + frac * lam * (hi - lo)  # the whole interval allowed at this theta
+    return theta, omega
 
 
 @pytest.fixture(scope="module")
@@ -161,7 +173,7 @@ def test_bad_tilt_limits_name_key_and_value(edit: str, message: str) -> None:
 
 
 def test_bad_tilt_input_from_the_command_line_exits_2_with_one_line(tmp_path: Path) -> None:
-    cases = [("tilt_braking = 50.0", "tilt_braking = -1.0", "controller.tilt_braking = -1.0: must lie in (0, 1e+06]"),
+    cases = [("tilt_rate = 100.0", "tilt_rate = -1.0", "controller.tilt_rate = -1.0: must lie in (0, 10000]"),
              ("tilt_limits = [0.05, 0.7]", "tilt_limits = [0.05, 0.9]",
               "controller.tilt_limits = [0.05, 0.9]: must satisfy 0 < theta_min < theta_max < pi/4")]
     env = dict(os.environ, PYTHONWARNINGS="ignore")
@@ -174,7 +186,7 @@ def test_bad_tilt_input_from_the_command_line_exits_2_with_one_line(tmp_path: Pa
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and message in lines[0], r.stderr
     text = config.builtin_text("tilt-guard").replace("tilt_limits = [0.05, 0.7]", "")
-    with pytest.raises(ws.ConfigError, match="controller.tilt_braking = 50.0: needs controller.tilt_limits"):
+    with pytest.raises(ws.ConfigError, match="controller.tilt_rate = 100.0: needs controller.tilt_limits"):
         config.loads(text)
 
 

@@ -18,7 +18,7 @@ The schema (every key optional unless marked; defaults in brackets)::
                   controller's options (adaptive: estimator_form ["derived"] | "printed");
                   tilt saturation of any controller (docs/tilt-and-joins.md): tilt_limits
                   [none: off] = [theta_min, theta_max] rad with 0 < min < max < pi/4,
-                  tilt_braking [50 rad/s^2], tilt_decay [10 1/s], tilt_mu_bound [1.0]
+                  tilt_rate [30 1/s], tilt_mu_bound [1.0]
     [controller.model]  m, J, r, g, mu0, switch_times, law and the law's parameters: the
                   controller's own copy of the model; each missing key takes the true value (a
                   different law starts from its own defaults), so by default the model is exact
@@ -94,8 +94,8 @@ SCHEMA: dict[str, dict[str, str]] = {
     "vehicle": {k: NUMBER for k in VEHICLE_KEYS},
     "friction": {"law": STRING, **SCHEDULE_KEYS},
     "trajectory": {"type": STRING, **{k: v for keys in TRAJECTORY_KEYS.values() for k, v in keys.items()}},
-    "controller": {"type": STRING, "model": TABLE, "tilt_limits": RANGE, "tilt_braking": NUMBER,
-                   "tilt_decay": NUMBER, "tilt_mu_bound": NUMBER},
+    "controller": {"type": STRING, "model": TABLE, "tilt_limits": RANGE, "tilt_rate": NUMBER,
+                   "tilt_mu_bound": NUMBER},
     "gains": {"preset": STRING},
     "projection": {"B": NUMBER, "varsigma": NUMBER, "epsilon": NUMBER, "n": INTEGER},
     "initial": INITIAL_KEYS,
@@ -108,7 +108,7 @@ CHOICES = {
 }
 BASE_CONTROLLER_FIELDS = {f.name for f in fields(Controller)}
 #: [controller] keys of the tilt saturation -> TiltGuard field
-TILT_KEYS = {"tilt_braking": "braking", "tilt_decay": "decay", "tilt_mu_bound": "mu_bound"}
+TILT_KEYS = {"tilt_rate": "rate", "tilt_mu_bound": "mu_bound"}
 
 
 def _tilt_guard(ctl: dict[str, Any]) -> TiltGuard | None:

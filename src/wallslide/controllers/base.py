@@ -234,6 +234,13 @@ class Controller:
                 raise ParameterError("controller.tilt_limits", [guard.theta_min, guard.theta_max],
                                      f"must contain the desired tilt (theta_d from {lo:g} to {hi:g} rad): the "
                                      "saturation would hold the vehicle away from its reference")
+            veh = self.model.vehicle
+            hover = veh.m * veh.g / np.cos(guard.theta_max)
+            if guard.max_thrust(veh.J, veh.r) < hover:
+                raise ParameterError("controller.tilt_rate", guard.rate,
+                                     f"is too low: lam^2 (theta_max - theta_min) >= 2 mu_bound |u1| sin(theta_max) r / J "
+                                     f"holds only for |u1| <= {guard.max_thrust(veh.J, veh.r):.3g} N, below the hover "
+                                     f"thrust {hover:.3g} N at theta_max (the saturation could not keep both limits)")
         if type(self).projected:
             assert self.projection is not None
             bound = self.projection.bound

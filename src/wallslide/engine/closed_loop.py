@@ -187,7 +187,7 @@ def unguarded(cmd, z, model, tilt):  # type: ignore[no-untyped-def]
 def tilt_guarded(cmd, z, model, tilt):  # type: ignore[no-untyped-def]
     """The law's command with its torque through :func:`~wallslide.controllers.tilt_guard.guarded_torque`."""
     u2 = guarded_torque(cmd.u1, cmd.u2, z[THETA], z[OMEGA], model.J, model.r, tilt.theta_min, tilt.theta_max,
-                        tilt.braking, tilt.decay, tilt.mu_bound)
+                        tilt.rate, tilt.mu_bound)
     return Command(cmd.u1, u2, cmd.divisor, cmd.estimate_rates)
 
 
