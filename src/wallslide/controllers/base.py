@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validate import ParameterError
 from ..dynamics import Vehicle, relative_velocity
 from ..friction import FrictionLaw, MagicFormula, Mu0Schedule
-from ..layout import N_PLANT, OMEGA, PLANT_STATES, VY
+from ..layout import N_PLANT, OMEGA, PLANT_STATES, THETA, VY
 from ..plugins import PluginError
 from ..projection import Projection
 from ..trajectories import THETA_D, Reference
@@ -185,7 +185,7 @@ class Controller:
         guard = self.tilt_guard
         if guard is None or not (isinstance(cmd, tuple) and len(cmd) == 4):
             return cmd
-        u2 = guard.torque(cmd[0], cmd[1], x[2], x[3], self.model.vehicle.J, self.model.vehicle.r)
+        u2 = guard.torque(cmd[0], cmd[1], x[THETA], x[OMEGA], self.model.vehicle.J, self.model.vehicle.r)
         return Command(cmd[0], u2 if np.ndim(u2) else float(u2), cmd[2], cmd[3])
 
     def estimate_derivatives(self, command: Command, estimates: ArrayLike) -> NDArray[np.float64]:
