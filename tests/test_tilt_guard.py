@@ -53,6 +53,17 @@ def test_tilt_guard_keeps_theta_inside_its_limits_and_the_unsaturated_loop_leave
     assert float(np.nanmax(free.theta)) > math.pi / 4
 
 
+def test_digital_mode_saturated_run_stays_inside(guarded: ws.Scenario) -> None:
+    """Digital mode (1 kHz, command held) has no proof, but on tilt-guard theta stays in the limits
+    (0.1106 to 0.6933 rad measured) and the run completes."""
+    s = replace(guarded, engine=replace(guarded.engine, mode=ws.Mode.DIGITAL))
+    r = ws.simulate(s)
+    g = s.controller.tilt_guard
+    assert r.status.status.value == "completed"
+    assert g.theta_min <= float(r.theta.min()) and float(r.theta.max()) <= g.theta_max
+    assert float(r.theta.max()) == pytest.approx(0.6933, abs=1e-3)
+
+
 def test_compiled_saturation_matches_the_plain_python_closed_loop(guarded: ws.Scenario) -> None:
     """The first 8 s of tilt-guard (theta held near theta_max from 0.6 to 2 s and 6 to 8.5 s): the compiled engine
     against scipy LSODA (rtol 1e-9) on the same closed loop run as plain Python: within 1e-6."""
