@@ -183,8 +183,10 @@ def _load_parts(specs: Sequence[str]) -> None:
     from .engine.kernels import load_part
 
     load_part(specs[0], "controller")
-    for spec in specs[1:]:
+    for spec in specs[1:3]:
         load_part(spec, "friction law")
+    for spec in specs[3:]:
+        load_part(spec, "actuator")
 
 
 def run_chunk(specs: Sequence[str], payload: bytes, threads: int | None) -> ChunkResult:

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 
 from ._jit import jitable
 from ._validate import require_range
+from .actuators import Actuator, Ideal
 from .friction import FrictionLaw, MagicFormula, Mu0Schedule
 
 FloatOrArray = Any
@@ -130,6 +131,10 @@ class PlantDerivative(NamedTuple):
 class WallContactPlant:
     """The true plant: a vehicle in sliding contact with a wall of the given friction law and mu0.
 
+    ``actuator`` turns the controller's command into the applied thrust and torque (default
+    :class:`~wallslide.actuators.Ideal`, the paper's vehicle); :meth:`derivative` takes the applied
+    ones.
+
     Example
     -------
     >>> plant = WallContactPlant()
@@ -141,6 +146,7 @@ class WallContactPlant:
     vehicle: Vehicle = Vehicle()
     law: FrictionLaw = MagicFormula()
     mu0: Mu0Schedule = Mu0Schedule(values=(0.3,))
+    actuator: Actuator = Ideal()
 
     def derivative(self, t: ArrayLike, state: ArrayLike, u1: ArrayLike, u2: ArrayLike) -> PlantDerivative:
         """Eq. (1) at time ``t`` (s) for ``state = (y, v_y, theta, omega)`` (last axis) and inputs u1, u2."""

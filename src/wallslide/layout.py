@@ -8,11 +8,13 @@ State vector of a run (last axis), in the paper's names and units::
 
     y (m), vy (m/s), theta (rad), omega (rad/s)      the plant, eq. (1)        PLANT_STATES
     <friction-law states>                            e.g. z (LuGre's bristles) FrictionLaw.states
+    <actuator states>                                e.g. f1, f2 (N, lagged)   Actuator.states
     <controller states>                              e.g. mu1_hat, mu2_hat     Controller.estimates
 
 The plant's four states come first and always in this order; the true wall's friction law may
 carry states of its own (none for the static laws, such as eq. (2)), integrated with the plant;
-a controller may carry any number of states of its own (its estimates; zero for the
+so may the actuator (the rotor forces of lagged rotors, eq. (A4); none for the paper's ideal
+vehicle); a controller may carry any number of states of its own (its estimates; zero for the
 known-friction controller), stored last. :class:`StateLayout` describes one scenario's vector.
 """
 
@@ -39,24 +41,27 @@ class StateLayout:
         Names of the controller's own states (its estimates), stored last.
     friction : tuple of str
         Names of the true friction law's states (none for a static law), stored after the plant's.
+    actuator : tuple of str
+        Names of the actuator's states (none for a static actuator), stored after the friction law's.
     """
 
     controller: tuple[str, ...] = ()
     friction: tuple[str, ...] = ()
+    actuator: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        names = PLANT_STATES + tuple(self.friction) + tuple(self.controller)
+        names = self.names
         if len(set(names)) != len(names):
             raise ValueError(f"state names must be unique, got {names}")
 
     @property
     def names(self) -> tuple[str, ...]:
         """All state names, in storage order."""
-        return PLANT_STATES + tuple(self.friction) + tuple(self.controller)
+        return PLANT_STATES + tuple(self.friction) + tuple(self.actuator) + tuple(self.controller)
 
     @property
     def size(self) -> int:
-        return N_PLANT + len(self.friction) + len(self.controller)
+        return N_PLANT + len(self.friction) + len(self.actuator) + len(self.controller)
 
     @property
     def plant(self) -> slice:
@@ -65,8 +70,8 @@ class StateLayout:
 
     @property
     def n_plant_states(self) -> int:
-        """The plant's states and the friction law's: what the plant integrates."""
-        return N_PLANT + len(self.friction)
+        """The plant's states, the friction law's and the actuator's: what the plant integrates."""
+        return N_PLANT + len(self.friction) + len(self.actuator)
 
     @property
     def friction_states(self) -> slice:
@@ -74,9 +79,15 @@ class StateLayout:
         return slice(N_PLANT, N_PLANT + len(self.friction))
 
     @property
+    def actuator_states(self) -> slice:
+        """The actuator's states (empty slice for a static actuator)."""
+        start = N_PLANT + len(self.friction)
+        return slice(start, start + len(self.actuator))
+
+    @property
     def estimates(self) -> slice:
         """The controller's states (empty slice when it has none)."""
-        start = N_PLANT + len(self.friction)
+        start = N_PLANT + len(self.friction) + len(self.actuator)
         return slice(start, start + len(self.controller))
 
     @property

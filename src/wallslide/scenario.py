@@ -247,6 +247,12 @@ class Scenario:
             raise ParameterError("friction.law", law.name, "is stiff (its states change on microsecond time scales): "
                                                          "it needs continuous mode's implicit integrator, "
                                                          "engine.mode = \"continuous\"")
+        act = self.plant.actuator
+        tau_m = getattr(act, "tau_m", None)
+        if type(act).states and tau_m is not None and e.mode is Mode.DIGITAL and e.plant_substep > tau_m:
+            raise ParameterError("engine.plant_substep", e.plant_substep,
+                                 f"must not exceed actuator.tau_m = {tau_m:g} s (digital mode's RK4 hold "
+                                 "integrates the motor lag)")
         if type(self.controller.model.law).states:
             raise ParameterError("controller.model.law", type(self.controller.model.law).name,
                                  "has states: a controller's model of the wall is a static law f(v_rel)")
@@ -261,7 +267,8 @@ class Scenario:
     @property
     def layout(self) -> StateLayout:
         """The state vector of this scenario's runs: the plant's states, then the controller's."""
-        return StateLayout(type(self.controller).estimates, type(self.plant.law).states)
+        return StateLayout(type(self.controller).estimates, type(self.plant.law).states,
+                           type(self.plant.actuator).states)
 
     @property
     def gain_warnings(self) -> list[str]:
@@ -277,7 +284,15 @@ class Scenario:
                                  or not 0 <= seed < MAX_SEED):
             raise ValueError(f"seed = {seed!r}: must be an integer in [0, 2**63)")
         rng = np.random.default_rng(self.initial.seed if seed is None else seed)
-        return self.initial.draw(self.reference0(), rng, self.controller, friction_states=self.plant.law.initial_states())
+        act = self.plant.actuator
+        n_act = len(type(act).states)
+        z = self.initial.draw(self.reference0(), rng, self.controller,
+                              friction_states=self.plant.law.initial_states() + (0.0,) * n_act)
+        if n_act:  # the actuator's states at the controller's first command (e.g. trimmed rotor forces)
+            layout = self.layout
+            cmd = self.controller.command(0.0, z[layout.plant], tuple(z[layout.estimates]), self.reference0())
+            z[layout.actuator_states] = act.initial_states(float(cmd.u1), float(cmd.u2))
+        return z
 
     def output_times(self) -> NDArray[np.float64]:
         """Output sample times 0, dt, 2 dt, ... <= duration (s), rounded to 1e-12 s so that

@@ -35,7 +35,10 @@ class System(NamedTuple):
     loop_friction: Any  #: (z, f_model, params) -> (f, rates): the same, sharing f_model when it is the truth
     friction_flow: Any  #: (rates, dz): writes the wall's states' derivatives into dz
     model_shape: Any  #: the controller's model of the wall's shape(v_rel, law) (a static law)
-    n_plant: Any  #: how many states the plant integrates: its four and the wall law's
+    n_plant: Any  #: how many states the plant integrates: its four, the wall law's and the actuator's
+    actuate: Any  #: (z, u1, u2, params) -> (u1_applied, u2_applied, rates): the actuator (see .kernels)
+    actuator_flow: Any  #: (rates, dz): writes the actuator's states' derivatives into dz
+    rotor_forces: Any  #: (z, u1, u2, params) -> (f1, f2, saturated): the applied rotor forces (channels)
 
 
 class Params(NamedTuple):
@@ -48,6 +51,7 @@ class Params(NamedTuple):
     gains: Any  #: the controller's parameters
     projection: Any  #: B, varsigma, epsilon, n (read only by projected controllers)
     same_friction: Any  #: True when the model's friction (law, parameters, r) is the true one
+    actuator: Any  #: the actuator's parameters (read only by actuators that have some)
 
 
 class Tables(NamedTuple):
@@ -71,7 +75,7 @@ def with_run(fn, system, batch, i, *args):  # type: ignore[no-untyped-def]
     """``fn(system, params, tables, *args)`` for run ``i`` of a batch: the one place a run's records
     are taken out of the batch (numba passes them on by reference but cannot return them)."""
     params = Params(batch.vehicle[i], batch.friction[i], batch.model_vehicle[i], batch.model_friction[i],
-                    batch.gains[i], batch.projection[i], batch.same_friction[i])
+                    batch.gains[i], batch.projection[i], batch.same_friction[i], batch.actuator[i])
     return fn(system, params, tables_of(batch, i), *args)
 
 
@@ -203,14 +207,17 @@ def plant_derivative(z, u1, u2, mu0_plant, f_plant, vehicle, dz):  # type: ignor
 
 @jitable
 def closed_loop_derivative(system, t, z, params, iv, dz, aux):  # type: ignore[no-untyped-def]
-    """Right-hand side of the continuous closed loop; ``aux`` receives ``(u1, divisor)``."""
+    """Right-hand side of the continuous closed loop; ``aux`` receives ``(u1, divisor)``, u1 the
+    applied thrust (the commanded one for the ideal actuator)."""
     estimates = system.estimates_of(z)
     cmd, f_model = control(system, t, z, estimates, params, iv)
+    u1, u2, actuator_rates = system.actuate(z, cmd.u1, cmd.u2, params)
     f_plant, friction_rates = system.loop_friction(z, f_model, params)
-    plant_derivative(z, cmd.u1, cmd.u2, iv.mu0_plant, f_plant, params.vehicle, dz)
+    plant_derivative(z, u1, u2, iv.mu0_plant, f_plant, params.vehicle, dz)
     system.friction_flow(friction_rates, dz)
+    system.actuator_flow(actuator_rates, dz)
     system.estimate_flow(cmd.estimate_rates, estimates, params.projection, dz)
-    aux[0] = cmd.u1
+    aux[0] = u1
     aux[1] = cmd.divisor
 
 
@@ -249,13 +256,14 @@ def event_margin(system, k, t, z, params, iv):  # type: ignore[no-untyped-def]
         return min(z[THETA], TILT_MAX - z[THETA])
     cmd, _ = control(system, t, z, system.estimates_of(z), params, iv)
     if k == EV_CONTACT:
-        return cmd.u1 * np.sin(z[THETA])
+        u1, _, _ = system.actuate(z, cmd.u1, cmd.u2, params)
+        return u1 * np.sin(z[THETA])
     return cmd.divisor
 
 
 @jitable
 def run_channels(system, params, tables, t, states, out):  # type: ignore[no-untyped-def]
-    """:func:`output_channels` of every finite sample of one run (``states`` (T, n), ``out`` (T, 7))."""
+    """:func:`output_channels` of every finite sample of one run (``states`` (T, n), ``out`` (T, 10))."""
     for k in range(states.shape[0]):
         if np.isfinite(states[k, 0]):
             output_channels(system, params, tables, t[k], states[k], out[k])
@@ -272,12 +280,15 @@ def rhs(system, params, tables, t, z, row, mu0_plant, mu0_model):  # type: ignor
 
 @jitable
 def output_channels(system, params, tables, t, z, out):  # type: ignore[no-untyped-def]
-    """The derived channels at one output sample: u1, u2, divisor, v_rel, N, friction force, mu.
+    """The derived channels at one output sample: u1, u2 (commanded), divisor, v_rel, N, friction
+    force, mu, f1, f2 (the applied rotor forces) and rotor_saturated (1 when the command was cut).
 
     Evaluated with the pieces in force at ``t`` (right-continuous), as the engine integrated them.
+    N and the friction force are those of the applied thrust.
     """
     iv = interval_at(tables, t)
     cmd, f_model = control(system, t, z, system.estimates_of(z), params, iv)
+    u1, _, _ = system.actuate(z, cmd.u1, cmd.u2, params)
     f_plant, _ = system.loop_friction(z, f_model, params)
     mu = iv.mu0_plant * f_plant
     s = np.sin(z[THETA])
@@ -285,6 +296,10 @@ def output_channels(system, params, tables, t, z, out):  # type: ignore[no-untyp
     out[1] = cmd.u2
     out[2] = cmd.divisor
     out[3] = relative_velocity(z[VY], z[OMEGA], params.vehicle.r)
-    out[4] = cmd.u1 * s
-    out[5] = -mu * cmd.u1 * s
+    out[4] = u1 * s
+    out[5] = -mu * u1 * s
     out[6] = mu
+    f1, f2, saturated = system.rotor_forces(z, cmd.u1, cmd.u2, params)
+    out[7] = f1
+    out[8] = f2
+    out[9] = saturated

@@ -31,10 +31,13 @@ def _next_switch(times, t, t_end):  # type: ignore[no-untyped-def]
 
 @jitable
 def plant_rates(system, z, u1, u2, mu0p, params, dz):  # type: ignore[no-untyped-def]
-    """The plant's derivatives (eq. (1) and the wall law's states) with the inputs held, into ``dz``."""
+    """The plant's derivatives (eq. (1), the wall law's states and the actuator's) with the commands
+    ``u1``, ``u2`` held, into ``dz``."""
+    a1, a2, actuator_rates = system.actuate(z, u1, u2, params)
     f, friction_rates = system.plant_friction(z, params)
-    plant_derivative(z, u1, u2, mu0p, f, params.vehicle, dz)
+    plant_derivative(z, a1, a2, mu0p, f, params.vehicle, dz)
     system.friction_flow(friction_rates, dz)
+    system.actuator_flow(actuator_rates, dz)
 
 
 @jitable
@@ -109,7 +112,8 @@ def sample_run(system, params, tables, z0, settings, z_out, events, stats):  # t
         stats.rhs_evaluations += 1
         if k % stride == 0:
             z_out[k // stride, :] = z
-        if record_events(t, z, cmd.u1, cmd.divisor, events) or k == n_samples:
+        u1, _, _ = system.actuate(z, cmd.u1, cmd.u2, params)
+        if record_events(t, z, u1, cmd.divisor, events) or k == n_samples:
             return
         system.estimate_step(z, cmd.estimate_rates, dt_s, params.projection)
         n_sub = hold_plant(system, params, tables, z, cmd.u1, cmd.u2, t, (k + 1) / rate, settings.plant_substep,

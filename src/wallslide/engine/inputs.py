@@ -1,7 +1,7 @@
 """Packing scenarios into what the compiled kernels read: named records and time tables.
 
-Each run's parameters reach the kernels as records read by field name: the true vehicle and wall
-law, the controller's model of them, its gains and its projection (numpy structured arrays with a
+Each run's parameters reach the kernels as records read by field name: the true vehicle, its
+actuator and wall law, the controller's model of them, its gains and its projection (numpy structured arrays with a
 leading run axis; numba reads ``batch.gains[i].kp``). The solver's settings are one record for the
 whole batch. Nothing here knows a particular controller or friction law: their records are built
 from their own ``parameters()``.
@@ -37,6 +37,7 @@ class Batch(NamedTuple):
     gains: Any  #: (N,) the controller's parameters
     projection: Any  #: (N,) B, varsigma, epsilon, n
     same_friction: NDArray[np.bool_]  #: (N,) the model's friction is exactly the true one
+    actuator: Any  #: (N,) records of the actuator's parameters (f_min, f_max, l, tau_m for rotors)
     traj: NDArray[np.float64]  #: (N, S, SEGMENT_COLUMNS), unused rows start at +inf
     mu0p_times: NDArray[np.float64]  #: (N, K) the wall's mu0 switch times, +inf padded
     mu0p_values: NDArray[np.float64]  #: (N, K + 1)
@@ -154,6 +155,7 @@ def pack(scenarios: Sequence[Any], z0: NDArray[np.float64], compiled: bool = Tru
         gains=records([c.parameters() for c in ctl], compiled),
         projection=records([_projection(c.projection) for c in ctl], compiled),
         same_friction=np.array([same_friction(s) for s in scenarios], dtype=np.bool_),
+        actuator=records([s.plant.actuator.parameters() for s in scenarios], compiled),
         traj=traj, mu0p_times=mp_t, mu0p_values=mp_v, mu0c_times=mc_t, mu0c_values=mc_v,
     )
 

@@ -1,4 +1,4 @@
-"""Kernels specialised on a scenario's parts: the controller's law and the two friction laws.
+"""Kernels specialised on a scenario's parts: the controller's law, the two friction laws and the actuator.
 
 The engine's loops (:mod:`.continuous`, :mod:`.digital`) are generic: they call the parts through
 a :class:`~.closed_loop.System` of functions, so numba compiles one kernel per combination of
@@ -33,12 +33,14 @@ from typing import Any
 
 from .._version import __version__
 from .._jit import HAVE_NUMBA, NUMBA_IMPORT_ERROR, as_jitable, compile_kernel, jitable, package_digest, threads
+from ..actuators import BUILTIN_ACTUATORS, Actuator, Ideal
 from ..controllers import Controller, controller_spec
 from ..layout import N_PLANT
 from ..friction import BUILTIN_LAWS, FrictionLaw
 from ..plugins import resolve, spec_of
 
-N_CHANNELS = 7  #: u1, u2, divisor, v_rel, normal force, friction force, mu (see closed_loop.output_channels)
+#: u1, u2, divisor, v_rel, normal force, friction force, mu, f1, f2, rotor_saturated (closed_loop.output_channels)
+N_CHANNELS = 10
 
 
 class PythonFallbackWarning(UserWarning):
@@ -47,15 +49,38 @@ class PythonFallbackWarning(UserWarning):
 
 @dataclass(frozen=True)
 class Parts:
-    """What a kernel is specialised on: the controller class and the two friction-law classes."""
+    """What a kernel is specialised on: the controller class, the two friction-law classes and the
+    actuator class."""
 
     controller: type[Controller]
     plant_law: type[FrictionLaw]
     model_law: type[FrictionLaw]
+    actuator: type[Actuator] = Ideal
 
     @classmethod
     def of(cls, scenario: Any) -> "Parts":
-        return cls(type(scenario.controller), type(scenario.plant.law), type(scenario.controller.model.law))
+        return cls(type(scenario.controller), type(scenario.plant.law), type(scenario.controller.model.law),
+                   type(scenario.plant.actuator))
+
+    def actuator_code(self) -> str:
+        """``actuate``, ``actuator_flow`` and ``rotor_forces`` for the actuator, written out state by state.
+
+        For a pass-through actuator (the paper's ideal vehicle) ``actuate`` returns the command as it
+        is and there is no flow: the kernels are those of eq. (1) without an actuator."""
+        n_fric = len(self.plant_law.states)
+        n_act = len(self.actuator.states)
+        idx = [N_PLANT + n_fric + k for k in range(n_act)]
+        states = "(" + "".join(f"z[{i}], " for i in idx) + ")"
+        if self.actuator.passthrough:
+            lines = ["@jitable", "def actuate(z, u1, u2, params):", "    return u1, u2, ()", ""]
+        else:
+            lines = ["@jitable", "def actuate(z, u1, u2, params):",
+                     f"    return actuator_apply(u1, u2, {states}, params.actuator)", ""]
+        lines += ["", "@jitable", "def actuator_flow(rates, dz):"]
+        lines += [f"    dz[{i}] = rates[{k}]" for k, i in enumerate(idx)]
+        lines += ["    return None", "", "", "@jitable", "def rotor_forces(z, u1, u2, params):",
+                  f"    return actuator_forces(u1, u2, {states}, params.actuator)", ""]
+        return "\n".join(lines)
 
     def estimate_code(self) -> str:
         """``estimates_of``, ``estimate_flow`` and ``estimate_step`` for this controller, and
@@ -63,15 +88,16 @@ class Parts:
         state (see :mod:`.closed_loop`)."""
         n = len(self.controller.estimates)
         n_fric = len(self.plant_law.states)
+        n_act = len(self.actuator.states)
         rate, update = ("projected_rate", "projected_update") if self.controller.projected else (
             "plain_rate", "plain_update")
-        idx = [N_PLANT + n_fric + k for k in range(n)]
+        idx = [N_PLANT + n_fric + n_act + k for k in range(n)]
         lines = ["@jitable", "def estimates_of(z):", "    return (" + "".join(f"z[{i}], " for i in idx) + ")", "",
                  "", "@jitable", "def estimate_flow(rates, estimates, projection, dz):"]
         lines += [f"    dz[{i}] = _cl.{rate}(rates[{k}], estimates[{k}], projection)" for k, i in enumerate(idx)]
         lines += ["    return None", "", "", "@jitable", "def estimate_step(z, rates, dt, projection):"]
         lines += [f"    z[{i}] = _cl.{update}(z[{i}], rates[{k}], dt, projection)" for k, i in enumerate(idx)]
-        lines += ["    return None", "", "", f"N_PLANT_STATES = {N_PLANT + n_fric}", ""]
+        lines += ["    return None", "", "", f"N_PLANT_STATES = {N_PLANT + n_fric + n_act}", ""]
         v_rel = "_cl.relative_velocity(z[1], z[3], params.vehicle.r)"
         if not n_fric:  # a static law: f alone, shared with the model's when they are the same
             lines += ["@jitable", "def plant_friction(z, params):", f"    return plant_shape({v_rel}, params.friction), ()",
@@ -87,16 +113,16 @@ class Parts:
                       "@jitable", "def friction_flow(rates, dz):"]
             lines += [f"    dz[{N_PLANT + k}] = rates[{k}]" for k in range(n_fric)]
             lines += ["    return None", ""]
-        return "\n".join(lines)
+        return "\n".join(lines) + "\n\n" + self.actuator_code()
 
-    def specs(self) -> tuple[str, str, str]:
-        """The names that find the three classes again from anywhere."""
+    def specs(self) -> tuple[str, str, str, str]:
+        """The names that find the four classes again from anywhere."""
         return (controller_spec(self.controller), spec_of(self.plant_law, BUILTIN_LAWS),
-                spec_of(self.model_law, BUILTIN_LAWS))
+                spec_of(self.model_law, BUILTIN_LAWS), spec_of(self.actuator, BUILTIN_ACTUATORS))
 
     def describe(self) -> str:
-        c, p, m = self.specs()
-        return f"controller {c}, wall {p}, model {m}"
+        c, p, m, a = self.specs()
+        return f"controller {c}, wall {p}, model {m}, actuator {a}"
 
 
 @dataclass(frozen=True)
@@ -134,6 +160,7 @@ from wallslide.engine.kernels import load_part
 _controller = load_part({controller!r}, "controller")
 _plant = load_part({plant!r}, "friction law")
 _model = load_part({model!r}, "friction law")
+_actuator = load_part({actuator!r}, "actuator")
 CACHE = True
 '''
 
@@ -147,6 +174,8 @@ law = as_jitable(_controller.law)
 plant_shape = as_jitable(_plant.shape)
 plant_dynamic = as_jitable(_plant.friction) if _plant.states else None
 model_shape = as_jitable(_model.shape)
+actuator_apply = as_jitable(_actuator.actuate)
+actuator_forces = as_jitable(_actuator.rotor_forces)
 
 
 {estimate_code}
@@ -156,7 +185,7 @@ model_shape = as_jitable(_model.shape)
 def run_continuous(batch, start, stop, t_out, t_final, settings, z_out, events, stats):
     for i in range(start, stop):
         system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
-                           model_shape, N_PLANT_STATES)
+                           model_shape, N_PLANT_STATES, actuate, actuator_flow, rotor_forces)
         _cl.with_run(_continuous.integrate_run, system, batch, i, batch.z0[i], t_out, t_final, settings, z_out[i],
                      events[i], stats[i])
 
@@ -165,7 +194,7 @@ def run_continuous(batch, start, stop, t_out, t_final, settings, z_out, events, 
 def run_digital(batch, start, stop, settings, z_out, events, stats):
     for i in range(start, stop):
         system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
-                           model_shape, N_PLANT_STATES)
+                           model_shape, N_PLANT_STATES, actuate, actuator_flow, rotor_forces)
         _cl.with_run(_digital.sample_run, system, batch, i, batch.z0[i], settings, z_out[i], events[i], stats[i])
 
 
@@ -173,21 +202,21 @@ def run_digital(batch, start, stop, settings, z_out, events, stats):
 def channels(batch, start, stop, t, states, out):
     for i in range(start, stop):
         system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
-                           model_shape, N_PLANT_STATES)
+                           model_shape, N_PLANT_STATES, actuate, actuator_flow, rotor_forces)
         _cl.with_run(_cl.run_channels, system, batch, i, t, states[i], out[i])
 
 
 @compile_kernel(cache=CACHE)
 def rhs(batch, i, t, z, row, mu0p, mu0c):
     system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
-                           model_shape, N_PLANT_STATES)
+                           model_shape, N_PLANT_STATES, actuate, actuator_flow, rotor_forces)
     return _cl.with_run(_cl.rhs, system, batch, i, t, z, row, mu0p, mu0c)
 
 
 @compile_kernel(cache=CACHE)
 def hold_sample(batch, i, z, u1, u2, k, settings):
     system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
-                           model_shape, N_PLANT_STATES)
+                           model_shape, N_PLANT_STATES, actuate, actuator_flow, rotor_forces)
     return _cl.with_run(_digital.hold_sample, system, batch, i, z, u1, u2, k, settings)
 '''
 
@@ -202,7 +231,8 @@ def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
     import, e.g. classes defined in ``__main__``), or plain Python."""
     identity = lambda f=None, **_: f if f is not None else (lambda g: g)  # noqa: E731
     namespace: dict[str, Any] = {
-        "_controller": parts.controller, "_plant": parts.plant_law, "_model": parts.model_law, "CACHE": False,
+        "_controller": parts.controller, "_plant": parts.plant_law, "_model": parts.model_law,
+        "_actuator": parts.actuator, "CACHE": False,
         "as_jitable": as_jitable if compiled else (lambda f: f), "jitable": jitable if compiled else (lambda f: f),
         "compile_kernel": compile_kernel if compiled else identity,
     }
@@ -218,11 +248,14 @@ def python_kernels(parts: Parts) -> Kernels:
 
 def load_part(spec: str, kind: str) -> type:
     """The class a generated module names (built-in name, ``module:Class`` or ``file.py:Class``)."""
+    from ..actuators import ENTRY_POINT_GROUP as ACTUATORS
     from ..controllers import BUILTIN_CONTROLLERS, ENTRY_POINT_GROUP as CONTROLLERS
     from ..friction import BUILTIN_LAWS, ENTRY_POINT_GROUP as LAWS
 
     if kind == "controller":
         return resolve(spec, kind, BUILTIN_CONTROLLERS, CONTROLLERS).cls
+    if kind == "actuator":
+        return resolve(spec, kind, BUILTIN_ACTUATORS, ACTUATORS).cls
     return resolve(spec, kind, BUILTIN_LAWS, LAWS).cls
 
 
@@ -253,13 +286,14 @@ def _source_digest(cls: type) -> str:
 
 def _module_source(parts: Parts) -> tuple[str, str]:
     """(module name, source) of the generated kernels of ``parts``."""
-    c, p, m = parts.specs()
+    c, p, m, a = parts.specs()
     estimate_code = parts.estimate_code()
-    key = "\n".join([__version__, package_digest(), c, p, m, estimate_code, sys.version,
-                     *(_source_digest(k) for k in (parts.controller, parts.plant_law, parts.model_law))])
+    key = "\n".join([__version__, package_digest(), c, p, m, a, estimate_code, sys.version,
+                     *(_source_digest(k) for k in (parts.controller, parts.plant_law, parts.model_law,
+                                                   parts.actuator))])
     name = "wallslide_kernels_" + hashlib.sha256(key.encode()).hexdigest()[:20]
     src = MODULE_HEADER.format(version=__version__, describe=parts.describe(), controller=c, plant=p,
-                               model=m) + KERNELS.format(estimate_code=estimate_code)
+                               model=m, actuator=a) + KERNELS.format(estimate_code=estimate_code)
     return name, src
 
 
@@ -287,7 +321,7 @@ def _import_generated(path: Path, name: str) -> Any:
 
 def compiled_kernels(parts: Parts) -> Kernels:
     specs = parts.specs()
-    classes = (parts.controller, parts.plant_law, parts.model_law)
+    classes = (parts.controller, parts.plant_law, parts.model_law, parts.actuator)
     if not all(_importable(k, s) for k, s in zip(classes, specs)):
         return _exec_kernels(parts, compiled=True)
     name, src = _module_source(parts)
