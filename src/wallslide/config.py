@@ -4,6 +4,9 @@ The schema (every key optional unless marked; defaults in brackets)::
 
     [scenario]    name, description, duration* (s)
     [vehicle]     m [1.0 kg], J [0.02 kg m^2], r [0.25 m], g [9.81 m/s^2]        the true vehicle
+    [actuator]    type ["ideal"] | "rotors" | "file.py:Class", preset ("ideal" | "realistic"), and the
+                  actuator's parameters (rotors: f_min [0 N], f_max [9.81 N], l [0.17 m],
+                  tau_m [0 s: no lag]; ideal: l [0.17 m], for the reported rotor forces only)
     [friction]    law ["magic_formula"] | "smoothed_coulomb" | "file.py:Class"     the true wall
                   mu0* (number, or list for a schedule), switch_times [[]] (s),
                   and the law's parameters (magic_formula: A [10 s/m], C [1.9], E [0.97];
@@ -49,6 +52,8 @@ from pathlib import Path
 from typing import Any
 
 from ._validate import ParameterError, _is_number
+from .actuators import (DEFAULT_ACTUATOR, PRESETS as ACTUATOR_PRESETS, Actuator, LaggedRotors, Rotors, file_type,
+                        resolve_actuator)
 from .controllers import Controller, ControllerModel, controller_spec, gain_fields, resolve_controller
 from .dynamics import Vehicle, WallContactPlant
 from .friction import DEFAULT_LAW, FrictionLaw, Mu0Schedule, check_law, law_spec, resolve_law
@@ -86,6 +91,7 @@ INITIAL_KEYS = {"seed": INTEGER, "y_offset": RANGE, "vy_offset": RANGE, "theta_o
 SCHEMA: dict[str, dict[str, str]] = {
     "scenario": {"name": STRING, "description": STRING, "duration": NUMBER},
     "vehicle": {k: NUMBER for k in VEHICLE_KEYS},
+    "actuator": {"type": STRING, "preset": STRING},
     "friction": {"law": STRING, **SCHEDULE_KEYS},
     "trajectory": {"type": STRING, **{k: v for keys in TRAJECTORY_KEYS.values() for k, v in keys.items()}},
     "controller": {"type": STRING, "model": TABLE},
@@ -98,6 +104,7 @@ REQUIRED = (("scenario", "duration"), ("friction", "mu0"), ("trajectory", "type"
 CHOICES = {
     "trajectory.type": tuple(TRAJECTORY_KEYS),
     "engine.mode": tuple(m.value for m in Mode),
+    "actuator.preset": tuple(ACTUATOR_PRESETS),
 }
 BASE_CONTROLLER_FIELDS = {f.name for f in fields(Controller)}
 
@@ -128,6 +135,8 @@ def plugin_keys(doc: dict[str, Any], base_dir: Path | None = None) -> dict[str, 
     model_law = _resolve_law(model.get("law"), "controller.model.law", base_dir) if "law" in model else law
     schema = {k: dict(v) for k, v in SCHEMA.items()}
     schema["friction"].update(_law_keys(law))
+    schema["actuator"].update({k: NUMBER for k in _actuator_class(doc.get("actuator", {}), base_dir)
+                               .parameter_names()})
     schema["controller"].update({k: STRING if isinstance(v, (str, Enum)) else NUMBER
                                  for k, v in _option_keys(ctl).items()})
     schema["controller.model"] = {**{k: NUMBER for k in VEHICLE_KEYS}, **SCHEDULE_KEYS, "law": STRING,
@@ -152,6 +161,51 @@ def _resolve_law(spec: Any, key: str, base_dir: Path | None) -> type[FrictionLaw
         return resolve_law(spec, base_dir).cls
     except PluginError as err:
         raise ConfigError(f"{key} = {_show(spec)}: {err}") from None
+
+
+def _actuator_spec(table: dict[str, Any]) -> Any:
+    """The ``type`` of an ``[actuator]`` table: its own, else its preset's, else ideal."""
+    preset = table.get("preset")
+    if preset is not None:
+        _check_type("actuator.preset", preset, STRING)
+        return table.get("type", file_type(ACTUATOR_PRESETS[preset])["type"])
+    return table.get("type", DEFAULT_ACTUATOR)
+
+
+def _actuator_class(table: dict[str, Any], base_dir: Path | None) -> type[Actuator]:
+    """The actuator class whose keys an ``[actuator]`` table takes (``"rotors"`` takes ``tau_m`` too)."""
+    spec = _actuator_spec(table)
+    _check_type("actuator.type", spec, STRING)
+    try:
+        cls: type[Actuator] = resolve_actuator(spec, base_dir).cls
+    except PluginError as err:
+        raise ConfigError(f"actuator.type = {_show(spec)}: {err}") from None
+    return LaggedRotors if cls is Rotors else cls
+
+
+def _actuator(table: dict[str, Any], base_dir: Path | None) -> Actuator:
+    """The actuator of an ``[actuator]`` table: the preset's parameters (if any) overridden by the
+    table's. ``type = "rotors"`` is the static :class:`Rotors` with ``tau_m = 0`` (the default) and
+    :class:`LaggedRotors` with ``tau_m > 0``."""
+    spec = _actuator_spec(table)
+    cls = resolve_actuator(spec, base_dir).cls  # checked by the schema already
+    preset = ACTUATOR_PRESETS[table["preset"]] if "preset" in table else None
+    family = (Rotors, LaggedRotors)
+    same = preset is not None and (type(preset) is cls or (cls in family and type(preset) in family))
+    if cls not in family:
+        args = {k: float(table[k]) if k in table else (getattr(preset, k) if same else None)
+                for k in cls.parameter_names()}
+        return _build("actuator", cls, **args)  # type: ignore[no-any-return]
+    args = {k: float(table[k]) if k in table else (getattr(preset, k, None) if same else None)
+            for k in LaggedRotors.parameter_names()}
+    if args["tau_m"] is None:
+        args["tau_m"] = 0.0 if cls is Rotors else LaggedRotors.tau_m
+    if args["tau_m"] < 0.0:
+        raise ConfigError(f"actuator.tau_m = {_show(args['tau_m'])}: must be >= 0 s (0: no motor lag)")
+    if cls is Rotors and args["tau_m"] == 0.0:
+        del args["tau_m"]
+        return _build("actuator", Rotors, **args)  # type: ignore[no-any-return]
+    return _build("actuator", LaggedRotors, **args)  # type: ignore[no-any-return]
 
 
 def _resolve_controller(spec: Any, base_dir: Path | None) -> type[Controller]:
@@ -363,10 +417,11 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "", base_dir: Path 
     validate_document(doc, base_dir)
     sec = {s: doc.get(s, {}) for s in SCHEMA}
     vehicle = _build("vehicle", Vehicle, **{k: float(v) for k, v in sec["vehicle"].items()})
+    actuator = _actuator(sec["actuator"], base_dir)
     law_cls = _resolve_law(sec["friction"].get("law", DEFAULT_LAW), "friction.law", base_dir)
     law = _law("friction", law_cls, sec["friction"])
     mu0 = _schedule("friction", sec["friction"]["mu0"], sec["friction"].get("switch_times"))
-    plant = WallContactPlant(vehicle=vehicle, law=law, mu0=mu0)
+    plant = WallContactPlant(vehicle=vehicle, law=law, mu0=mu0, actuator=actuator)
     controller = _controller(doc, plant, base_dir)
     ini = {k: v for k, v in sec["initial"].items() if k in INITIAL_KEYS}
     for key in ("y_offset", "vy_offset", "theta_offset", "omega_offset"):
@@ -641,6 +696,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     out: dict[str, Any] = {
         "scenario": {"name": s.name, "description": s.description, "duration": s.duration},
         "vehicle": {k: getattr(plant.vehicle, k) for k in VEHICLE_KEYS},
+        "actuator": file_type(plant.actuator),
         "friction": {**_law_table(plant.law), **sched(plant.mu0)},
         "trajectory": t,
         "controller": controller,

@@ -54,6 +54,10 @@ class RunMetrics:
         The part of it during which the cage rolled along the wall (|v_y| > ROLL_SPEED), s.
     stick_slip_transitions : int
         Number of changes between stuck and slipping.
+    time_rotor_saturated : float
+        Time during which any rotor's force was held at a limit because the command asked for more
+        (the channel ``rotor_saturated``), s (sample-and-hold on the output grid); 0 for an actuator
+        without limits (the paper's ideal vehicle).
     """
 
     max_abs_y_error_settled: float | None
@@ -65,6 +69,7 @@ class RunMetrics:
     time_stuck: float | None = None
     time_rolling: float | None = None
     stick_slip_transitions: int | None = None
+    time_rotor_saturated: float | None = None
     transient: float = TRANSIENT
     tolerance: float = ESTIMATE_TOLERANCE
 
@@ -96,6 +101,7 @@ class RunMetrics:
         out["time_stuck"] = self.time_stuck
         out["time_rolling"] = self.time_rolling
         out["stick_slip_transitions"] = self.stick_slip_transitions
+        out["time_rotor_saturated"] = self.time_rotor_saturated
         out["transient"] = self.transient
         out["tolerance"] = self.tolerance
         return out
@@ -104,12 +110,14 @@ class RunMetrics:
 TRACKING_METRICS = ("max_abs_y_error_settled", "max_abs_theta_error_settled", "max_abs_y_error_after_start",
                     "max_abs_theta_error_after_start")
 CONTACT_METRICS = ("time_stuck", "time_rolling", "stick_slip_transitions")
+ACTUATOR_METRICS = ("time_rotor_saturated",)
 
 
 def metric_names(estimates: tuple[str, ...]) -> tuple[str, ...]:
     """Names of the flat metrics of a run whose controller has these estimates (see :meth:`RunMetrics.as_dict`)."""
     return (*TRACKING_METRICS, *(f"{e}_settle_time" for e in estimates),
-            *(f"{e}_final_error" for e in estimates), *(("max_abs_estimate",) if estimates else ()), *CONTACT_METRICS)
+            *(f"{e}_final_error" for e in estimates), *(("max_abs_estimate",) if estimates else ()), *CONTACT_METRICS,
+            *ACTUATOR_METRICS)
 
 
 def settle_time(t: NDArray[np.float64], error: NDArray[np.float64], tolerance: float) -> float | None:
@@ -181,7 +189,20 @@ def run_metrics(result: SimulationResult, transient: float = TRANSIENT,
                                              result.scenario.plant.vehicle.r)
     return RunMetrics(_max_or_none(y_err[settled]), _max_or_none(th_err[settled]), _max_or_none(y_err[after]),
                       _max_or_none(th_err[after]), tuple(rows), largest, stuck, rolling, transitions,
-                      transient=transient, tolerance=tolerance)
+                      time_saturated(result), transient=transient, tolerance=tolerance)
+
+
+def time_saturated(result: SimulationResult) -> float | None:
+    """Time any rotor was held at a limit (channel ``rotor_saturated``), s, each output sample held to
+    the next; 0.0 without limits (not derived then: the ideal vehicle never saturates)."""
+    valid = result.valid
+    t = result.t[valid]
+    if t.size < 2:
+        return None
+    if not type(result.scenario.plant.actuator).limited:
+        return 0.0
+    saturated = result.rotor_saturated[valid] > 0.5
+    return float(np.sum(np.diff(t)[saturated[:-1]]))
 
 
 def stick_slip(t: NDArray[np.float64], vy: NDArray[np.float64], omega: NDArray[np.float64],

@@ -214,6 +214,41 @@ def plot_inputs(result: SimulationResult, axes: Sequence[Axes] | None = None, *,
     return fig, axs
 
 
+def plot_rotor_forces(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
+    """The applied rotor forces f1, f2 (N) with the actuator's limits f_min, f_max, the time the
+    command was cut to them shaded; below, the commanded thrust u1 (N) against the applied f1 + f2.
+    See docs/actuators.md."""
+    fig, axs = _axes(2, axes, (7.0, 5.0))
+    t = result.t
+    valid = result.valid
+    saturated = np.where(valid, result.rotor_saturated, 0.0) > 0.5
+    ax = axs[0]
+    ax.plot(t, result.f1, color=COLORS["actual"], lw=1.0, label="$f_1$ (wall side)")
+    ax.plot(t, result.f2, color=COLORS["mu2"], lw=1.0, label="$f_2$ (far side)")
+    limits = result.scenario.plant.actuator.limits()
+    if limits is not None:
+        for value, label in zip(limits, ("$f_{min}$", "$f_{max}$")):
+            ax.axhline(value, color=COLORS["bound"], lw=1.0, ls="--")
+            ax.annotate(label, (1.0, value), xycoords=("axes fraction", "data"), xytext=(-28, 3),
+                        textcoords="offset points", fontsize=8, color=COLORS["bound"])
+    for a in axs:
+        if saturated.any():
+            a.fill_between(t, 0, 1, where=saturated, transform=a.get_xaxis_transform(), color="#f4c7c3",
+                           alpha=0.6, lw=0, label="rotor saturated" if a is ax else None)
+        a.grid(True, lw=0.4, alpha=0.6)
+    ax.set_ylabel("rotor force [N]")
+    ax.legend(loc="best", fontsize=8)
+    axs[1].plot(t, result.u1, color=COLORS["desired"], lw=1.0, ls="--", label="commanded $u_1$")
+    axs[1].plot(t, result.f1 + result.f2, color=COLORS["actual"], lw=1.0, label="applied $f_1 + f_2$")
+    axs[1].set_ylabel("thrust [N]")
+    axs[1].legend(loc="best", fontsize=8)
+    axs[-1].set_xlabel("time t [s]")
+    if axes is None:
+        axs[0].set_title(_title(result), fontsize=10)
+        annotate_status(fig, result)
+    return fig, axs
+
+
 def _title(result: SimulationResult) -> str:
     s = result.scenario
     ctl = s.controller
@@ -226,6 +261,8 @@ def standard_figures(result: SimulationResult) -> dict[str, Any]:
     figs: dict[str, Any] = {"states": plot_states(result)[0], "errors": plot_tracking_errors(result)[0]}
     if result.estimate_names:
         figs["estimates"] = plot_estimates(result, which=result.estimate_names)[0]
+    if type(result.scenario.plant.actuator).limited:
+        figs["rotor_forces"] = plot_rotor_forces(result)[0]
     return figs
 
 

@@ -93,16 +93,22 @@ class RunStatus:
 
 REFERENCE_CHANNELS = ("y_d", "vy_d", "ay_d", "theta_d", "mu0")
 #: derived by the engine's kernels, in the order of engine.kernels.N_CHANNELS
-CONTROL_CHANNELS = ("u1", "u2", "divisor", "v_rel", "normal_force", "friction_force", "mu")
-CSV_CONTROL_CHANNELS = ("u1", "u2", "v_rel", "normal_force", "friction_force", "mu", "divisor")
+#: u1, u2 are the controller's commands; f1, f2 the applied rotor forces (docs/actuators.md), normal and
+#: friction force those of the applied thrust; rotor_saturated 1 where the command was cut to the limits
+CONTROL_CHANNELS = ("u1", "u2", "divisor", "v_rel", "normal_force", "friction_force", "mu", "f1", "f2",
+                    "rotor_saturated")
+CSV_CONTROL_CHANNELS = ("u1", "u2", "f1", "f2", "v_rel", "normal_force", "friction_force", "mu", "divisor",
+                        "rotor_saturated")
 UNITS = {"t": "s", **dict(zip(PLANT_STATES, PLANT_UNITS)), "y_d": "m", "vy_d": "m/s", "ay_d": "m/s^2",
          "theta_d": "rad", "mu0": "1", "u1": "N", "u2": "N m", "v_rel": "m/s", "normal_force": "N",
-         "friction_force": "N", "mu": "1", "divisor": "1"}
+         "friction_force": "N", "mu": "1", "divisor": "1", "f1": "N", "f2": "N", "rotor_saturated": "1"}
 
 
 def channels_of(layout: StateLayout) -> tuple[str, ...]:
-    """Columns of trajectory.csv for a state layout, in order."""
-    return ("t", *layout.names, *REFERENCE_CHANNELS, *CSV_CONTROL_CHANNELS)
+    """Columns of trajectory.csv for a state layout, in order. The actuator's states (the rotor forces
+    of lagged rotors) are written once, as the channels ``f1``, ``f2`` next to the commands."""
+    states = tuple(n for n in layout.names if n not in layout.actuator)
+    return ("t", *states, *REFERENCE_CHANNELS, *CSV_CONTROL_CHANNELS)
 
 
 @dataclass(frozen=True, eq=False)
