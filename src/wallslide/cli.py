@@ -405,7 +405,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     from .config import builtin_summary
 
     for name in BUILTIN:
-        print(f"{name:<10} {builtin_summary(name)}")
+        print(f"{name:<13} {builtin_summary(name)}")
     return 0
 
 

@@ -509,7 +509,7 @@ def apply_overrides(doc: dict[str, Any], *, controller: str | None = None, gains
     return out
 
 
-BUILTIN = ("sine", "piecewise", "texture")
+BUILTIN = ("sine", "piecewise", "texture", "rotor-limits")
 
 
 def builtin_text(name: str) -> str:
