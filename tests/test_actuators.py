@@ -224,3 +224,22 @@ def test_rotor_limits_scenario_saturates_and_writes_the_rotor_forces(tmp_path: P
     assert header[header.index("u1"):header.index("u1") + 4] == ["u1", "u2", "f1", "f2"]
     assert header.count("f1") == 1 and "rotor_saturated" in header
     assert (tmp_path / "out" / "rotor_forces.png").stat().st_size > 10_000
+
+
+def test_the_documented_plugin_actuator_runs_from_a_scenario_file(tmp_path: Path) -> None:
+    """docs/actuators.md's CappedThrust, as a user's file: compiled into the engine, the thrust capped
+    at 12 N (the ideal run asks for up to 16.2 N on piecewise), time saturated measured."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "actuators.md").read_text()
+    block = doc.split("```python\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "capped.py").write_text(block)
+    src = tmp_path / "s.toml"
+    src.write_text(_piecewise('[actuator]\ntype = "capped.py:CappedThrust"\nu1_max = 12.0'))
+    s = ws.load_scenario(src)
+    assert s.plant.actuator.u1_max == 12.0 and s.layout.size == 6
+    r = ws.simulate(s)
+    applied = r.f1 + r.f2
+    assert np.nanmax(r.u1) > 12.5 and np.nanmax(applied) <= 12.0 + 1e-12
+    np.testing.assert_allclose(applied, np.minimum(r.u1, 12.0), rtol=1e-14)
+    assert ws.run_metrics(r).time_rotor_saturated > 0.1
+    again = ws.loads_scenario(ws.dump_scenario(s))  # the written configuration names the file absolutely
+    assert again == s

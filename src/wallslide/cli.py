@@ -232,6 +232,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if names:
         rows.append(("final mu0 - estimate", ", ".join(format_value(m[f"{n}_final_error"]) for n in names)))
         rows.append(("max |estimate|", format_value(m["max_abs_estimate"])))
+    if type(scenario.plant.actuator).limited:
+        rows.append(("time a rotor was saturated", format_value(m["time_rotor_saturated"], "s")))
     rows += [
         ("simulation time", f"{result.compute_seconds * 1e3:.1f} ms, kernel loading included ({summary['engine']['backend']})"),
         ("written to", str(out)),

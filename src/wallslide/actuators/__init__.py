@@ -43,6 +43,9 @@ def resolve_actuator(spec: str, base_dir: Path | None = None) -> Resolved:
     res = resolve(spec, "actuator", BUILTIN_ACTUATORS, ENTRY_POINT_GROUP, base_dir)
     if not (isinstance(res.cls, type) and issubclass(res.cls, Actuator)):
         raise PluginError(f"'{spec}' is not an actuator (a subclass of wallslide.actuators.Actuator)")
+    clash = set(res.cls.parameter_names()) & {"m", "J", "r", "g"}
+    if clash:  # the engine stores the actuator's parameters in the vehicle's record
+        raise PluginError(f"'{spec}': parameter names {sorted(clash)} are the vehicle's (m, J, r, g); rename them")
     for fn in ("actuate", "rotor_forces"):
         if getattr(res.cls, fn) is getattr(Actuator, fn):
             raise PluginError(f"'{spec}' does not define {fn}(u1, u2, states, act)")

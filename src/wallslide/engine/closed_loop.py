@@ -51,7 +51,7 @@ class Params(NamedTuple):
     gains: Any  #: the controller's parameters
     projection: Any  #: B, varsigma, epsilon, n (read only by projected controllers)
     same_friction: Any  #: True when the model's friction (law, parameters, r) is the true one
-    actuator: Any  #: the actuator's parameters (read only by actuators that have some)
+    actuator: Any  #: the actuator's parameters: the true vehicle's record, which carries them
 
 
 class Tables(NamedTuple):
@@ -75,7 +75,7 @@ def with_run(fn, system, batch, i, *args):  # type: ignore[no-untyped-def]
     """``fn(system, params, tables, *args)`` for run ``i`` of a batch: the one place a run's records
     are taken out of the batch (numba passes them on by reference but cannot return them)."""
     params = Params(batch.vehicle[i], batch.friction[i], batch.model_vehicle[i], batch.model_friction[i],
-                    batch.gains[i], batch.projection[i], batch.same_friction[i], batch.actuator[i])
+                    batch.gains[i], batch.projection[i], batch.same_friction[i], batch.vehicle[i])
     return fn(system, params, tables_of(batch, i), *args)
 
 

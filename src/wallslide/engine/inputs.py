@@ -1,7 +1,8 @@
 """Packing scenarios into what the compiled kernels read: named records and time tables.
 
-Each run's parameters reach the kernels as records read by field name: the true vehicle, its
-actuator and wall law, the controller's model of them, its gains and its projection (numpy structured arrays with a
+Each run's parameters reach the kernels as records read by field name: the true vehicle (with its
+actuator's parameters beside m, J, r, g: one more array in the batch would cost every kernel call
+a reference count) and wall law, the controller's model of them, its gains and its projection (numpy structured arrays with a
 leading run axis; numba reads ``batch.gains[i].kp``). The solver's settings are one record for the
 whole batch. Nothing here knows a particular controller or friction law: their records are built
 from their own ``parameters()``.
@@ -30,14 +31,13 @@ class Batch(NamedTuple):
     """Everything the kernels need of N runs (leading axis = run)."""
 
     z0: NDArray[np.float64]  #: (N, n) initial states
-    vehicle: Any  #: (N,) records m, J, r, g: the true vehicle
+    vehicle: Any  #: (N,) records m, J, r, g and the actuator's parameters: the true vehicle
     friction: Any  #: (N,) records of the true wall's law parameters
     model_vehicle: Any  #: (N,) the controller's vehicle model
     model_friction: Any  #: (N,) the controller's friction-law parameters
     gains: Any  #: (N,) the controller's parameters
     projection: Any  #: (N,) B, varsigma, epsilon, n
     same_friction: NDArray[np.bool_]  #: (N,) the model's friction is exactly the true one
-    actuator: Any  #: (N,) records of the actuator's parameters (f_min, f_max, l, tau_m for rotors)
     traj: NDArray[np.float64]  #: (N, S, SEGMENT_COLUMNS), unused rows start at +inf
     mu0p_times: NDArray[np.float64]  #: (N, K) the wall's mu0 switch times, +inf padded
     mu0p_values: NDArray[np.float64]  #: (N, K + 1)
@@ -148,14 +148,14 @@ def pack(scenarios: Sequence[Any], z0: NDArray[np.float64], compiled: bool = Tru
     n = len(scenarios)
     return Batch(
         z0=np.ascontiguousarray(z0, dtype=float).reshape(n, -1),
-        vehicle=records([_vehicle(s.plant.vehicle) for s in scenarios], compiled),
+        vehicle=records([{**_vehicle(s.plant.vehicle), **s.plant.actuator.parameters()} for s in scenarios],
+                        compiled),
         friction=records([s.plant.law.parameters() for s in scenarios], compiled),
         model_vehicle=records([_vehicle(c.model.vehicle) for c in ctl], compiled),
         model_friction=records([c.model.law.parameters() for c in ctl], compiled),
         gains=records([c.parameters() for c in ctl], compiled),
         projection=records([_projection(c.projection) for c in ctl], compiled),
         same_friction=np.array([same_friction(s) for s in scenarios], dtype=np.bool_),
-        actuator=records([s.plant.actuator.parameters() for s in scenarios], compiled),
         traj=traj, mu0p_times=mp_t, mu0p_values=mp_v, mu0c_times=mc_t, mu0c_values=mc_v,
     )
 
