@@ -150,6 +150,10 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
         if type(self.scenario.plant.law).states:
             raise ValueError(f"scenario.plant.law = {type(self.scenario.plant.law).name}: a friction law with states "
                              "(stiff, continuous mode only) cannot be stepped sample by sample")
+        if type(self.scenario.plant.actuator).states:
+            raise ValueError(f"scenario.plant.actuator = {type(self.scenario.plant.actuator).__name__}: an actuator "
+                             "with states (lagged rotors) is not supported by the environment yet (its observation "
+                             "is the plant's four states); use tau_m = 0")
         veh = self.scenario.plant.vehicle
         self.u1_max = float(THRUST_TO_WEIGHT * veh.m * veh.g if u1_max is None else u1_max)
         self.u2_max = float(veh.m * veh.g * veh.r if u2_max is None else u2_max)
