@@ -19,7 +19,7 @@ import numpy as np
 import wallslide as ws
 from wallslide.actuators import Ideal, LaggedRotors, Rotors
 
-LIMITS = dict(f_min=0.0, f_max=9.81, l=0.17)
+LIMITS = {"f_min": 0.0, "f_max": 9.81, "l": 0.17}
 
 
 def row(label: str, s: ws.Scenario) -> str:

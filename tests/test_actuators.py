@@ -7,7 +7,6 @@ import math
 import os
 import subprocess
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,15 @@ import pytest
 
 import wallslide as ws
 from wallslide import config
-from wallslide.actuators import REALISTIC, Ideal, LaggedRotors, Rotors, allocate, desaturate, wrench
+from wallslide.actuators import (
+    REALISTIC,
+    Ideal,
+    LaggedRotors,
+    Rotors,
+    allocate,
+    desaturate,
+    wrench,
+)
 
 F_MIN, F_MAX, L = 0.0, 9.81, 0.17
 DATA = Path(__file__).parent / "data"
@@ -133,7 +140,7 @@ def test_bad_actuator_input_exits_2_from_the_command_line(tmp_path: Path) -> Non
     bad.write_text(_piecewise('[actuator]\ntype = "rotors"\nf_min = 5.0\nf_max = 2.0'))
     env = dict(os.environ, PYTHONWARNINGS="ignore")
     r = subprocess.run([sys.executable, "-m", "wallslide", "run", str(bad), "--out", str(tmp_path / "out")],
-                       capture_output=True, text=True, env=env, timeout=300)
+                       capture_output=True, text=True, env=env, timeout=300, check=False)
     assert r.returncode == 2
     assert r.stderr.strip().splitlines() == ["wallslide: error: actuator.f_min = 5.0: must not exceed f_max = 2 N"]
     assert not (tmp_path / "out").exists()

@@ -188,21 +188,22 @@ def _actuator(table: dict[str, Any], base_dir: Path | None) -> Actuator:
     table's. ``type = "rotors"`` is the static :class:`Rotors` with ``tau_m = 0`` (the default) and
     :class:`LaggedRotors` with ``tau_m > 0``."""
     spec = _actuator_spec(table)
-    cls = resolve_actuator(spec, base_dir).cls  # checked by the schema already
+    cls: type[Actuator] = resolve_actuator(spec, base_dir).cls  # checked by the schema already
     preset = ACTUATOR_PRESETS[table["preset"]] if "preset" in table else None
     family = (Rotors, LaggedRotors)
     same = preset is not None and (type(preset) is cls or (cls in family and type(preset) in family))
     if cls not in family:
-        args = {k: float(table[k]) if k in table else (getattr(preset, k) if same else None)
-                for k in cls.parameter_names()}
+        args: dict[str, float | None] = {k: float(table[k]) if k in table else (getattr(preset, k) if same else None)
+                                         for k in cls.parameter_names()}
         return _build("actuator", cls, **args)  # type: ignore[no-any-return]
     args = {k: float(table[k]) if k in table else (getattr(preset, k, None) if same else None)
             for k in LaggedRotors.parameter_names()}
-    if args["tau_m"] is None:
-        args["tau_m"] = 0.0 if cls is Rotors else LaggedRotors.tau_m
-    if args["tau_m"] < 0.0:
-        raise ConfigError(f"actuator.tau_m = {_show(args['tau_m'])}: must be >= 0 s (0: no motor lag)")
-    if cls is Rotors and args["tau_m"] == 0.0:
+    tau_m = args["tau_m"]
+    if tau_m is None:
+        tau_m = args["tau_m"] = 0.0 if cls is Rotors else LaggedRotors.tau_m
+    if tau_m < 0.0:
+        raise ConfigError(f"actuator.tau_m = {_show(tau_m)}: must be >= 0 s (0: no motor lag)")
+    if cls is Rotors and tau_m == 0.0:
         del args["tau_m"]
         return _build("actuator", Rotors, **args)  # type: ignore[no-any-return]
     return _build("actuator", LaggedRotors, **args)  # type: ignore[no-any-return]

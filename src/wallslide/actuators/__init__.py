@@ -65,5 +65,5 @@ def file_type(act: Actuator) -> dict[str, Any]:
     return {"type": spec, **act.parameters()}
 
 
-__all__ = ["Actuator", "BUILTIN_ACTUATORS", "DEFAULT_ACTUATOR", "Ideal", "LaggedRotors", "PRESETS", "REALISTIC",
+__all__ = ["BUILTIN_ACTUATORS", "DEFAULT_ACTUATOR", "PRESETS", "REALISTIC", "Actuator", "Ideal", "LaggedRotors",
            "Rotors", "actuator_spec", "allocate", "desaturate", "file_type", "resolve_actuator", "wrench"]
