@@ -74,55 +74,54 @@ def _lagged_forces(u1, u2, states, act):  # type: ignore[no-untyped-def]
     return states[0], states[1], saturated
 
 
-def _check_limits(f_min: float, f_max: float, l: float) -> None:
-    require_range("f_min", f_min, *FORCE_RANGE, "N")
-    require_range("f_max", f_max, *FORCE_RANGE, "N")
-    require_range("l", l, 1e-6, 1e3, "m")
-    if f_min > f_max:
-        raise ParameterError("f_min", f_min, f"must not exceed f_max = {f_max:g} N")
-    if f_max <= 0.0:
-        raise ParameterError("f_max", f_max, "must be > 0 N (the rotors must be able to lift)")
-
-
 @dataclass(frozen=True)
-class Rotors(Actuator):
-    """Two rotors with limits, no lag. f_min, f_max (N): each rotor's force range; l (m): arm length."""
+class TwoRotors(Actuator):
+    """What both rotor actuators share: each rotor's force range f_min, f_max (N) and the arm length
+    l (m), checked at construction. Not an actuator of its own (no ``actuate``)."""
 
-    name = "rotors"
     limited = True
 
     f_min: float = 0.0
     f_max: float = 9.81
     l: float = 0.17
 
-    actuate = staticmethod(_static_actuate)
-    rotor_forces = staticmethod(_static_forces)
-
     def __post_init__(self) -> None:
-        _check_limits(self.f_min, self.f_max, self.l)
+        require_range("f_min", self.f_min, *FORCE_RANGE, "N")
+        require_range("f_max", self.f_max, *FORCE_RANGE, "N")
+        require_range("l", self.l, 1e-6, 1e3, "m")
+        if self.f_min > self.f_max:
+            raise ParameterError("f_min", self.f_min, f"must not exceed f_max = {self.f_max:g} N")
+        if self.f_max <= 0.0:
+            raise ParameterError("f_max", self.f_max, "must be > 0 N (the rotors must be able to lift)")
 
     def limits(self) -> tuple[float, float]:
         return (self.f_min, self.f_max)
 
 
 @dataclass(frozen=True)
-class LaggedRotors(Actuator):
+class Rotors(TwoRotors):
+    """Two rotors with limits, no lag. f_min, f_max (N): each rotor's force range; l (m): arm length."""
+
+    name = "rotors"
+
+    actuate = staticmethod(_static_actuate)
+    rotor_forces = staticmethod(_static_forces)
+
+
+@dataclass(frozen=True)
+class LaggedRotors(TwoRotors):
     """Two rotors with limits and first-order motor lag, eq. (A4). f_min, f_max (N); l (m); tau_m (s) > 0."""
 
     name = "rotors"
-    limited = True
     states = ("f1", "f2")
 
-    f_min: float = 0.0
-    f_max: float = 9.81
-    l: float = 0.17
     tau_m: float = 0.02
 
     actuate = staticmethod(_lagged_actuate)
     rotor_forces = staticmethod(_lagged_forces)
 
     def __post_init__(self) -> None:
-        _check_limits(self.f_min, self.f_max, self.l)
+        super().__post_init__()
         require_range("tau_m", self.tau_m, 0.0, 1e3, "s")
         if self.tau_m <= 0.0:
             raise ParameterError("tau_m", self.tau_m, "must be > 0 s for lagged rotors (tau_m = 0: no lag, "
@@ -131,9 +130,6 @@ class LaggedRotors(Actuator):
     def initial_states(self, u1: float, u2: float) -> tuple[float, ...]:
         f1, f2, _ = desaturate(float(u1), float(u2), self.f_min, self.f_max, self.l)
         return (float(f1), float(f2))
-
-    def limits(self) -> tuple[float, float]:
-        return (self.f_min, self.f_max)
 
 
 #: the realistic vehicle (see the module docstring for the sources)
