@@ -250,3 +250,23 @@ def test_the_documented_plugin_actuator_runs_from_a_scenario_file(tmp_path: Path
     assert ws.run_metrics(r).time_rotor_saturated > 0.1
     again = ws.loads_scenario(ws.dump_scenario(s))  # the written configuration names the file absolutely
     assert again == s
+
+
+def test_digital_mode_refuses_a_plant_substep_longer_than_the_motor_lag() -> None:
+    text = _piecewise('[actuator]\npreset = "realistic"').replace('mode = "continuous"', 'mode = "digital"')
+    text = text.replace("rate = 1000.0 ", "plant_substep = 0.05\nrate = 1000.0 ")
+    with pytest.raises(ws.ConfigError, match=r"engine.plant_substep = 0.05: must not exceed actuator.tau_m = 0.02 s"):
+        ws.loads_scenario(text)
+
+
+def test_the_ideal_actuator_generates_no_actuator_code() -> None:
+    """The generator's source for the paper's vehicle: ``actuate`` returns the command and the flow is
+    empty, so the kernels are eq. (1)'s (docs/actuators.md, "Cost for the paper's vehicle")."""
+    from wallslide.engine.kernels import Parts
+
+    ideal = Parts.of(ws.load_scenario("piecewise")).actuator_code()
+    assert "def actuate(z, u1, u2, params):\n    return u1, u2, ()" in ideal
+    assert "def actuator_flow(rates, dz):\n    return None" in ideal
+    lagged = Parts.of(ws.load_scenario("rotor-limits")).actuator_code()
+    assert "actuator_apply(u1, u2, (z[4], z[5], ), params.actuator)" in lagged
+    assert "dz[4] = rates[0]\n    dz[5] = rates[1]" in lagged
