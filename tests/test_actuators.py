@@ -270,3 +270,12 @@ def test_the_ideal_actuator_generates_no_actuator_code() -> None:
     lagged = Parts.of(ws.load_scenario("rotor-limits")).actuator_code()
     assert "actuator_apply(u1, u2, (z[4], z[5], ), params.actuator)" in lagged
     assert "dz[4] = rates[0]\n    dz[5] = rates[1]" in lagged
+
+
+def test_docstring_examples_of_the_actuators() -> None:
+    import doctest
+
+    from wallslide.actuators import rotors
+
+    result = doctest.testmod(rotors)
+    assert result.attempted >= 3 and result.failed == 0

@@ -4,6 +4,9 @@ strategy for a 2D caged quadrotor".
 The building blocks, each citing the paper's equations:
 
 - :class:`Vehicle`, :class:`WallContactPlant` - the sliding dynamics, eq. (1);
+- actuators (plug-ins of :class:`Actuator`, docs/actuators.md): :class:`Ideal` (the paper's vehicle,
+  the default), :class:`Rotors` (two rotors with force limits) and :class:`LaggedRotors` (with
+  first-order motor lag);
 - friction laws (plug-ins of :class:`FrictionLaw`): :class:`MagicFormula`, eq. (2), and
   :class:`SmoothedCoulomb`; :class:`Mu0Schedule`;
 - controllers (plug-ins of :class:`Controller`, returning a :class:`Command`):
@@ -30,6 +33,7 @@ from ._version import __version__
 
 from ._jit import jitable
 from ._validate import ParameterError
+from .actuators import Actuator, Ideal, LaggedRotors, Rotors
 from .config import ConfigError, dumps as dump_scenario, load as load_scenario, loads as loads_scenario
 from .controllers import (AdaptiveController, Command, Controller, ControllerModel, EstimatorForm,
                           KnownFrictionController, ModelView)
@@ -46,10 +50,11 @@ from .scenario import EngineSettings, InitialConditions, Mode, Scenario
 from .trajectories import ConstantVelocityTrajectory, PiecewiseTrajectory, Reference, Segment, SineTrajectory
 
 __all__ = [
-    "AdaptiveController", "Command", "ConfigError", "ConstantVelocityTrajectory", "Controller", "ControllerModel",
-    "EngineSettings", "EstimatorForm", "FrictionLaw", "Gains", "InitialConditions", "KnownFrictionController",
+    "Actuator", "AdaptiveController", "Command", "ConfigError", "ConstantVelocityTrajectory", "Controller", "ControllerModel",
+    "EngineSettings", "EstimatorForm", "FrictionLaw", "Gains", "Ideal", "InitialConditions", "KnownFrictionController",
+    "LaggedRotors",
     "MagicFormula", "Mode", "ModelView", "Mu0Schedule", "PRESETS", "ParameterError", "PiecewiseTrajectory",
-    "PluginError", "Projection", "PythonFallbackWarning", "Reference", "RunMetrics", "RunStatus", "Scenario",
+    "PluginError", "Projection", "PythonFallbackWarning", "Reference", "Rotors", "RunMetrics", "RunStatus", "Scenario",
     "Segment", "SimulationResult", "SineTrajectory", "SmoothedCoulomb", "StateLayout", "Status", "Vehicle",
     "WallContactPlant", "__version__", "certificate_failures", "dump_scenario", "friction_force", "jitable",
     "load_scenario", "loads_scenario", "magic_formula", "normal_force", "projected_euler_step",

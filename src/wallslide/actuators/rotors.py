@@ -100,7 +100,18 @@ class TwoRotors(Actuator):
 
 @dataclass(frozen=True)
 class Rotors(TwoRotors):
-    """Two rotors with limits, no lag. f_min, f_max (N): each rotor's force range; l (m): arm length."""
+    """Two rotors with limits, no lag. f_min, f_max (N): each rotor's force range; l (m): arm length.
+
+    Example
+    -------
+    >>> rotors = Rotors(f_min=0.0, f_max=9.81, l=0.17)
+    >>> rotors.apply(12.0, 0.2)                      # inside the limits: the command itself
+    (12.0, 0.2)
+    >>> [round(x, 4) for x in rotors.forces(25.0, 0.5)]  # too much thrust: the torque is kept
+    [6.8688, 9.81, 1.0]
+    >>> [round(x, 4) for x in rotors.apply(25.0, 0.5)]   # 16.68 N of the 25 N, all of the 0.5 N m
+    [16.6788, 0.5]
+    """
 
     name = "rotors"
 
