@@ -15,7 +15,7 @@ import pytest
 from wallslide import config
 
 REQUIRED_COLUMNS = ["t", "y", "vy", "theta", "omega", "mu1_hat", "mu2_hat", "y_d", "vy_d", "ay_d", "theta_d", "mu0",
-                    "u1", "u2", "v_rel", "normal_force"]
+                    "u1", "u2", "f1", "f2", "v_rel", "normal_force"]  # f1, f2: the rotor forces applied
 
 
 def wallslide(*args: str | Path, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
@@ -66,7 +66,8 @@ def test_paper_gains_warn_and_still_run(tmp_path: Path) -> None:
 def test_scenarios_and_show() -> None:
     r = wallslide("scenarios")
     assert r.returncode == 0
-    assert [line.split()[0] for line in r.stdout.splitlines()] == ["sine", "piecewise", "texture", "tilt-guard"]
+    assert [line.split()[0] for line in r.stdout.splitlines()] == ["sine", "piecewise", "texture", "tilt-guard",
+                                                                    "rotor-limits"]
     r = wallslide("show", "texture")
     assert r.returncode == 0 and r.stdout == config.builtin_text("texture")
 

@@ -91,3 +91,16 @@ def test_certify_scenario_json(capsys: pytest.CaptureFixture[str]) -> None:
     out = json.loads(capsys.readouterr().out)["sampled_data"]
     assert out["engine_rate"] == 1000.0 and out["engine_rate_sufficient"] is True
     assert 700.0 < out["min_rate"] < 900.0 and out["neutral_rate"] <= out["min_rate"]
+
+
+def test_what_the_analysis_and_the_crosscheck_do_not_model_is_refused() -> None:
+    """Motor lag is outside the sampled-data linearisation, and MuJoCo applies the commanded inputs:
+    rotor-limits (tau_m = 20 ms) is refused by both, naming the key."""
+    from wallslide.config import ConfigError
+    from wallslide.crosscheck import model_xml
+
+    s = config.load("rotor-limits")
+    with pytest.raises(ConfigError, match=r"actuator\.tau_m = 0\.02"):
+        sampled_certificate(s)
+    with pytest.raises(ConfigError, match=r'actuator\.type = "rotors"'):
+        model_xml(s)

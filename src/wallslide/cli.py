@@ -268,6 +268,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if names:
         rows.append(("final mu0 - estimate", ", ".join(format_value(m[f"{n}_final_error"]) for n in names)))
         rows.append(("max |estimate|", format_value(m["max_abs_estimate"])))
+    if type(scenario.plant.actuator).limited:
+        rows.append(("time a rotor was saturated", format_value(m["time_rotor_saturated"], "s")))
     rows += [
         ("simulation time", f"{result.compute_seconds * 1e3:.1f} ms, kernel loading included ({summary['engine']['backend']})"),
         ("written to", str(out)),
@@ -485,7 +487,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     from .config import builtin_summary
 
     for name in BUILTIN:
-        print(f"{name:<10} {builtin_summary(name)}")
+        print(f"{name:<13} {builtin_summary(name)}")
     return 0
 
 

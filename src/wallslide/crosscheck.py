@@ -177,6 +177,10 @@ def model_xml(scenario: Scenario, mode: str = "model", options: MujocoOptions | 
         Integrator, time step (``engine.rate`` times ``substeps``), cone, solref, solimp.
     """
     _check_mode(mode)
+    act = scenario.plant.actuator
+    if not type(act).passthrough:  # the MuJoCo side applies the commanded u1, u2 to the body
+        raise ConfigError(f"actuator.type = \"{type(act).name or type(act).__name__}\": the cross-check models the "
+                          "ideal vehicle only (MuJoCo applies the commanded thrust and torque)")
     opt = options or default_options(mode)
     v = scenario.plant.vehicle
     h = opt.timestep(scenario.engine.rate)

@@ -288,6 +288,12 @@ def sampled_certificate(scenario: Scenario, delay: tuple[int, ...] | None = None
 
     ``delay``: the sensors' delays in samples per channel (default: the scenario's when its sensors
     are on, else none)."""
+    act = scenario.plant.actuator
+    if type(act).states:  # the linearisation is of eq. (1) with the command applied as it is
+        from .config import ConfigError
+
+        raise ConfigError(f"actuator.tau_m = {getattr(act, 'tau_m', '?')}: the sampled-data analysis models no "
+                          "actuator states (motor lag); it holds for rotors without lag while none saturates")
     if delay is None:
         delay = scenario.sensors.delay if scenario.sensors.enabled else (0, 0, 0, 0)
     delay = tuple(int(d) for d in delay)

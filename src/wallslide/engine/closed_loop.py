@@ -36,8 +36,11 @@ class System(NamedTuple):
     loop_friction: Any  #: (z, f_model, params) -> (f, rates): the same, sharing f_model when it is the truth
     friction_flow: Any  #: (rates, dz): writes the wall's states' derivatives into dz
     model_shape: Any  #: the controller's model of the wall's shape(v_rel, law) (a static law)
-    n_plant: Any  #: how many states the plant integrates: its four and the wall law's
+    n_plant: Any  #: how many states the plant integrates: its four, the wall law's and the actuator's
     tilt: Any  #: (command, z, model, tilt record) -> command: the tilt saturation, or the identity
+    actuate: Any  #: (z, u1, u2, params) -> (u1_applied, u2_applied, rates): the actuator (see .kernels)
+    actuator_flow: Any  #: (rates, dz): writes the actuator's states' derivatives into dz
+    rotor_forces: Any  #: (z, u1, u2, params) -> (f1, f2, saturated): the applied rotor forces (channels)
 
 
 class Params(NamedTuple):
@@ -51,6 +54,7 @@ class Params(NamedTuple):
     projection: Any  #: B, varsigma, epsilon, n (read only by projected controllers)
     same_friction: Any  #: True when the model's friction (law, parameters, r) is the true one
     tilt: Any  #: the tilt saturation's parameters (read only by kernels compiled with it)
+    actuator: Any  #: the actuator's parameters: the true vehicle's record, which carries them
 
 
 class Tables(NamedTuple):
@@ -74,7 +78,7 @@ def with_run(fn, system, batch, i, *args):  # type: ignore[no-untyped-def]
     """``fn(system, params, tables, *args)`` for run ``i`` of a batch: the one place a run's records
     are taken out of the batch (numba passes them on by reference but cannot return them)."""
     params = Params(batch.vehicle[i], batch.friction[i], batch.model_vehicle[i], batch.model_friction[i],
-                    batch.gains[i], batch.projection[i], batch.same_friction[i], batch.tilt[i])
+                    batch.gains[i], batch.projection[i], batch.same_friction[i], batch.tilt[i], batch.vehicle[i])
     return fn(system, params, tables_of(batch, i), *args)
 
 
@@ -221,14 +225,17 @@ def plant_derivative(z, u1, u2, mu0_plant, f_plant, vehicle, dz):  # type: ignor
 
 @jitable
 def closed_loop_derivative(system, t, z, params, iv, dz, aux):  # type: ignore[no-untyped-def]
-    """Right-hand side of the continuous closed loop; ``aux`` receives ``(u1, divisor)``."""
+    """Right-hand side of the continuous closed loop; ``aux`` receives ``(u1, divisor)``, u1 the
+    applied thrust (the commanded one for the ideal actuator)."""
     estimates = system.estimates_of(z)
     cmd, f_model = control(system, t, z, estimates, params, iv)
+    u1, u2, actuator_rates = system.actuate(z, cmd.u1, cmd.u2, params)
     f_plant, friction_rates = system.loop_friction(z, f_model, params)
-    plant_derivative(z, cmd.u1, cmd.u2, iv.mu0_plant, f_plant, params.vehicle, dz)
+    plant_derivative(z, u1, u2, iv.mu0_plant, f_plant, params.vehicle, dz)
     system.friction_flow(friction_rates, dz)
+    system.actuator_flow(actuator_rates, dz)
     system.estimate_flow(cmd.estimate_rates, estimates, params.projection, dz)
-    aux[0] = cmd.u1
+    aux[0] = u1
     aux[1] = cmd.divisor
 
 
@@ -267,13 +274,14 @@ def event_margin(system, k, t, z, params, iv):  # type: ignore[no-untyped-def]
         return min(z[THETA], TILT_MAX - z[THETA])
     cmd, _ = control(system, t, z, system.estimates_of(z), params, iv)
     if k == EV_CONTACT:
-        return cmd.u1 * np.sin(z[THETA])
+        u1, _, _ = system.actuate(z, cmd.u1, cmd.u2, params)
+        return u1 * np.sin(z[THETA])
     return cmd.divisor
 
 
 @jitable
 def run_channels(system, params, tables, t, states, measured, out):  # type: ignore[no-untyped-def]
-    """:func:`output_channels` of every finite sample of one run (``states`` (T, n), ``out`` (T, 7)).
+    """:func:`output_channels` of every finite sample of one run (``states`` (T, n), ``out`` (T, 10)).
 
     With sensors, ``measured`` (T, 4) is what the controller read of the plant states (the command is
     computed from it, the plant's quantities from the true states); empty without them."""
@@ -299,13 +307,16 @@ def rhs(system, params, tables, t, z, row, mu0_plant, mu0_model):  # type: ignor
 
 @jitable
 def output_channels(system, params, tables, t, z, zc, sensed, out):  # type: ignore[no-untyped-def]
-    """The derived channels at one output sample: u1, u2, divisor, v_rel, N, friction force, mu.
+    """The derived channels at one output sample: u1, u2 (commanded), divisor, v_rel, N, friction
+    force, mu, f1, f2 (the applied rotor forces) and rotor_saturated (1 when the command was cut).
 
     Evaluated with the pieces in force at ``t`` (right-continuous), as the engine integrated them;
-    the command from what the controller read, ``zc`` (``z`` itself unless ``sensed``).
+    the command from what the controller read, ``zc`` (``z`` itself unless ``sensed``). N and the
+    friction force are those of the applied thrust.
     """
     iv = interval_at(tables, t)
     cmd, f_model = control(system, t, zc, system.estimates_of(z), params, iv)
+    u1, _, _ = system.actuate(z, cmd.u1, cmd.u2, params)
     if sensed:  # the model's friction was evaluated at the measured state: not the wall's
         f_plant, _ = system.plant_friction(z, params)
     else:
@@ -316,7 +327,10 @@ def output_channels(system, params, tables, t, z, zc, sensed, out):  # type: ign
     out[1] = cmd.u2
     out[2] = cmd.divisor
     out[3] = relative_velocity(z[VY], z[OMEGA], params.vehicle.r)
-    out[4] = cmd.u1 * s
-    out[5] = -mu * cmd.u1 * s
+    out[4] = u1 * s
+    out[5] = -mu * u1 * s
     out[6] = mu
-
+    f1, f2, saturated = system.rotor_forces(z, cmd.u1, cmd.u2, params)
+    out[7] = f1
+    out[8] = f2
+    out[9] = saturated
