@@ -396,10 +396,21 @@ def loads(text: str, *, source: str = "", base_dir: Path | None = None, **overri
     if not isinstance(text, str):
         raise TypeError(f"loads() takes the TOML text as a str, got {type(text).__name__}")
     doc = _parse_toml(text, source)
+    flight = doc.pop("flight", None)
     try:
         validate_document(doc, base_dir)
-        return scenario_from_dict(apply_overrides(doc, base_dir=base_dir, **overrides), source=source,
-                                  base_dir=base_dir)
+        scenario = scenario_from_dict(apply_overrides(doc, base_dir=base_dir, **overrides), source=source,
+                                      base_dir=base_dir)
+        if flight is None:
+            return scenario
+        from dataclasses import replace
+
+        from .flightplan import plan_from_table
+
+        try:
+            return replace(scenario, flight=plan_from_table(flight))
+        except ParameterError as err:
+            raise ConfigError(str(err)) from None
     except RecursionError:
         raise ConfigError(f"{source or 'the scenario'}: nested too deeply to check") from None
 
@@ -455,19 +466,22 @@ def apply_overrides(doc: dict[str, Any], *, controller: str | None = None, gains
 
 
 BUILTIN = ("sine", "piecewise", "texture")
+#: built-in flights (a [flight] table: free flight, impact, contact; wallslide.supervisor)
+FLIGHT_BUILTIN = ("approach", "bump")
+ALL_BUILTIN = BUILTIN + FLIGHT_BUILTIN
 
 
 def builtin_text(name: str) -> str:
     """The TOML text of a built-in scenario."""
-    if name not in BUILTIN:
-        raise ConfigError(f"unknown scenario '{name}' (built-ins: {', '.join(BUILTIN)}; or give a .toml file)")
+    if name not in ALL_BUILTIN:
+        raise ConfigError(f"unknown scenario '{name}' (built-ins: {', '.join(ALL_BUILTIN)}; or give a .toml file)")
     return resources.files("wallslide.scenarios").joinpath(f"{name}.toml").read_text(encoding="utf-8")
 
 
 def load(name_or_path: str | Path, **overrides: Any) -> Scenario:
     """A built-in scenario by name, or a TOML file by path (``overrides`` as in :func:`loads`)."""
     text, source = read_source(name_or_path)
-    base_dir = None if str(name_or_path) in BUILTIN else Path(name_or_path).resolve().parent
+    base_dir = None if str(name_or_path) in ALL_BUILTIN else Path(name_or_path).resolve().parent
     return loads(text, source=source, base_dir=base_dir, **overrides)
 
 
@@ -477,11 +491,11 @@ MAX_FILE_BYTES = 2**20  #: a scenario or gains file is at most 1 MiB (the built-
 def read_source(name_or_path: str | Path) -> tuple[str, str]:
     """``(text, source)`` of a built-in scenario name or a file path: a regular file of at most
     MAX_FILE_BYTES (not a device, FIFO or socket, which could block or never end)."""
-    if str(name_or_path) in BUILTIN:
+    if str(name_or_path) in ALL_BUILTIN:
         return builtin_text(str(name_or_path)), str(name_or_path)
     path = Path(name_or_path)
     if not path.exists():
-        raise ConfigError(f"no such scenario or file: '{name_or_path}' (built-ins: {', '.join(BUILTIN)})")
+        raise ConfigError(f"no such scenario or file: '{name_or_path}' (built-ins: {', '.join(ALL_BUILTIN)})")
     if path.is_dir():
         raise ConfigError(f"'{name_or_path}' is a directory, not a scenario file")
     try:

@@ -122,3 +122,37 @@ DIVISOR_SINGULAR = 1e-3
 STATS_DTYPE = np.dtype([("accepted_steps", np.int64), ("rejected_steps", np.int64),
                         ("rhs_evaluations", np.int64), ("jacobians", np.int64)], align=True)
 STATS_FIELDS = tuple(STATS_DTYPE.names or ())
+
+
+# --- flight (wallslide.supervisor): free flight, impacts, contact --------------------------------------
+#: modes of the contact constraint (the ``mode`` column of a flight's trajectory)
+MODE_FREE, MODE_CONTACT = 0, 1
+MODE_NAMES = ("free", "contact")
+#: phases of the supervisor (the ``phase`` column is the kind of the phase in force)
+PHASE_HOVER, PHASE_APPROACH, PHASE_SETTLE, PHASE_SLIDE, PHASE_LEAVE = range(5)
+PHASE_NAMES = ("hover", "approach", "settle", "slide", "leave")
+WALL_PHASES = (PHASE_SETTLE, PHASE_SLIDE)  #: phases flown by the paper's (wall) controller
+#: columns of a phase table row: kind, duration (s), x target (m), y target (m), speed (m/s), distance (m)
+PH_KIND, PH_DURATION, PH_X, PH_Y, PH_SPEED, PH_DISTANCE = range(6)
+PHASE_COLUMNS = 6
+#: a flight's output row: x, vx, then the engine's state vector (StateLayout), then these
+FLIGHT_LEADING = ("x", "vx")
+FLIGHT_TRAILING = ("mode", "phase", "u1", "u2", "x_d", "y_d", "theta_ref", "normal_force")
+N_FLIGHT_EXTRA = len(FLIGHT_LEADING) + len(FLIGHT_TRAILING)
+#: transitions (summary.json ``transitions``): one row each
+TR_IMPACT_REBOUND = 1  #: an impact with rebound (v_x+ = -e v_x-)
+TR_IMPACT_CONTACT = 2  #: a plastic impact after which the cage stays on the wall (N > 0): contact mode
+TR_IMPACT_PLASTIC_FREE = 3  #: a plastic impact with N <= 0: v_x = 0 at the wall, still free
+TR_DETACH = 4  #: contact lost: the commanded N = u1 sin(theta) turned negative
+TR_PHASE = 5  #: the supervisor switched phase
+TR_CONTACT_LOST = 6  #: contact lost during a wall phase: the supervisor re-approaches
+TRANSITION_NAMES = {TR_IMPACT_REBOUND: "impact_rebound", TR_IMPACT_CONTACT: "impact_contact",
+                    TR_IMPACT_PLASTIC_FREE: "impact_plastic_free", TR_DETACH: "detach", TR_PHASE: "phase",
+                    TR_CONTACT_LOST: "contact_lost"}
+LOG_COLUMNS = ("t", "kind", "phase", "vx_before", "vx_after", "vy_before", "vy_after", "omega_before",
+               "omega_after", "p_n", "p_t", "stick", "y")
+N_LOG_COLUMNS = len(LOG_COLUMNS)
+MAX_TRANSITIONS = 256  #: rows of the log kept per run (the count goes on: summary.json says if it was cut)
+#: a flight run's info record: transitions counted, time it stopped (NaN: reached the end), why
+INFO_COUNT, INFO_T_STOP, INFO_REASON = range(3)
+FLIGHT_STOP_NAMES = ("completed", "diverged")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -205,6 +206,8 @@ class Scenario:
     initial: InitialConditions = InitialConditions()
     engine: EngineSettings = EngineSettings()
     description: str = ""
+    #: a :class:`~wallslide.flightplan.FlightPlan` (``[flight]``): fly to, along and away from the wall
+    flight: Any = None
 
     def __post_init__(self) -> None:
         require_positive("scenario.duration", self.duration)
@@ -257,6 +260,14 @@ class Scenario:
                                      f"is not an estimate of this controller (its estimates: "
                                      f"{', '.join(sorted(known)) or 'none'})")
         self.controller.check(self)
+        if self.flight is not None:
+            self.flight.check_against(self.plant.vehicle.r)
+            if e.mode is not Mode.DIGITAL:
+                raise ParameterError("engine.mode", e.mode.value, "a flight ([flight]) runs sampled: it needs "
+                                                                  "engine.mode = \"digital\" (continuous mode is not "
+                                                                  "implemented for flights yet)")
+            if law.states:
+                raise ParameterError("friction.law", law.name, "has states: flights support static wall laws only")
 
     @property
     def layout(self) -> StateLayout:

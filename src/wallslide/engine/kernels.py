@@ -120,6 +120,9 @@ class Kernels:
     hold_sample: Callable[..., Any]
     compiled: bool
     parts: Parts
+    #: ``run_flight(batch, start, stop, plan, phases, w0, settings, out, log, info)``: flights
+    #: (:func:`wallslide.supervisor.fly_run`) of runs ``start`` to ``stop - 1``
+    run_flight: Callable[..., None] | None = None
 
 
 # --- the kernels, written once: a generated module, an exec'd namespace, or plain Python ----------------
@@ -142,6 +145,7 @@ import numpy as _np
 from wallslide.engine import closed_loop as _cl
 from wallslide.engine import continuous as _continuous
 from wallslide.engine import digital as _digital
+from wallslide import supervisor as _supervisor
 
 law = as_jitable(_controller.law)
 plant_shape = as_jitable(_plant.shape)
@@ -185,6 +189,15 @@ def rhs(batch, i, t, z, row, mu0p, mu0c):
 
 
 @compile_kernel(cache=CACHE)
+def run_flight(batch, start, stop, plan, phases, w0, settings, out, log, info):
+    for i in range(start, stop):
+        system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
+                           model_shape, N_PLANT_STATES)
+        _cl.with_run(_supervisor.fly_run, system, batch, i, plan[i], phases[i], batch.z0[i], w0[i], settings, out[i],
+                     log[i], info[i])
+
+
+@compile_kernel(cache=CACHE)
 def hold_sample(batch, i, z, u1, u2, k, settings):
     system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
                            model_shape, N_PLANT_STATES)
@@ -194,7 +207,7 @@ def hold_sample(batch, i, z, u1, u2, k, settings):
 
 def _kernels_from(namespace: dict[str, Any], parts: Parts, compiled: bool) -> Kernels:
     return Kernels(namespace["run_continuous"], namespace["run_digital"], namespace["channels"], namespace["rhs"],
-                   namespace["hold_sample"], compiled, parts)
+                   namespace["hold_sample"], compiled, parts, namespace["run_flight"])
 
 
 def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:

@@ -1,0 +1,189 @@
+"""Flying a scenario with a ``[flight]`` table: :func:`fly` for one run, :func:`fly_runs` for a batch.
+
+Data flows as for :func:`wallslide.simulate`: scenario -> packed inputs (the engine's records and
+tables, plus the flight plan's record and phase table) -> the compiled kernel of the scenario's parts
+(:func:`wallslide.supervisor.fly_run`) -> a :class:`FlightResult`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .engine.inputs import pack, records, solver_settings
+from .engine.kernels import Parts, compile_error, fall_back, kernels_for, run_in_threads
+from .layout import (FLIGHT_LEADING, FLIGHT_STOP_NAMES, FLIGHT_TRAILING, INFO_COUNT, INFO_REASON, INFO_T_STOP,
+                     LOG_COLUMNS, MAX_TRANSITIONS, MODE_NAMES, N_LOG_COLUMNS, PHASE_NAMES, THETA, TR_PHASE,
+                     TRANSITION_NAMES, N_PLANT)
+from .scenario import Scenario
+
+__all__ = ["FlightResult", "fly", "fly_runs", "draw_flight_state"]
+
+
+def draw_flight_state(scenario: Scenario, rng: np.random.Generator) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(z0, w0)``: the engine's state vector and ``(x, v_x)`` of one run, drawn with ``rng``.
+
+    In contact (``flight.start = "contact"``) z0 is the usual draw around the trajectory's desired
+    initial state (:meth:`InitialConditions.draw`) and x is on the wall. In free flight y, v_y, theta,
+    omega are drawn around hover at the first phase's height (or y_d(0)): ``y`` + y_offset, v_y_offset,
+    theta_offset and omega_offset around 0; then x = x0 + x_offset, v_x = vx_offset (draws in that order).
+    """
+    plan = scenario.flight
+    ini = scenario.initial
+    if plan.start == "contact":
+        z0 = ini.draw(scenario.reference0(), rng, scenario.controller,
+                      friction_states=scenario.plant.law.initial_states())
+        return z0, np.array([plan.x_wall + scenario.plant.vehicle.r, 0.0])
+    first = plan.phases[0]
+    y_base = first.y if first.y is not None else float(scenario.reference0().y_d)
+    z0 = np.empty(scenario.layout.size)
+    for j, (fixed, rng_range, base) in enumerate(zip(
+            (ini.y, ini.vy, ini.theta, ini.omega),
+            (ini.y_offset, ini.vy_offset, ini.theta_offset, ini.omega_offset), (y_base, 0.0, 0.0, 0.0))):
+        z0[j] = fixed if fixed is not None else base + rng.uniform(rng_range[0], rng_range[1])
+    z0[N_PLANT:] = tuple(scenario.plant.law.initial_states()) + ini.estimates_for(scenario.controller)
+    x0 = plan.initial_x + rng.uniform(*plan.x_offset)
+    vx0 = rng.uniform(*plan.vx_offset)
+    return z0, np.array([x0, vx0])
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    """One flight or a batch of them.
+
+    Attributes
+    ----------
+    t : array (T,)
+        Output sample times, s.
+    rows : array (N, T, C)
+        Per run and sample: ``columns`` (x, vx, the engine's states, mode, phase, u1, u2, x_d, y_d,
+        theta_ref, normal_force); NaN after a run stopped.
+    columns : tuple of str
+    transitions : list of list of dict
+        Per run, every transition (impacts, detachments, phase switches) in time order.
+    transitions_dropped : array (N,)
+        Transitions beyond the log's capacity (MAX_TRANSITIONS), not kept.
+    stop_reason : list of str
+        Per run: ``completed`` or ``diverged``.
+    t_stop : array (N,)
+        When a run stopped early (NaN: it reached the end), s.
+    scenarios : tuple of Scenario
+    compute_seconds : float
+    """
+
+    t: NDArray[np.float64]
+    rows: NDArray[np.float64]
+    columns: tuple[str, ...]
+    transitions: list[list[dict[str, Any]]]
+    transitions_dropped: NDArray[np.int64]
+    stop_reason: list[str]
+    t_stop: NDArray[np.float64]
+    scenarios: tuple[Scenario, ...]
+    compute_seconds: float
+
+    @property
+    def n_runs(self) -> int:
+        return int(self.rows.shape[0])
+
+    def column(self, name: str, run: int = 0) -> NDArray[np.float64]:
+        """One column of one run over time."""
+        try:
+            return self.rows[run, :, self.columns.index(name)]
+        except ValueError:
+            raise KeyError(f"no column '{name}' (columns: {', '.join(self.columns)})") from None
+
+    def gap(self, run: int = 0) -> NDArray[np.float64]:
+        """``x - r - x_wall`` at every sample, m (>= 0: no penetration)."""
+        s = self.scenarios[run]
+        return self.column("x", run) - s.plant.vehicle.r - s.flight.x_wall
+
+
+def _log_rows(log: NDArray[np.float64], count: int) -> list[dict[str, Any]]:
+    out = []
+    for row in log[: min(count, MAX_TRANSITIONS)]:
+        d: dict[str, Any] = dict(zip(LOG_COLUMNS, (float(v) for v in row)))
+        kind = int(d["kind"])
+        d["kind"] = TRANSITION_NAMES.get(kind, str(kind))
+        d["phase"] = int(d["phase"])
+        d["stick"] = bool(d["stick"])
+        if kind == TR_PHASE:  # a phase switch: the new phase's kind and the mode at the switch
+            d = {"t": d["t"], "kind": "phase", "phase": d["phase"], "phase_kind": PHASE_NAMES[int(row[3])],
+                 "mode": MODE_NAMES[int(row[4])], "y": d["y"]}
+        out.append(d)
+    return out
+
+
+def fly_runs(scenarios: Sequence[Scenario], z0: NDArray[np.float64], w0: NDArray[np.float64]) -> FlightResult:
+    """Fly one run per scenario (same parts, duration, engine settings and number of phases)."""
+    scenarios = tuple(scenarios)
+    first = scenarios[0]
+    parts = Parts.of(first)
+    n_ph = len(first.flight.phases)
+    for s in scenarios:
+        if s.flight is None:
+            raise ValueError(f"scenario {s.name!r} has no [flight] table: use wallslide.simulate")
+        if Parts.of(s) != parts or s.duration != first.duration or s.engine != first.engine \
+                or len(s.flight.phases) != n_ph:
+            raise ValueError("all flights of a batch need the same parts, duration, engine settings and phases")
+    n = len(scenarios)
+    z0 = np.ascontiguousarray(z0, dtype=float).reshape(n, -1)
+    w0 = np.ascontiguousarray(w0, dtype=float).reshape(n, 2)
+    if not (np.all(np.isfinite(z0)) and np.all(np.isfinite(w0))):
+        raise ValueError("initial states must be finite")
+    settings = solver_settings(first)
+    stride = settings.stride
+    n_out = settings.n_samples // stride + 1
+    t = np.round(np.arange(n_out) * stride / settings.rate, 12)
+    cols = FLIGHT_LEADING + first.layout.names + FLIGHT_TRAILING
+    start = time.perf_counter()
+    ks = kernels_for(parts)
+
+    def run(ks: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        batch = pack(scenarios, z0, ks.compiled)
+        plan = records([s.flight.record() for s in scenarios], ks.compiled)
+        phases = np.ascontiguousarray(np.stack([s.flight.phase_table() for s in scenarios]))
+        out = np.full((n, n_out, len(cols)), np.nan)
+        log = np.zeros((n, MAX_TRANSITIONS, N_LOG_COLUMNS))
+        info = np.zeros((n, 3))
+        with np.errstate(all="ignore"):
+            run_in_threads(ks.run_flight, n, batch, plan, phases, w0, settings, out, log, info)
+        return out, log, info
+
+    if ks.compiled:
+        try:
+            out, log, info = run(ks)
+        except compile_error() as err:
+            ks = fall_back(parts, err)
+    if not ks.compiled:
+        out, log, info = run(ks)
+    elapsed = time.perf_counter() - start
+    counts = info[:, INFO_COUNT].astype(np.int64)
+    return FlightResult(t=t, rows=out, columns=cols, transitions=[_log_rows(log[i], counts[i]) for i in range(n)],
+                        transitions_dropped=np.maximum(0, counts - MAX_TRANSITIONS),
+                        stop_reason=[FLIGHT_STOP_NAMES[int(r)] for r in info[:, INFO_REASON]],
+                        t_stop=info[:, INFO_T_STOP].copy(), scenarios=scenarios, compute_seconds=elapsed)
+
+
+def fly(scenario: Scenario, *, seed: int | None = None) -> FlightResult:
+    """Fly ``scenario`` (it needs a ``[flight]`` table) once, its initial state drawn with ``seed``
+    (default ``initial.seed``)."""
+    if scenario.flight is None:
+        raise ValueError(f"scenario {scenario.name!r} has no [flight] table: use wallslide.simulate")
+    if seed is not None:
+        scenario = replace(scenario, initial=replace(scenario.initial, seed=seed))
+    z0, w0 = draw_flight_state(scenario, np.random.default_rng(scenario.initial.seed))
+    return fly_runs([scenario], z0[None, :], w0[None, :])
+
+
+def theta_column(result: FlightResult, run: int = 0) -> NDArray[np.float64]:
+    return result.rows[run, :, len(FLIGHT_LEADING) + THETA]
+
+
+def finite_or_none(v: float) -> float | None:
+    return None if not math.isfinite(v) else float(v)
