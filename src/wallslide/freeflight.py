@@ -49,9 +49,10 @@ def flight_dynamics(vx, vy, theta, omega, u1, u2, m, J, g, drag):  # type: ignor
 class FlightGains:
     """Gains of the free-flight position controller (Mellinger and Kumar 2011, planar).
 
-    The defaults place the hover loop's poles well apart: the height loop at a double pole -2 1/s
-    (kp_y = 4, kd_y = 4), the attitude loop at -10 and -30 1/s (k_theta = 300, k_omega = 40), the
-    horizontal loop at about -1.2 +- 0.9j and -2.1 1/s through it (kp_x = 3, kd_x = 4).
+    With the defaults the linearised hover loop has the height at a double pole -2 1/s (kp_y = 4,
+    kd_y = 4); the attitude loop alone at -10 and -30 1/s (k_theta = 300, k_omega = 40); the horizontal
+    loop through it (kp_x = 3, kd_x = 4) at -0.95, -3.7 +- 4.1j and -31.7 1/s (the roots of
+    s^4 + k_omega s^3 + k_theta s^2 + k_theta kd_x s + k_theta kp_x; ``tests/test_freeflight.py``).
 
     Attributes
     ----------
