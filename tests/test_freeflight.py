@@ -43,7 +43,7 @@ def test_height_step_is_the_closed_form_second_order_response():
 
 def _linear_hover_matrix(drag: float = 0.0) -> np.ndarray:
     """(x, vx, theta, omega) about hover: x'' = -g theta - (c/m) vx, theta'' = -k_omega omega - k_theta (theta -
-    theta_des), theta_des = (kp_x x + kd_x vx + (c/m) vx) / g (the desired force's drag feed-forward)."""
+    theta_des), theta_des = (kp_x x + (kd_x - c/m) vx) / g (the desired force compensates the drag)."""
     g = GAINS
     c = drag / M
     return np.array([[0, 1, 0, 0],
