@@ -208,6 +208,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .outputs import write_run
 
     scenario = _load(args)
+    if scenario.flight is not None:
+        return _run_flight(args, scenario)
     with _reserve_out(args, scenario.name) as res:
         for warning in scenario.gain_warnings:
             _warn(warning)
@@ -239,6 +241,69 @@ def cmd_run(args: argparse.Namespace) -> int:
     width = max(len(k) for k, _ in rows)
     for k, v in rows:
         print(f"{k:<{width}}  {v}")
+    return 0
+
+
+def _run_flight(args: argparse.Namespace, scenario: Any) -> int:
+    """``wallslide run`` of a scenario with a [flight] table (wallslide.supervisor)."""
+    from .config import read_source
+    from .flight import fly
+    from .flight_report import write_flight
+    from .metrics import format_value
+
+    text, _ = read_source(args.scenario)
+    with _reserve_out(args, scenario.name) as res:
+        result = fly(scenario)
+        summary = write_flight(res.path, result, text, figures=not args.no_figures, reservation=res)
+    m = summary["metrics"]
+    rows = [
+        ("scenario", f"{scenario.name} (flight: {' -> '.join(summary['flight']['phases'])}; "
+                     f"{scenario.controller.label} controller on the wall, seed {scenario.initial.seed})"),
+        ("status", summary["message"]),
+        ("impacts", f"{m['impacts']} ({m['rebounds']} rebounds), first at "
+                    f"{format_value(m['first_impact_time'], 's', missing='-')}, "
+                    f"{format_value(m['first_impact_speed'], 'm/s', missing='-')}"),
+        ("contact from", format_value(m["contact_time"], "s", missing="never")),
+        ("detached at", format_value(m["detach_time"], "s", missing="never")),
+        ("min gap x - r - x_wall", format_value(m["min_gap"], "m")),
+        ("max |y - y_d| sliding (settled)", format_value(m["max_abs_y_error_slide_settled"], "m", missing="-")),
+    ]
+    if "final_gap_error" in m:
+        rows.append(("final |gap - distance|", format_value(m["final_gap_error"], "m")))
+    rows += [("simulation time", f"{summary['engine']['compute_seconds'] * 1e3:.1f} ms, kernel loading included "
+                                 f"({summary['engine']['backend']})"), ("written to", str(res.path))]
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"{k:<{width}}  {v}")
+    return 0
+
+
+def _montecarlo_flight(args: argparse.Namespace, scenario: Any) -> int:
+    """``wallslide montecarlo`` of a scenario with a [flight] table: initial states drawn per run."""
+    import time
+
+    from .flight_report import run_flight_montecarlo, write_flight_montecarlo
+
+    for key in ("vary", "replay", "scheduler", "cluster"):
+        if getattr(args, key, None):
+            raise ConfigError(f"--{key} = {getattr(args, key)!r}: not available for flights ([flight] scenarios) yet")
+    seed = scenario.initial.seed if args.seed is None else args.seed
+    with _reserve_out(args, scenario.name, "-montecarlo") as res:
+        start = time.perf_counter()
+        seeds, metrics, status = run_flight_montecarlo(scenario, args.runs, seed)
+        elapsed = time.perf_counter() - start
+        command = f"wallslide montecarlo {args.scenario} --runs {args.runs} --seed {seed}"
+        summary = write_flight_montecarlo(res.path, scenario, seeds, metrics, status, command, reservation=res)
+    q = summary["metrics"]
+    print(f"{args.runs} runs of {scenario.name} in {elapsed:.2f} s: "
+          + ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items()))
+    print(f"min gap: worst {q['min_gap']['min']:.3g} m; impacts: median {q['impacts']['median']:g}, "
+          f"max {q['impacts']['max']:g}; contact from: median {q['contact_time']['median']:.3g} s")
+    y = q["max_abs_y_error_slide_settled"]
+    if y.get("median") is not None:
+        print(f"max |y - y_d| sliding (settled): median {y['median']:.4g} m, 95 % {y['q95']:.4g} m, "
+              f"worst {y['max']:.4g} m")
+    print(f"written to {res.path}")
     return 0
 
 
@@ -306,6 +371,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     cluster = cluster_options(args.scheduler, args.cluster, args.workers, args.scheduler_timeout, args.replay)
     scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, rate=args.rate)
+    if scenario.flight is not None:
+        return _montecarlo_flight(args, scenario)
     seed = scenario.initial.seed if args.seed is None else args.seed
     base_doc = config.scenario_to_dict(scenario)
     varies = [parse_vary(text, base_doc) for text in args.vary]

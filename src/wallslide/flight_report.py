@@ -1,0 +1,293 @@
+"""A flight's metrics, files and figures: ``trajectory.csv`` (with the mode), ``summary.json`` (with
+every transition), ``config.toml`` (the scenario as given) and ``path.png``, ``states.png``.
+
+Plotting functions take ``ax=None`` / ``axes=None``, draw, and return what they drew.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+
+from ._jit import backend_name
+from ._outdir import Reservation, atomic_dir
+from ._version import __version__
+from .controllers import controller_spec
+from .flight import FlightResult
+from .layout import MODE_CONTACT, MODE_NAMES, PHASE_LEAVE, PHASE_NAMES, PHASE_SLIDE
+
+CSV_FORMAT = "%.12g"
+SLIDE_TRANSIENT = 2.0  #: s after the start of a slide phase left out of the tracking-error metric
+MODE_COLORS = {"free": "#1f77b4", "contact": "#d62728"}
+CONTACT_SHADE = "#f6d5d5"
+
+
+def _nanmax(a: np.ndarray) -> float | None:
+    a = a[np.isfinite(a)]
+    return float(a.max()) if a.size else None
+
+
+def flight_metrics(result: FlightResult, run: int = 0) -> dict[str, Any]:
+    """Numbers of one flight: penetration, impacts, contact, tracking on the wall, the final hover."""
+    s = result.scenarios[run]
+    plan = s.flight
+    t = result.t
+    valid = np.isfinite(result.rows[run, :, 0])
+    gap = result.gap(run)[valid]
+    mode = result.column("mode", run)[valid]
+    phase = result.column("phase", run)[valid]
+    tr = result.transitions[run]
+    impacts = [d for d in tr if d["kind"].startswith("impact")]
+    contacts = [d for d in tr if d["kind"] == "impact_contact"]
+    detaches = [d for d in tr if d["kind"] == "detach"]
+    dt = s.engine.output_interval
+    y_err = np.abs(result.column("y", run) - result.column("y_d", run))[valid]
+    slide_err = None
+    starts = [d["t"] for d in tr if d["kind"] == "phase" and d["phase_kind"] == "slide"]
+    if s.flight.start == "contact" and plan.phases[0].kind == "slide":
+        starts = [0.0] + starts
+    if starts:
+        tv = t[valid]
+        settled = (phase == PHASE_SLIDE) & (tv >= starts[-1] + SLIDE_TRANSIENT)
+        slide_err = _nanmax(y_err[settled]) if settled.any() else None
+    final = {}
+    last = plan.phases[-1]
+    if valid[-1]:
+        if last.kind == PHASE_NAMES[PHASE_LEAVE]:
+            final["final_gap_error"] = float(abs(gap[-1] - last.distance))
+        if last.kind == "hover" and last.x is not None:
+            final["final_x_error"] = float(abs(result.column("x", run)[-1] - last.x))
+    theta_ref = result.column("theta_ref", run)[valid]
+    return {
+        "reached_end": bool(valid[-1]),
+        "min_gap": float(gap.min()),
+        "impacts": len(impacts),
+        "rebounds": sum(d["kind"] == "impact_rebound" for d in impacts),
+        "first_impact_time": impacts[0]["t"] if impacts else None,
+        "first_impact_speed": abs(impacts[0]["vx_before"]) if impacts else None,
+        "contact_time": contacts[0]["t"] if contacts else (0.0 if plan.start == "contact" else None),
+        "detach_time": detaches[-1]["t"] if detaches else None,
+        "time_in_contact": float(np.sum(mode == MODE_CONTACT) * dt),
+        "contact_lost_in_wall_phase": sum(d["kind"] == "contact_lost" for d in tr),
+        "max_abs_y_error_slide_settled": slide_err,
+        "max_theta_ref_step": float(np.max(np.abs(np.diff(theta_ref)))) if theta_ref.size > 1 else 0.0,
+        **final,
+    }
+
+
+def flight_summary(result: FlightResult, run: int = 0) -> dict[str, Any]:
+    from .outputs import jsonable
+
+    s = result.scenarios[run]
+    m = flight_metrics(result, run)
+    ok = m["reached_end"] and m["min_gap"] >= -1e-9
+    return jsonable({
+        "status": result.stop_reason[run],
+        "message": ("completed" if ok else f"stopped at t = {result.t_stop[run]:g} s ({result.stop_reason[run]})"),
+        "end_time": float(result.t[np.isfinite(result.rows[run, :, 0])][-1]),
+        "scenario": s.name,
+        "controller": controller_spec(type(s.controller)),
+        "gains": s.controller.preset,
+        "seed": s.initial.seed,
+        "initial_state": dict(zip(result.columns, [float(v) for v in result.rows[run, 0, :len(result.columns) - 8]])),
+        "metrics": m,
+        "transitions": result.transitions[run],
+        "transitions_dropped": int(result.transitions_dropped[run]),
+        "flight": {"start": s.flight.start, "x_wall": s.flight.x_wall, "restitution": s.flight.restitution,
+                   "plastic_speed": s.flight.plastic_speed, "phases": [p.kind for p in s.flight.phases]},
+        "engine": {"backend": backend_name(), "rate": s.engine.rate, "plant_substep": s.engine.plant_substep,
+                   "compute_seconds": result.compute_seconds},
+        "wallslide_version": __version__,
+    })
+
+
+def write_flight_csv(path: Path, result: FlightResult, run: int = 0) -> None:
+    """trajectory.csv: t, the columns of the result (mode and phase as names), and the gap."""
+    rows = result.rows[run]
+    valid = np.isfinite(rows[:, 0])
+    names = list(result.columns)
+    i_mode, i_phase = names.index("mode"), names.index("phase")
+    gap = result.gap(run)
+    lines = [",".join(["t", *names, "gap"])]
+    for k in np.flatnonzero(valid):
+        cells = [CSV_FORMAT % result.t[k]]
+        for j, v in enumerate(rows[k]):
+            if j == i_mode:
+                cells.append(MODE_NAMES[int(v)])
+            elif j == i_phase:
+                cells.append(PHASE_NAMES[int(v)])
+            else:
+                cells.append(CSV_FORMAT % v)
+        cells.append(CSV_FORMAT % gap[k])
+        lines.append(",".join(cells))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _contact_spans(t: np.ndarray, mode: np.ndarray) -> list[tuple[float, float]]:
+    spans, start = [], None
+    for k in range(len(t)):
+        on = mode[k] == MODE_CONTACT
+        if on and start is None:
+            start = t[k]
+        if not on and start is not None:
+            spans.append((start, t[k]))
+            start = None
+    if start is not None:
+        spans.append((start, t[-1]))
+    return spans
+
+
+def plot_path(result: FlightResult, run: int = 0, ax: Axes | None = None, *, instants: int = 7) -> tuple[Figure, Axes]:
+    """The x-y path of the cage centre coloured by mode, the wall, and the cage outline (with the thrust
+    axis) at ``instants`` times spread over the run."""
+    s = result.scenarios[run]
+    if ax is None:
+        fig = Figure(figsize=(6.0, 6.0))
+        ax = fig.subplots()
+        fig.subplots_adjust(left=0.12, right=0.97, top=0.92, bottom=0.1)
+    else:
+        fig = ax.figure  # type: ignore[assignment]
+    valid = np.isfinite(result.rows[run, :, 0])
+    x, y = result.column("x", run)[valid], result.column("y", run)[valid]
+    theta, mode = result.column("theta", run)[valid], result.column("mode", run)[valid]
+    r = s.plant.vehicle.r
+    for name, code in (("free", 0), ("contact", 1)):
+        xm = np.where(mode == code, x, np.nan)
+        ym = np.where(mode == code, y, np.nan)
+        ax.plot(xm, ym, color=MODE_COLORS[name], lw=1.5, label=f"cage centre, {name}")
+    xw = s.flight.x_wall
+    ylo, yhi = float(np.min(y)) - 2 * r, float(np.max(y)) + 2 * r
+    ax.fill_betweenx([ylo, yhi], xw - 0.15, xw, color="0.75", hatch="///", edgecolor="0.5", lw=0)
+    ax.axvline(xw, color="k", lw=1.2)
+    ax.text(xw - 0.02, yhi, "wall", ha="right", va="top", rotation=90)
+    for k in np.linspace(0, len(x) - 1, instants).astype(int):
+        ax.add_patch(Circle((x[k], y[k]), r, fill=False, color="0.35", lw=0.8))
+        ax.plot([x[k], x[k] - r * math.sin(theta[k])], [y[k], y[k] + r * math.cos(theta[k])], color="0.35", lw=0.8)
+        ax.annotate(f"{result.t[valid][k]:.1f} s", (x[k], y[k] - r), ha="center", va="top", fontsize=7)
+    for d in result.transitions[run]:
+        if d["kind"].startswith("impact"):
+            ax.plot(xw + r, d["y"], marker="x", color="k", ms=6, ls="")
+    ax.set_aspect("equal")
+    ax.set_xlim(xw - 0.15, max(float(np.max(x)) + 1.5 * r, xw + 1.0))
+    ax.set_ylim(ylo, yhi)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"{s.name}: path (x: impacts; outlines with the thrust axis)")
+    ax.legend(loc="lower right", fontsize=8)
+    return fig, ax
+
+
+def plot_flight_states(result: FlightResult, run: int = 0, axes: Any = None) -> tuple[Figure, list[Axes]]:
+    """Gap, height and tilt over time, with their references, contact shaded."""
+    if axes is None:
+        fig = Figure(figsize=(7.0, 7.0))
+        axs = list(fig.subplots(4, 1, sharex=True))
+        fig.subplots_adjust(left=0.12, right=0.97, top=0.94, bottom=0.07, hspace=0.12)
+    else:
+        axs = list(axes)
+        fig = axs[0].figure
+    s = result.scenarios[run]
+    valid = np.isfinite(result.rows[run, :, 0])
+    t = result.t[valid]
+    col = {name: result.column(name, run)[valid] for name in ("x", "y", "y_d", "x_d", "theta", "theta_ref",
+                                                             "normal_force", "mode")}
+    gap = result.gap(run)[valid]
+    r = s.plant.vehicle.r
+    axs[0].plot(t, gap, label="gap x - r - x_wall")
+    axs[0].plot(t, col["x_d"] - r - s.flight.x_wall, "--", label="reference")
+    axs[0].set_ylabel("gap (m)")
+    axs[1].plot(t, col["y"], label="y")
+    axs[1].plot(t, col["y_d"], "--", label="y_d")
+    axs[1].set_ylabel("y (m)")
+    axs[2].plot(t, col["theta"], label="theta")
+    axs[2].plot(t, col["theta_ref"], "--", label="theta reference")
+    axs[2].set_ylabel("theta (rad)")
+    axs[3].plot(t, col["normal_force"], label="N = u1 sin(theta) (contact)")
+    axs[3].set_ylabel("N (N)")
+    axs[3].set_xlabel("t (s)")
+    for ax in axs:
+        for a, b in _contact_spans(t, col["mode"]):
+            ax.axvspan(a, b, color=CONTACT_SHADE, lw=0)
+        ax.legend(loc="upper right", fontsize=7)
+    axs[0].set_title(f"{s.name}: states (contact shaded)")
+    return fig, axs
+
+
+def write_flight(out: Path, result: FlightResult, source_text: str, *, figures: bool = True,
+                 reservation: Reservation | None = None) -> dict[str, Any]:
+    """trajectory.csv, summary.json, config.toml and figures of run 0, atomically. Returns the summary."""
+    from .outputs import dumps_json
+
+    summary = flight_summary(result, 0)
+    with atomic_dir(out, reservation=reservation) as tmp:
+        write_flight_csv(tmp / "trajectory.csv", result, 0)
+        seed = result.scenarios[0].initial.seed
+        (tmp / "config.toml").write_text(f"# The scenario as given (wallslide {__version__}); run with --seed {seed}.\n"
+                                         + source_text, encoding="utf-8")
+        (tmp / "summary.json").write_text(dumps_json(summary), encoding="utf-8")
+        if figures:
+            fig, _ = plot_path(result)
+            fig.savefig(tmp / "path.png", dpi=130)
+            fig, _ = plot_flight_states(result)
+            fig.savefig(tmp / "states.png", dpi=130)
+    return summary
+
+
+# --- many flights ------------------------------------------------------------------------------------
+MC_CHUNK = 128  #: flights per kernel call: their trajectories are reduced to metrics and dropped
+
+
+def run_flight_montecarlo(base: Any, n_runs: int, seed: int, progress: Any = None) -> tuple[list[int], list[dict[str, Any]], list[str]]:
+    """``n_runs`` flights of ``base``, run k's initial state drawn with seed ``run_seed(seed, k)`` (what
+    ``wallslide run --seed`` takes, so any run can be replayed alone). Returns seeds, metrics, statuses."""
+    from dataclasses import replace
+
+    from .flight import draw_flight_state, fly_runs
+    from .montecarlo import run_seed
+
+    seeds = [run_seed(seed, k) for k in range(n_runs)]
+    metrics: list[dict[str, Any]] = []
+    status: list[str] = []
+    for a in range(0, n_runs, MC_CHUNK):
+        chunk = seeds[a:a + MC_CHUNK]
+        scen = [replace(base, initial=replace(base.initial, seed=s)) for s in chunk]
+        states = [draw_flight_state(s, np.random.default_rng(s.initial.seed)) for s in scen]
+        res = fly_runs(scen, np.stack([z for z, _ in states]), np.stack([w for _, w in states]))
+        for i in range(len(chunk)):
+            metrics.append(flight_metrics(res, i))
+            status.append(res.stop_reason[i])
+        if progress is not None:
+            progress(min(n_runs, a + MC_CHUNK), n_runs)
+    return seeds, metrics, status
+
+
+def write_flight_montecarlo(out: Path, base: Any, seeds: list[int], metrics: list[dict[str, Any]], status: list[str],
+                            command: str, reservation: Reservation | None = None) -> dict[str, Any]:
+    """runs.csv (one row of metrics per flight) and summary.json (quantiles of each metric)."""
+    from .montecarlo import quantile_summary
+    from .outputs import _cell, dumps_json, jsonable
+
+    names = list(metrics[0])
+    counts: dict[str, int] = {}
+    for st in status:
+        counts[st] = counts.get(st, 0) + 1
+    numeric = [k for k in names if not isinstance(metrics[0][k], bool)]
+    summary = jsonable({
+        "scenario": base.name, "command": command, "runs": len(seeds), "status_counts": counts,
+        "reached_end": sum(m["reached_end"] for m in metrics),
+        "metrics": {k: quantile_summary([None if m[k] is None else float(m[k]) for m in metrics]) for k in numeric},
+        "wallslide_version": __version__,
+    })
+    with atomic_dir(out, reservation=reservation) as tmp:
+        lines = [",".join(["run", "seed", "status", *names])]
+        for k, (s, m, st) in enumerate(zip(seeds, metrics, status)):
+            lines.append(",".join([str(k), str(s), st, *[_cell(m[n]) for n in names]]))
+        (tmp / "runs.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        (tmp / "summary.json").write_text(dumps_json(summary), encoding="utf-8")
+    return summary
