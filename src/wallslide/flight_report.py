@@ -64,6 +64,9 @@ def flight_metrics(result: FlightResult, run: int = 0) -> dict[str, Any]:
         if last.kind == "hover" and last.x is not None:
             final["final_x_error"] = float(abs(result.column("x", run)[-1] - last.x))
     theta_ref = result.column("theta_ref", run)[valid]
+    steps = np.abs(np.diff(theta_ref))
+    switch_steps = [float(steps[k - 1]) for d in tr if d["kind"] == "phase"
+                    for k in [int(np.searchsorted(t[valid], d["t"], side="right"))] if 0 < k < len(theta_ref)]
     return {
         "reached_end": bool(valid[-1]),
         "min_gap": float(gap.min()),
@@ -76,7 +79,8 @@ def flight_metrics(result: FlightResult, run: int = 0) -> dict[str, Any]:
         "time_in_contact": float(np.sum(mode == MODE_CONTACT) * dt),
         "contact_lost_in_wall_phase": sum(d["kind"] == "contact_lost" for d in tr),
         "max_abs_y_error_slide_settled": slide_err,
-        "max_theta_ref_step": float(np.max(np.abs(np.diff(theta_ref)))) if theta_ref.size > 1 else 0.0,
+        # the tilt reference's largest change over one output interval across a phase switch (Assumption 2)
+        "max_theta_ref_step_at_switch": max(switch_steps) if switch_steps else None,
         **final,
     }
 

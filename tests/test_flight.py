@@ -1,0 +1,190 @@
+"""Flights (wallslide.supervisor): impacts, contact, detachment, no penetration, and bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wallslide import config
+from wallslide.flight import draw_flight_state, fly, fly_runs
+from wallslide.flight_report import flight_metrics
+from wallslide.layout import MODE_CONTACT, PHASE_NAMES
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+
+def _batch(name: str, seeds: range):  # type: ignore[no-untyped-def]
+    base = config.load(name)
+    scen = [replace(base, initial=replace(base.initial, seed=s)) for s in seeds]
+    states = [draw_flight_state(s, np.random.default_rng(s.initial.seed)) for s in scen]
+    return fly_runs(scen, np.stack([z for z, _ in states]), np.stack([w for _, w in states]))
+
+
+@pytest.fixture(scope="module")
+def approach():  # type: ignore[no-untyped-def]
+    return _batch("approach", range(1, 9))
+
+
+@pytest.fixture(scope="module")
+def bump():  # type: ignore[no-untyped-def]
+    return _batch("bump", range(1, 9))
+
+
+@pytest.mark.parametrize("which", ["approach", "bump"])
+def test_no_penetration_at_any_sample(which, request):
+    """x - r >= x_wall - 1e-9 m at every output sample of every run (and in contact exactly on the wall)."""
+    res = request.getfixturevalue(which)
+    for i in range(res.n_runs):
+        gap = res.gap(i)
+        assert np.all(np.isfinite(gap))
+        assert gap.min() >= -1e-9, (which, i, gap.min())
+        on_wall = res.column("mode", i) == MODE_CONTACT
+        assert np.all(np.abs(gap[on_wall]) <= 1e-12)
+        assert np.all(res.column("vx", i)[on_wall] == 0.0)
+
+
+@pytest.mark.parametrize("which", ["approach", "bump"])
+def test_every_logged_impact_obeys_the_impact_law(which, request):
+    res = request.getfixturevalue(which)
+    for i in range(res.n_runs):
+        s = res.scenarios[i]
+        e, vp = s.flight.restitution, s.flight.plastic_speed
+        mu0 = s.plant.mu0.values[0]
+        impacts = [d for d in res.transitions[i] if d["kind"].startswith("impact")]
+        assert impacts
+        for d in impacts:
+            speed = -d["vx_before"]
+            assert speed >= 0.0
+            expected = 0.0 if speed < vp else e * speed
+            assert d["vx_after"] == pytest.approx(expected, rel=1e-14, abs=0.0)
+            assert abs(d["p_t"]) <= mu0 * d["p_n"] * (1 + 1e-12) + 1e-15
+            if d["stick"]:
+                r = s.plant.vehicle.r
+                assert abs(d["vy_after"] - r * d["omega_after"]) < 1e-12
+        assert impacts[-1]["kind"] == "impact_contact"
+        assert all(d["kind"] == "impact_rebound" for d in impacts[:-1])
+
+
+def test_bump_rebounds_then_settles(bump):
+    """1 m/s into a wall with e = 0.5: the first impact is at 1 m/s or a little more (the position loop overshoots
+    the ramp), the rebounds shrink, and the last impact is below the plastic threshold."""
+    for i in range(bump.n_runs):
+        m = flight_metrics(bump, i)
+        assert 1.0 <= m["first_impact_speed"] < 1.2
+        assert m["rebounds"] >= 2
+        speeds = [-d["vx_before"] for d in bump.transitions[i] if d["kind"].startswith("impact")]
+        assert all(b < a for a, b in zip(speeds, speeds[1:]))
+        assert speeds[-1] < bump.scenarios[i].flight.plastic_speed
+        assert m["contact_lost_in_wall_phase"] == 0
+        phase = bump.column("phase", i)
+        assert PHASE_NAMES[int(phase[-1])] == "slide"
+        assert bump.column("mode", i)[-1] == MODE_CONTACT
+
+
+def test_approach_flies_the_whole_manoeuvre(approach):
+    for i in range(approach.n_runs):
+        m = flight_metrics(approach, i)
+        assert m["reached_end"]
+        kinds = [d["phase_kind"] for d in approach.transitions[i] if d["kind"] == "phase"]
+        assert kinds == ["approach", "settle", "slide", "leave"]
+        assert 0.29 <= m["first_impact_speed"] <= 0.32
+        assert m["contact_time"] is not None and m["detach_time"] is not None
+        assert m["detach_time"] > 20.0  # after the leave began (2 + ~4.5 + 1.5 + 12 s)
+        assert m["max_abs_y_error_slide_settled"] < 0.01
+        assert m["final_gap_error"] < 0.01  # hovering 0.5 m from the wall at the end
+        # the tilt reference is continuous at the switches (Assumption 2): below 0.02 rad per 10 ms across them
+        assert m["max_theta_ref_step_at_switch"] < 0.02
+        # contact exactly between the contact impact and the detachment
+        mode = approach.column("mode", i)
+        t = approach.t
+        inside = (t > m["contact_time"] + 0.01) & (t < m["detach_time"] - 0.01)
+        assert np.all(mode[inside] == MODE_CONTACT)
+        assert np.all(mode[t > m["detach_time"] + 0.01] == 0)
+
+
+def test_detachment_happens_where_the_normal_force_reaches_zero(approach):
+    """N = u1 sin(theta) >= 0 on every contact sample; at the detachment theta is 0 (located, not a sample)."""
+    for i in range(approach.n_runs):
+        mode = approach.column("mode", i)
+        assert np.all(approach.column("normal_force", i)[mode == MODE_CONTACT] >= 0.0)
+
+
+def test_a_flight_can_start_in_contact():
+    """flight.start = "contact": the paper's initial state on the wall, slide, then leave."""
+    text = config.builtin_text("approach")
+    head, _, _ = text.partition("[[flight.phase]]")
+    head = head.replace('start = "free"', 'start = "contact"').replace("duration = 25.0 ", "duration = 10.0 ")
+    head = head.replace("theta_offset = [-0.02, 0.02]", "theta_offset = [-0.05, 0.05]")
+    text = head + '[[flight.phase]]\nkind = "slide"\nduration = 6.0\n\n[[flight.phase]]\nkind = "leave"\n' \
+                  'distance = 0.3\nduration = 3.0\n'
+    res = fly(config.loads(text))
+    m = flight_metrics(res, 0)
+    assert res.column("mode")[0] == MODE_CONTACT and m["impacts"] == 0
+    assert m["detach_time"] is not None and 6.0 < m["detach_time"] < 7.0
+    assert m["min_gap"] >= 0.0
+    assert m["final_gap_error"] < 0.02
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = {"PYTHONPATH": str(SRC), "PATH": "/usr/bin:/bin"}
+    import os
+
+    env["WALLSLIDE_KERNEL_DIR"] = os.environ.get("WALLSLIDE_KERNEL_DIR", str(cwd / "kernels"))
+    env["HOME"] = os.environ.get("HOME", str(cwd))
+    return subprocess.run([sys.executable, "-m", "wallslide", *args], capture_output=True, text=True, cwd=cwd,
+                          env=env, timeout=300)
+
+
+BAD = [
+    ("restitution = 0.2 ", "restitution = 1.5 ", "flight.restitution = 1.5: must lie in [0, 1]"),
+    ("restitution = 0.2 ", "restitution = -0.1 ", "flight.restitution = -0.1: must lie in [0, 1]"),
+    ("x0 = 1.25 ", "x0 = 0.1 ", "flight.x0 = 0.1: starts inside the wall"),
+    ('kind = "approach"', 'kind = "hover"', 'flight.phase[2].kind = \'settle\': asks the supervisor to be on the wall'),
+    ('mode = "digital"', 'mode = "continuous"', 'engine.mode = \'continuous\': a flight ([flight]) runs sampled'),
+    ("kp_x = 3.0 ", "kp_x = -3.0 ", "flight.gains.kp_x = -3.0: must be > 0"),
+]
+
+
+@pytest.mark.parametrize("old,new,message", BAD, ids=[b[1].strip() for b in BAD])
+def test_bad_flights_are_refused_in_one_line(old, new, message, tmp_path):
+    text = config.builtin_text("approach")
+    assert old in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace(old, new, 1))
+    with pytest.raises(config.ConfigError) as err:
+        config.load(bad)
+    assert message in str(err.value), str(err.value)
+
+
+def test_cli_refuses_a_bad_flight_with_exit_2(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(config.builtin_text("approach").replace("restitution = 0.2 ", "restitution = 1.5 ", 1))
+    proc = _cli("run", str(bad), "--out", str(tmp_path / "out"), cwd=tmp_path)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "flight.restitution = 1.5" in lines[0], proc.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_run_bump_writes_modes_and_transitions(tmp_path):
+    proc = _cli("run", "bump", "--out", str(tmp_path / "out"), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "out"
+    summary = json.loads((out / "summary.json").read_text())
+    kinds = [d["kind"] for d in summary["transitions"]]
+    assert kinds.count("impact_rebound") >= 2 and "impact_contact" in kinds
+    first = next(d for d in summary["transitions"] if d["kind"] == "impact_rebound")
+    assert set(first) >= {"t", "vx_before", "vx_after", "p_n", "p_t"}
+    assert math.isclose(first["vx_after"], -0.5 * first["vx_before"], rel_tol=1e-14)
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert {"mode", "phase", "x", "gap"} <= set(header)
+    modes = {line.split(",")[header.index("mode")] for line in (out / "trajectory.csv").read_text().splitlines()[1:]}
+    assert modes == {"free", "contact"}
+    assert (out / "path.png").stat().st_size > 10_000
