@@ -170,7 +170,18 @@ def plot_path(result: FlightResult, run: int = 0, ax: Axes | None = None, *, ins
     ax.fill_betweenx([ylo, yhi], xw - 0.15, xw, color="0.75", hatch="///", edgecolor="0.5", lw=0)
     ax.axvline(xw, color="k", lw=1.2)
     ax.text(xw - 0.02, yhi, "wall", ha="right", va="top", rotation=90)
-    for k in np.linspace(0, len(x) - 1, instants).astype(int):
+    # outlines at the start, the first impact, each phase switch, the end, then evenly spread times, each drawn
+    # only if it does not overlap one already drawn
+    tv = result.t[valid]
+    moments = [0.0] + [d["t"] for d in result.transitions[run] if d["kind"].startswith("impact")][:1]
+    moments += [d["t"] for d in result.transitions[run] if d["kind"] == "phase"] + [float(tv[-1])]
+    moments += list(np.linspace(0.0, float(tv[-1]), 4 * instants))
+    drawn: list[int] = []
+    for tm in moments:
+        k = min(int(np.searchsorted(tv, tm)), len(tv) - 1)
+        if len(drawn) < instants and all(math.hypot(x[k] - x[j], y[k] - y[j]) > 1.3 * r for j in drawn):
+            drawn.append(k)
+    for k in drawn:
         ax.add_patch(Circle((x[k], y[k]), r, fill=False, color="0.35", lw=0.8))
         ax.plot([x[k], x[k] - r * math.sin(theta[k])], [y[k], y[k] + r * math.cos(theta[k])], color="0.35", lw=0.8)
         ax.annotate(f"{result.t[valid][k]:.1f} s", (x[k], y[k] - r), ha="center", va="top", fontsize=7)
