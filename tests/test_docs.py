@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-MODULES = ["wallslide", "wallslide.dynamics", "wallslide.controllers.adaptive", "wallslide.controllers.known_friction"]
+MODULES = ["wallslide", "wallslide.dynamics", "wallslide.controllers.adaptive", "wallslide.controllers.known_friction",
+           "wallslide.impact"]
 
 
 @pytest.mark.parametrize("name", MODULES)

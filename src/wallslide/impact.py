@@ -40,8 +40,8 @@ import numpy as np
 from ._jit import jitable
 from ._validate import ParameterError, require_finite
 
-#: m/s; impacts slower than this are plastic (no rebound). 2 cm/s: a rebound at e = 0.5 from it would
-#: rise 1 cm/s, i.e. hop about 0.1 mm off the wall under a 0.5 m/s^2 push back, below any wall's roughness.
+#: m/s; impacts slower than this are plastic (no rebound). From 2 cm/s a rebound at e = 0.5 would leave at
+#: 1 cm/s and hop about 0.3 mm off the wall against the built-in scenarios' 0.15 m/s^2 press toward it.
 PLASTIC_SPEED = 0.02
 
 #: transition kinds recorded in a flight's log (summary.json ``transitions``)
