@@ -66,7 +66,8 @@ def test_paper_gains_warn_and_still_run(tmp_path: Path) -> None:
 def test_scenarios_and_show() -> None:
     r = wallslide("scenarios")
     assert r.returncode == 0
-    assert [line.split()[0] for line in r.stdout.splitlines()] == ["sine", "piecewise", "texture"]
+    assert [line.split()[0] for line in r.stdout.splitlines()] == ["sine", "piecewise", "texture", "approach", "bump"]
+    assert all("(flight)" in line for line in r.stdout.splitlines()[3:])
     r = wallslide("show", "texture")
     assert r.returncode == 0 and r.stdout == config.builtin_text("texture")
 

@@ -11,7 +11,9 @@ The building blocks, each citing the paper's equations:
   with the estimators (14)-(15) and the smooth projection (10)-(11), :class:`Projection`;
 - :class:`Gains` and :data:`PRESETS` (``paper`` = Table 1, ``certified`` = Table 1 with k2 = 1);
 - trajectories :class:`SineTrajectory`, :class:`PiecewiseTrajectory`, :class:`ConstantVelocityTrajectory`;
-- :class:`Scenario` (what a TOML file describes), :func:`load_scenario`, and :func:`simulate`.
+- :class:`Scenario` (what a TOML file describes), :func:`load_scenario`, and :func:`simulate`;
+- flights to, along and away from the wall (docs/flight.md): :func:`fly` a scenario with a
+  :class:`FlightPlan` of :class:`Phase` s, the free-flight :class:`FlightGains`, the :func:`impact` law.
 
 Example
 -------
@@ -35,6 +37,10 @@ from .controllers import (AdaptiveController, Command, Controller, ControllerMod
                           KnownFrictionController, ModelView)
 from .dynamics import Vehicle, WallContactPlant, friction_force, normal_force, relative_velocity, sliding_dynamics
 from .engine import PythonFallbackWarning, simulate, simulate_runs
+from .flight import FlightResult, fly, fly_runs
+from .flightplan import FlightPlan, Phase
+from .freeflight import FlightGains
+from .impact import ImpactOutcome, impact
 from .friction import FrictionLaw, MagicFormula, Mu0Schedule, SmoothedCoulomb, magic_formula
 from .gains import PRESETS, Gains, certificate_failures
 from .layout import StateLayout
@@ -47,7 +53,8 @@ from .trajectories import ConstantVelocityTrajectory, PiecewiseTrajectory, Refer
 
 __all__ = [
     "AdaptiveController", "Command", "ConfigError", "ConstantVelocityTrajectory", "Controller", "ControllerModel",
-    "EngineSettings", "EstimatorForm", "FrictionLaw", "Gains", "InitialConditions", "KnownFrictionController",
+    "EngineSettings", "EstimatorForm", "FlightGains", "FlightPlan", "FlightResult", "FrictionLaw", "Gains",
+    "ImpactOutcome", "Phase", "fly", "fly_runs", "impact", "InitialConditions", "KnownFrictionController",
     "MagicFormula", "Mode", "ModelView", "Mu0Schedule", "PRESETS", "ParameterError", "PiecewiseTrajectory",
     "PluginError", "Projection", "PythonFallbackWarning", "Reference", "RunMetrics", "RunStatus", "Scenario",
     "Segment", "SimulationResult", "SineTrajectory", "SmoothedCoulomb", "StateLayout", "Status", "Vehicle",

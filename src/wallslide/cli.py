@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from .config import BUILTIN, ConfigError
+from .config import ALL_BUILTIN, BUILTIN, FLIGHT_BUILTIN, ConfigError
 from .plugins import PluginError
 
 EXIT_BAD_INPUT = 2
@@ -106,7 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p = sub.add_parser("run", help="simulate one scenario and write its outputs")
-    p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(BUILTIN)}) or a TOML file")
+    p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(ALL_BUILTIN)}) or a TOML file")
     _add_common(p)
     p.add_argument("--out", type=Path, help="output directory (default: a new out/NAME[-k])")
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
@@ -128,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="initial states per law and scenario of the robustness study (default 5)")
 
     p = sub.add_parser("montecarlo", help="many runs with random initial states and drawn parameters")
-    p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(BUILTIN)}) or a TOML file")
+    p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(ALL_BUILTIN)}) or a TOML file")
     p.add_argument("--runs", type=_integer("--runs", 1), required=True, help="number of runs")
     p.add_argument("--seed", type=_seed, help="seed of the whole study (default: the scenario's initial.seed)")
     p.add_argument("--vary", action="append", default=[], metavar="KEY=DIST",
@@ -171,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
     p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
-    p.add_argument("name", metavar="NAME", help=", ".join(BUILTIN))
+    p.add_argument("name", metavar="NAME", help=", ".join(ALL_BUILTIN))
     return parser
 
 
@@ -473,6 +473,8 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
     for name in BUILTIN:
         print(f"{name:<10} {builtin_summary(name)}")
+    for name in FLIGHT_BUILTIN:  # flights: free flight, impact, contact (docs/flight.md)
+        print(f"{name:<10} (flight) {builtin_summary(name)}")
     return 0
 
 

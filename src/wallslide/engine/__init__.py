@@ -85,6 +85,8 @@ def simulate_runs(scenarios: Sequence[Scenario], z0: ArrayLike) -> SimulationRes
     if not scenarios:
         raise ValueError("simulate_runs needs at least one scenario")
     first = scenarios[0]
+    if any(s.flight is not None for s in scenarios):
+        raise ValueError(f"scenario {first.name!r} has a [flight] table: fly it with wallslide.fly")
     parts = Parts.of(first)
     for s in scenarios[1:]:
         if s.duration != first.duration or s.engine != first.engine:
