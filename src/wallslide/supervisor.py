@@ -101,6 +101,19 @@ def illinois(fa, fb, a, b):  # type: ignore[no-untyped-def]
 
 
 @jitable
+def narrow(a, fa, b, fb, c, fc, side):  # type: ignore[no-untyped-def]
+    """The bracket [a, b] (f(a) >= 0 > f(b)) after a trial point c with value fc; the value kept at the end
+    that was not moved twice in a row is halved (the Illinois modification), ``side`` says which moved last."""
+    if fc >= 0.0:
+        if side == 1:
+            fb *= 0.5
+        return c, fc, b, fb, 1
+    if side == -1:
+        fa *= 0.5
+    return a, fa, c, fc, -1
+
+
+@jitable
 def log_row(log, info, t, kind, phase, vx0, vx1, vy0, vy1, om0, om1, p_n, p_t, stick, y):  # type: ignore[no-untyped-def]
     k = int(info[INFO_COUNT])
     if k < MAX_TRANSITIONS:
@@ -299,16 +312,7 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
                     for _ in range(ROOT_ITERATIONS):
                         c = illinois(fa, fb, a, b)
                         fc = free_gap(x, vx, z, u1, u2, c, wall, veh, plan.drag)
-                        if fc >= 0.0:
-                            a, fa = c, fc
-                            if side == 1:
-                                fb *= 0.5
-                            side = 1
-                        else:
-                            b, fb = c, fc
-                            if side == -1:
-                                fa *= 0.5
-                            side = -1
+                        a, fa, b, fb, side = narrow(a, fa, b, fb, c, fc, side)
                         if fa < GAP_TOLERANCE or b - a < 1e-15:
                             break
                     nx, nvx, ny, nvy, nth, nom = rk4_free(x, vx, z[Y], z[VY], z[THETA], z[OMEGA], u1, u2, a, veh.m,
@@ -351,16 +355,7 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
                         c = illinois(fa, fb, a, b)
                         contact_step(system, z, zs, u1, u2, mu0p, params, c, k1, k2, k3, k4, tmp)
                         fc = u1 * np.sin(zs[THETA])
-                        if fc >= 0.0:
-                            a, fa = c, fc
-                            if side == 1:
-                                fb *= 0.5
-                            side = 1
-                        else:
-                            b, fb = c, fc
-                            if side == -1:
-                                fa *= 0.5
-                            side = -1
+                        a, fa, b, fb, side = narrow(a, fa, b, fb, c, fc, side)
                         if fa < GAP_TOLERANCE or b - a < 1e-15:
                             break
                     contact_step(system, z, zs, u1, u2, mu0p, params, a, k1, k2, k3, k4, tmp)
