@@ -188,3 +188,16 @@ def test_cli_run_bump_writes_modes_and_transitions(tmp_path):
     modes = {line.split(",")[header.index("mode")] for line in (out / "trajectory.csv").read_text().splitlines()[1:]}
     assert modes == {"free", "contact"}
     assert (out / "path.png").stat().st_size > 10_000
+
+
+def test_flight_montecarlo_is_reproducible_and_each_run_replays_alone():
+    from wallslide.flight_report import run_flight_montecarlo
+    from wallslide.montecarlo import run_seed
+
+    base = config.load("bump")
+    seeds, metrics, status = run_flight_montecarlo(base, 3, 7)
+    again = run_flight_montecarlo(base, 3, 7)
+    assert (seeds, metrics, status) == again
+    assert seeds[2] == run_seed(7, 2)
+    alone = flight_metrics(fly(base, seed=seeds[2]), 0)
+    assert alone == metrics[2]
