@@ -201,3 +201,15 @@ def test_flight_montecarlo_is_reproducible_and_each_run_replays_alone():
     assert seeds[2] == run_seed(7, 2)
     alone = flight_metrics(fly(base, seed=seeds[2]), 0)
     assert alone == metrics[2]
+
+
+def test_a_flight_may_end_pressing_on_the_wall():
+    """An approach as the last phase: after contact the cage stays pressed on the wall, one phase switch only."""
+    text = config.builtin_text("bump")
+    head, _, _ = text.partition("[[flight.phase]]")
+    text = head.replace("duration = 12.0 ", "duration = 9.0 ") + \
+        '[[flight.phase]]\nkind = "hover"\nx = 1.25\ny = 2.0\nduration = 1.0\n\n[[flight.phase]]\nkind = "approach"\n' \
+        'speed = 0.3\n'
+    res = fly(config.loads(text))
+    assert [d["kind"] for d in res.transitions[0]].count("phase") == 1
+    assert res.column("mode")[-1] == MODE_CONTACT and res.gap().min() >= 0.0

@@ -211,13 +211,12 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
             kind = PHASE_APPROACH
             pressed = False
             switched = True
-        elif kind == PHASE_APPROACH and mode == MODE_CONTACT:
+        elif kind == PHASE_APPROACH and mode == MODE_CONTACT and (reapproach or p + 1 < n_phases):
             if reapproach:
                 reapproach = False
-                kind = int(phases[p, PH_KIND])
-            elif p + 1 < n_phases:
+            else:
                 p += 1
-                kind = int(phases[p, PH_KIND])
+            kind = int(phases[p, PH_KIND])
             switched = True
         elif kind != PHASE_APPROACH and p + 1 < n_phases and t - t0 >= phases[p, PH_DURATION] - 1e-9 * dt:
             p += 1
