@@ -213,3 +213,12 @@ def test_a_flight_may_end_pressing_on_the_wall():
     res = fly(config.loads(text))
     assert [d["kind"] for d in res.transitions[0]].count("phase") == 1
     assert res.column("mode")[-1] == MODE_CONTACT and res.gap().min() >= 0.0
+
+
+def test_the_python_example_of_docs_flight_prints_what_it_shows(capsys):
+    import re
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "flight.md").read_text()
+    code, shown = re.search(r"```python\n(.*?)```\n\nprints\n\n```text\n(.*?)```", doc, flags=re.S).groups()
+    exec(compile(code, "docs/flight.md", "exec"), {})
+    assert capsys.readouterr().out == shown

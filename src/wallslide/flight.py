@@ -7,7 +7,6 @@ tables, plus the flight plan's record and phase table) -> the compiled kernel of
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -19,7 +18,7 @@ from numpy.typing import NDArray
 from .engine.inputs import pack, records, solver_settings
 from .engine.kernels import Parts, compile_error, fall_back, kernels_for, run_in_threads
 from .layout import (FLIGHT_LEADING, FLIGHT_STOP_NAMES, FLIGHT_TRAILING, INFO_COUNT, INFO_REASON, INFO_T_STOP,
-                     LOG_COLUMNS, MAX_TRANSITIONS, MODE_NAMES, N_LOG_COLUMNS, PHASE_NAMES, THETA, TR_PHASE,
+                     LOG_COLUMNS, MAX_TRANSITIONS, MODE_NAMES, N_LOG_COLUMNS, PHASE_NAMES, TR_PHASE,
                      TRANSITION_NAMES, N_PLANT)
 from .scenario import Scenario
 
@@ -180,10 +179,3 @@ def fly(scenario: Scenario, *, seed: int | None = None) -> FlightResult:
     z0, w0 = draw_flight_state(scenario, np.random.default_rng(scenario.initial.seed))
     return fly_runs([scenario], z0[None, :], w0[None, :])
 
-
-def theta_column(result: FlightResult, run: int = 0) -> NDArray[np.float64]:
-    return result.rows[run, :, len(FLIGHT_LEADING) + THETA]
-
-
-def finite_or_none(v: float) -> float | None:
-    return None if not math.isfinite(v) else float(v)

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import jitable
-from ._validate import ParameterError, require_nonnegative, require_positive, require_range
+from ._validate import ParameterError, require_positive, require_range
 
 
 @jitable
