@@ -222,3 +222,41 @@ def test_the_python_example_of_docs_flight_prints_what_it_shows(capsys):
     code, shown = re.search(r"```python\n(.*?)```\n\nprints\n\n```text\n(.*?)```", doc, flags=re.S).groups()
     exec(compile(code, "docs/flight.md", "exec"), {})
     assert capsys.readouterr().out == shown
+
+
+def _fast_sine(slide: float, duration: float) -> str:
+    """approach with a sine the wall cannot hold: amplitude 1 m, period 1.5 s, so a_d = -17.5 m/s^2 < -g at its
+    crests, where the paper's thrust (8) turns negative and the cage detaches."""
+    text = config.builtin_text("approach")
+    for old, new in (("amplitude = 0.5 ", "amplitude = 1.0 "), ("period = 6.0 ", "period = 1.5 "),
+                     ("mean = 3.0 ", "mean = 3.5 "), ("duration = 12.0 ", f"duration = {slide} "),
+                     ("duration = 25.0 ", f"duration = {duration} ")):
+        assert old in text
+        text = text.replace(old, new, 1)
+    return text
+
+
+def test_contact_lost_in_a_slide_is_recovered():
+    """The cage detaches at the first crest; the supervisor re-approaches, and since the one-period slide is over by
+    then it goes on to leave: one contact_lost, then leave, detach and the final hover 0.5 m away."""
+    res = fly(config.loads(_fast_sine(1.5, 16.0)))
+    m = flight_metrics(res, 0)
+    kinds = [d["kind"] if d["kind"] != "phase" else d["phase_kind"] for d in res.transitions[0]]
+    lost = kinds.index("contact_lost")
+    assert kinds[lost:] == ["contact_lost", "approach", "impact_contact", "leave", "detach"]
+    assert m["contact_lost_in_wall_phase"] == 1 and m["min_gap"] >= 0.0
+    assert m["final_gap_error"] < 0.01
+
+
+def test_an_interrupted_slide_resumes_on_its_own_clock():
+    """A longer slide of the same sine: after each loss the supervisor settles back into the slide at the time it
+    resumes, and the slide still ends when it would have (8.5 s + 6 s), never later."""
+    res = fly(config.loads(_fast_sine(6.0, 16.0)))
+    tr = res.transitions[0]
+    slide_start = next(d["t"] for d in tr if d["kind"] == "phase" and d["phase_kind"] == "slide")
+    leave = next(d["t"] for d in tr if d["kind"] == "phase" and d["phase_kind"] == "leave")
+    assert sum(d["kind"] == "contact_lost" for d in tr) >= 2
+    assert leave <= slide_start + 6.0 + 1e-9
+    resumed = [d for d in tr if d["kind"] == "phase" and d["phase_kind"] == "slide"][1:]
+    assert resumed  # the slide was resumed at least once
+    assert np.all(res.gap() >= 0.0)

@@ -8,7 +8,8 @@ each flown by one controller:
 - ``approach``: the same controller flies toward the wall at ``speed`` (the speed ramps up over
   ``flight.blend_time``) until the cage meets it; after the first impact its reference stops at
   ``flight.press_depth`` inside the wall, so that it presses on (theta > 0, N > 0) and a rebound
-  flies back gently; the phase ends when the contact mode begins (a plastic impact with N > 0);
+  flies back gently; the phase ends once the contact mode (begun by a plastic impact with N > 0)
+  has lasted ``flight.blend_time``, so that the paper's controller takes over a cage already pressed on;
 - ``settle``: the paper's controller (the scenario's ``[controller]``) in contact, with y_d and theta_d
   moved from the state at contact to the slide's initial reference by minimum-jerk blends over
   the phase's ``duration`` (Assumption 2: a smooth reference at the switch);
@@ -19,8 +20,10 @@ each flown by one controller:
   controller's over ``flight.blend_time``, theta passes 0, N turns negative and the cage detaches.
 
 The last phase goes on after its duration until the end of the run. A contact lost during a wall
-phase (settle, slide) makes the supervisor re-approach at ``flight.reapproach_speed`` and then
-restart that phase.
+phase (settle, slide) makes the supervisor re-approach at ``flight.reapproach_speed``; back on the
+wall it settles again: an interrupted settle from its start, an interrupted slide over
+``flight.blend_time`` toward the slide's reference at the time it will resume, and the slide then
+goes on, its time still counted from when it first began (so it ends when it would have).
 
 Contact is a unilateral constraint with two modes: ``free`` (:func:`~wallslide.freeflight.flight_dynamics`)
 and ``contact`` (eq. (1) with ``N = u1 sin(theta)``, x = x_wall + r, v_x = 0). The run is sampled:
@@ -135,14 +138,28 @@ def log_row(log, info, t, kind, phase, vx0, vx1, vy0, vy1, om0, om1, p_n, p_t, s
 
 
 @jitable
-def wall_reference(kind, tau, duration, ya, tha, traj):  # type: ignore[no-untyped-def]
-    """(y_d, v_d, a_d, theta_d) of a wall phase, ``tau`` s after it began (module docstring)."""
+def wall_reference(kind, tau, duration, ya, tha, settle_tau, traj):  # type: ignore[no-untyped-def]
+    """(y_d, v_d, a_d, theta_d) of a wall phase, ``tau`` s after it began (module docstring); a settle blends
+    from (ya, tha) to the slide's reference at its time ``settle_tau`` (0 before the slide)."""
     if kind == PHASE_SETTLE:
-        y0, _, _, th0 = segment_reference(0.0, traj[0])
+        y0, _, _, th0 = segment_reference(settle_tau, traj[segment_index(traj, settle_tau)])
         y_d, v_d, a_d = blend(ya, y0, tau, duration)
         return y_d, v_d, a_d, blend(tha, th0, tau, duration)[0]
     row = traj[segment_index(traj, tau)]
     return segment_reference(tau, row)
+
+
+@jitable
+def resume_time(t, slide_t0, y, blend_time, g, traj):  # type: ignore[no-untyped-def]
+    """How long a settle back into an interrupted slide takes (s): at least ``blend_time``, and long enough that
+    its minimum-jerk move of the height toward the slide's reference asks at most g/2 of acceleration (the
+    blend's peak acceleration is 10/sqrt(3) |dy| / T^2); two passes, since the target moves with T."""
+    duration = blend_time
+    for _ in range(2):
+        tau = t + duration - slide_t0
+        y_target = segment_reference(tau, traj[segment_index(traj, tau)])[0]
+        duration = max(blend_time, math.sqrt(10.0 / math.sqrt(3.0) * abs(y_target - y) / (0.5 * g)))
+    return duration
 
 
 @jitable
@@ -190,12 +207,18 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
         vx = 0.0
     p = 0
     kind = int(phases[0, PH_KIND])
-    t0 = 0.0
+    t0 = 0.0  # when the phase in force began (for a resumed slide: when it first began)
+    duration = phases[0, PH_DURATION]  # of the phase's reference blends, s
+    t_end = duration if kind != PHASE_APPROACH else math.inf
+    settle_tau = 0.0  # the slide's time whose reference a settle blends to
     xa = x if math.isnan(phases[0, PH_X]) else phases[0, PH_X]
     ya = z[Y] if math.isnan(phases[0, PH_Y]) else phases[0, PH_Y]
     tha = z[THETA]
     pressed = False
-    reapproach = False
+    reapproach = False  # flying back to the wall after a contact lost in a wall phase
+    resuming = False  # a settle that leads back into an interrupted slide
+    slide_t0 = 0.0
+    contact_since = 0.0  # when the contact mode last began
     info[INFO_COUNT] = 0.0
     info[INFO_T_STOP] = np.nan
     info[INFO_REASON] = 0.0
@@ -205,25 +228,56 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
         t = k * dt
         # --- the supervisor: phase switches on measured events and elapsed times
         switched = False
-        if (kind == PHASE_SETTLE or kind == PHASE_SLIDE) and mode == MODE_FREE and not reapproach:
+        next_phase = False
+        if (kind == PHASE_SETTLE or kind == PHASE_SLIDE) and mode == MODE_FREE:
             log_row(log, info, t, TR_CONTACT_LOST, p, vx, vx, z[VY], z[VY], z[OMEGA], z[OMEGA], 0.0, 0.0, 0.0, z[Y])
+            if kind == PHASE_SLIDE or resuming:
+                resuming = True
+                slide_t0 = t0 if kind == PHASE_SLIDE else slide_t0
             reapproach = True
             kind = PHASE_APPROACH
-            pressed = False
+            t0 = t
+            duration = 0.0
+            t_end = math.inf
             switched = True
-        elif kind == PHASE_APPROACH and mode == MODE_CONTACT and (reapproach or p + 1 < n_phases):
-            if reapproach:
+        elif (kind == PHASE_APPROACH and mode == MODE_CONTACT and t >= contact_since + plan.blend_time - 1e-9 * dt
+              and (reapproach or p + 1 < n_phases)):
+            if reapproach:  # back on the wall: settle again (into the slide where it was, if one was interrupted)
                 reapproach = False
+                if resuming and slide_t0 + phases[p, PH_DURATION] <= t + plan.blend_time and p + 1 < n_phases:
+                    resuming = False  # the interrupted slide would be over by then: on to the next phase
+                    next_phase = True
+                else:
+                    kind = PHASE_SETTLE
+                    t0 = t
+                    duration = phases[p, PH_DURATION]
+                    settle_tau = 0.0
+                    if resuming:
+                        duration = resume_time(t, slide_t0, z[Y], plan.blend_time, veh.g, tables.traj)
+                        settle_tau = t + duration - slide_t0
+                    t_end = t + duration
+                    switched = True
             else:
-                p += 1
-            kind = int(phases[p, PH_KIND])
-            switched = True
-        elif kind != PHASE_APPROACH and p + 1 < n_phases and t - t0 >= phases[p, PH_DURATION] - 1e-9 * dt:
+                next_phase = True
+        elif kind != PHASE_APPROACH and t >= t_end - 1e-9 * dt and (resuming or p + 1 < n_phases):
+            if resuming:  # the interrupted slide goes on, its time counted from when it first began
+                resuming = False
+                kind = PHASE_SLIDE
+                t0 = slide_t0
+                duration = phases[p, PH_DURATION]
+                t_end = slide_t0 + duration
+                switched = True
+            else:
+                next_phase = True
+        if next_phase:
             p += 1
             kind = int(phases[p, PH_KIND])
+            t0 = t
+            duration = phases[p, PH_DURATION]
+            t_end = t + duration if kind != PHASE_APPROACH else math.inf
+            settle_tau = 0.0
             switched = True
         if switched:
-            t0 = t
             xa = x
             ya = z[Y]
             tha = z[THETA]
@@ -231,10 +285,9 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
             log_row(log, info, t, TR_PHASE, p, float(kind), float(mode), z[VY], z[VY], z[OMEGA], z[OMEGA], 0.0, 0.0,
                     0.0, z[Y])
         tau = t - t0
-        duration = phases[p, PH_DURATION]
         # --- the controller of the phase
         if kind == PHASE_SETTLE or kind == PHASE_SLIDE:
-            y_d, v_d, a_d, theta_d = wall_reference(kind, tau, duration, ya, tha, tables.traj)
+            y_d, v_d, a_d, theta_d = wall_reference(kind, tau, duration, ya, tha, settle_tau, tables.traj)
             f = system.model_shape(relative_velocity(z[VY], z[OMEGA], mv.r), params.model_friction)
             model = ModelView(mv.m, mv.J, mv.r, mv.g, schedule_value(tables.mu0c_times, tables.mu0c_values, t), f)
             cmd = system.law(t, plant_state(z), system.estimates_of(z), Reference(y_d, v_d, a_d, theta_d), model,
@@ -325,6 +378,7 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
                     if plastic and (u1 * np.sin(z[THETA]) > 0.0 or events >= EVENTS_PER_SUBSTEP):
                         code = TR_IMPACT_CONTACT
                         mode = MODE_CONTACT
+                        contact_since = t_here + a
                     elif plastic:
                         code = TR_IMPACT_PLASTIC_FREE
                     else:
