@@ -260,3 +260,16 @@ def test_an_interrupted_slide_resumes_on_its_own_clock():
     resumed = [d for d in tr if d["kind"] == "phase" and d["phase_kind"] == "slide"][1:]
     assert resumed  # the slide was resumed at least once
     assert np.all(res.gap() >= 0.0)
+
+
+def test_the_plain_python_kernels_fly_the_same_numbers(monkeypatch):
+    """Without numba (or for a law it cannot compile) the flight runs as plain Python: the same flight to 1e-12."""
+    import wallslide.flight as flight_module
+    from wallslide.engine.kernels import python_kernels
+
+    s = config.loads(config.builtin_text("bump").replace("duration = 12.0 ", "duration = 2.6 "))
+    compiled = fly(s)
+    monkeypatch.setattr(flight_module, "kernels_for", python_kernels)
+    plain = fly(s)
+    assert plain.transitions == compiled.transitions and len(compiled.transitions[0]) >= 2  # a phase, an impact
+    np.testing.assert_allclose(plain.rows, compiled.rows, rtol=0, atol=1e-12)
