@@ -273,3 +273,18 @@ def test_the_plain_python_kernels_fly_the_same_numbers(monkeypatch):
     plain = fly(s)
     assert plain.transitions == compiled.transitions and len(compiled.transitions[0]) >= 2  # a phase, an impact
     np.testing.assert_allclose(plain.rows, compiled.rows, rtol=0, atol=1e-12)
+
+
+def test_cli_montecarlo_replay_of_a_flight_is_its_row(tmp_path):
+    study = _cli("montecarlo", "bump", "--runs", "3", "--out", str(tmp_path / "mc"), cwd=tmp_path)
+    assert study.returncode == 0, study.stderr
+    rows = (tmp_path / "mc" / "runs.csv").read_text().splitlines()
+    header, row = rows[0].split(","), rows[3].split(",")
+    rep = _cli("montecarlo", "bump", "--runs", "3", "--replay", "2", "--out", str(tmp_path / "r"), cwd=tmp_path)
+    assert rep.returncode == 0, rep.stderr
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert str(summary["seed"]) == row[header.index("seed")]
+    assert repr(summary["metrics"]["contact_time"]) == row[header.index("contact_time")]
+    bad = _cli("montecarlo", "bump", "--runs", "3", "--vary", "mu0=uniform(0.2,0.4)", "--out", str(tmp_path / "v"),
+               cwd=tmp_path)
+    assert bad.returncode == 2 and "--vary mu0=uniform(0.2,0.4): not available for flights" in bad.stderr

@@ -284,10 +284,27 @@ def _montecarlo_flight(args: argparse.Namespace, scenario: Any) -> int:
 
     from .flight_report import run_flight_montecarlo, write_flight_montecarlo
 
-    for key in ("vary", "replay", "scheduler", "cluster"):
-        if getattr(args, key, None):
-            raise ConfigError(f"--{key} = {getattr(args, key)!r}: not available for flights ([flight] scenarios) yet")
+    for key in ("vary", "scheduler", "cluster"):
+        value = getattr(args, key, None)
+        if value is not None and value != []:
+            shown = value[0] if isinstance(value, list) else value
+            raise ConfigError(f"--{key} {shown}: not available for flights ([flight] scenarios) yet")
     seed = scenario.initial.seed if args.seed is None else args.seed
+    if args.replay is not None:  # one run of the study, with all its files
+        from .config import read_source
+        from .flight import fly
+        from .flight_report import write_flight
+        from .montecarlo import run_seed
+
+        if args.replay >= args.runs:
+            raise ConfigError(f"--replay = {args.replay}: the study has runs 0 to {args.runs - 1}")
+        run = run_seed(seed, args.replay)
+        with _reserve_out(args, scenario.name, f"-run-{args.replay}") as res:
+            summary = write_flight(res.path, fly(scenario, seed=run), read_source(args.scenario)[0], reservation=res)
+        print(f"run {args.replay} of the study (seed {run}, `wallslide run {args.scenario} --seed {run}`): "
+              f"{summary['message']}")
+        print(f"written to {res.path}")
+        return 0
     with _reserve_out(args, scenario.name, "-montecarlo") as res:
         start = time.perf_counter()
         seeds, metrics, status = run_flight_montecarlo(scenario, args.runs, seed)
