@@ -182,6 +182,145 @@ def flight_reference(kind, tau, duration, xa, ya, target_x, target_y, speed, ram
     return x_d, vx_d, ax_d, y_d, vy_d, ay_d
 
 
+#: the supervisor's state (a float array, so that both kernels share :func:`supervise`)
+(SV_P, SV_KIND, SV_T0, SV_DURATION, SV_T_END, SV_SETTLE_TAU, SV_XA, SV_YA, SV_THA, SV_PRESSED, SV_REAPPROACH,
+ SV_RESUMING, SV_SLIDE_T0, SV_CONTACT_SINCE) = range(14)
+N_SV = 14
+
+
+@jitable
+def supervisor_start(sv, phases, x, z):  # type: ignore[no-untyped-def]
+    """The supervisor at t = 0: the first phase, anchored at the initial state (or at its own x, y)."""
+    for i in range(N_SV):
+        sv[i] = 0.0
+    kind = int(phases[0, PH_KIND])
+    sv[SV_KIND] = kind
+    sv[SV_DURATION] = phases[0, PH_DURATION]  # of the phase's reference blends, s
+    sv[SV_T_END] = phases[0, PH_DURATION] if kind != PHASE_APPROACH else math.inf
+    sv[SV_XA] = x if math.isnan(phases[0, PH_X]) else phases[0, PH_X]
+    sv[SV_YA] = z[Y] if math.isnan(phases[0, PH_Y]) else phases[0, PH_Y]
+    sv[SV_THA] = z[THETA]
+
+
+@jitable
+def supervise(sv, t, tol, mode, x, vx, z, plan, phases, g, traj, log, info):  # type: ignore[no-untyped-def]
+    """The supervisor at time ``t`` (module docstring): phase switches on measured events (the contact mode)
+    and elapsed times (within ``tol`` s), logged; returns True if the phase changed."""
+    p = int(sv[SV_P])
+    kind = int(sv[SV_KIND])
+    n_phases = int(plan.n_phases)
+    reapproach = sv[SV_REAPPROACH] > 0.5
+    resuming = sv[SV_RESUMING] > 0.5
+    switched = False
+    next_phase = False
+    if (kind == PHASE_SETTLE or kind == PHASE_SLIDE) and mode == MODE_FREE:
+        log_row(log, info, t, TR_CONTACT_LOST, p, vx, vx, z[VY], z[VY], z[OMEGA], z[OMEGA], 0.0, 0.0, 0.0, z[Y])
+        if kind == PHASE_SLIDE or resuming:
+            if kind == PHASE_SLIDE:
+                sv[SV_SLIDE_T0] = sv[SV_T0]
+            sv[SV_RESUMING] = 1.0
+        sv[SV_REAPPROACH] = 1.0
+        kind = PHASE_APPROACH
+        sv[SV_T0] = t
+        sv[SV_DURATION] = 0.0
+        sv[SV_T_END] = math.inf
+        switched = True
+    elif (kind == PHASE_APPROACH and mode == MODE_CONTACT and t >= sv[SV_CONTACT_SINCE] + plan.blend_time - tol
+          and (reapproach or p + 1 < n_phases)):
+        if reapproach:  # back on the wall: settle again (into the slide where it was, if one was interrupted)
+            sv[SV_REAPPROACH] = 0.0
+            slide_t0 = sv[SV_SLIDE_T0]
+            if resuming and slide_t0 + phases[p, PH_DURATION] <= t + plan.blend_time and p + 1 < n_phases:
+                sv[SV_RESUMING] = 0.0  # the interrupted slide would be over by then: on to the next phase
+                next_phase = True
+            else:
+                kind = PHASE_SETTLE
+                sv[SV_T0] = t
+                duration = phases[p, PH_DURATION]
+                settle_tau = 0.0
+                if resuming:
+                    duration = resume_time(t, slide_t0, z[Y], plan.blend_time, g, traj)
+                    settle_tau = t + duration - slide_t0
+                sv[SV_DURATION] = duration
+                sv[SV_SETTLE_TAU] = settle_tau
+                sv[SV_T_END] = t + duration
+                switched = True
+        else:
+            next_phase = True
+    elif kind != PHASE_APPROACH and t >= sv[SV_T_END] - tol and (resuming or p + 1 < n_phases):
+        if resuming:  # the interrupted slide goes on, its time counted from when it first began
+            sv[SV_RESUMING] = 0.0
+            kind = PHASE_SLIDE
+            sv[SV_T0] = sv[SV_SLIDE_T0]
+            sv[SV_DURATION] = phases[p, PH_DURATION]
+            sv[SV_T_END] = sv[SV_SLIDE_T0] + phases[p, PH_DURATION]
+            switched = True
+        else:
+            next_phase = True
+    if next_phase:
+        p += 1
+        kind = int(phases[p, PH_KIND])
+        sv[SV_T0] = t
+        sv[SV_DURATION] = phases[p, PH_DURATION]
+        sv[SV_T_END] = t + phases[p, PH_DURATION] if kind != PHASE_APPROACH else math.inf
+        sv[SV_SETTLE_TAU] = 0.0
+        switched = True
+    sv[SV_P] = p
+    sv[SV_KIND] = kind
+    if switched:
+        sv[SV_XA] = x
+        sv[SV_YA] = z[Y]
+        sv[SV_THA] = z[THETA]
+        sv[SV_PRESSED] = 0.0
+        log_row(log, info, t, TR_PHASE, p, float(kind), float(mode), z[VY], z[VY], z[OMEGA], z[OMEGA], 0.0, 0.0, 0.0,
+                z[Y])
+    return switched
+
+
+@jitable
+def is_wall_phase(sv):  # type: ignore[no-untyped-def]
+    """Whether the phase in force is flown by the paper's controller."""
+    kind = int(sv[SV_KIND])
+    return kind == PHASE_SETTLE or kind == PHASE_SLIDE
+
+
+@jitable
+def wall_command(system, params, tables, sv, t, z):  # type: ignore[no-untyped-def]
+    """The paper's controller in a wall phase: ``(command, y_d, theta_d)``."""
+    mv = params.model_vehicle
+    y_d, v_d, a_d, theta_d = wall_reference(int(sv[SV_KIND]), t - sv[SV_T0], sv[SV_DURATION], sv[SV_YA], sv[SV_THA],
+                                            sv[SV_SETTLE_TAU], tables.traj)
+    f = system.model_shape(relative_velocity(z[VY], z[OMEGA], mv.r), params.model_friction)
+    model = ModelView(mv.m, mv.J, mv.r, mv.g, schedule_value(tables.mu0c_times, tables.mu0c_values, t), f)
+    cmd = system.law(t, plant_state(z), system.estimates_of(z), Reference(y_d, v_d, a_d, theta_d), model,
+                     params.gains)
+    return cmd, y_d, theta_d
+
+
+@jitable
+def flight_command(sv, t, x, vx, z, plan, phases, mv, wall):  # type: ignore[no-untyped-def]
+    """The position controller in a free-flight phase: ``(u1, u2, x_d, y_d, theta_ref)``."""
+    p = int(sv[SV_P])
+    kind = int(sv[SV_KIND])
+    tau = t - sv[SV_T0]
+    xa = sv[SV_XA]
+    ya = sv[SV_YA]
+    speed = plan.reapproach_speed if sv[SV_REAPPROACH] > 0.5 else phases[p, PH_SPEED]
+    target_x = wall + phases[p, PH_DISTANCE] if kind == PHASE_LEAVE else phases[p, PH_X]
+    if math.isnan(target_x):
+        target_x = xa
+    target_y = phases[p, PH_Y] if kind == PHASE_HOVER else ya
+    if math.isnan(target_y):
+        target_y = ya
+    x_d, vx_d, ax_d, y_d, vy_d, ay_d = flight_reference(kind, tau, sv[SV_DURATION], xa, ya, target_x, target_y, speed,
+                                                        plan.blend_time, sv[SV_PRESSED] > 0.5, wall - plan.press_depth)
+    u1, u2, _, theta_ref = position_control(x, vx, z[Y], z[VY], z[THETA], z[OMEGA], x_d, vx_d, ax_d, y_d, vy_d, ay_d,
+                                            sv[SV_THA], tau, plan.blend_time, mv.m, mv.J, mv.g, plan.drag_model,
+                                            plan.kp_x, plan.kd_x, plan.kp_y, plan.kd_y, plan.k_theta, plan.k_omega,
+                                            plan.tilt_max)
+    return u1, u2, x_d, y_d, theta_ref
+
+
 @jitable
 def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, info):  # type: ignore[no-untyped-def]
     """Fly one run: ``settings.n_samples`` sample periods; every ``settings.stride``-th sample into ``out``
@@ -200,25 +339,12 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
     mv = params.model_vehicle
     r = veh.r
     wall = plan.x_wall + r  # the cage centre's x in contact
-    n_phases = int(plan.n_phases)
     mode = MODE_CONTACT if plan.start_contact > 0.5 else MODE_FREE
     if mode == MODE_CONTACT:
         x = wall
         vx = 0.0
-    p = 0
-    kind = int(phases[0, PH_KIND])
-    t0 = 0.0  # when the phase in force began (for a resumed slide: when it first began)
-    duration = phases[0, PH_DURATION]  # of the phase's reference blends, s
-    t_end = duration if kind != PHASE_APPROACH else math.inf
-    settle_tau = 0.0  # the slide's time whose reference a settle blends to
-    xa = x if math.isnan(phases[0, PH_X]) else phases[0, PH_X]
-    ya = z[Y] if math.isnan(phases[0, PH_Y]) else phases[0, PH_Y]
-    tha = z[THETA]
-    pressed = False
-    reapproach = False  # flying back to the wall after a contact lost in a wall phase
-    resuming = False  # a settle that leads back into an interrupted slide
-    slide_t0 = 0.0
-    contact_since = 0.0  # when the contact mode last began
+    sv = np.zeros(N_SV)
+    supervisor_start(sv, phases, x, z)
     info[INFO_COUNT] = 0.0
     info[INFO_T_STOP] = np.nan
     info[INFO_REASON] = 0.0
@@ -226,93 +352,20 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
     h_sub = dt / n_sub
     for k in range(settings.n_samples + 1):
         t = k * dt
-        # --- the supervisor: phase switches on measured events and elapsed times
-        switched = False
-        next_phase = False
-        if (kind == PHASE_SETTLE or kind == PHASE_SLIDE) and mode == MODE_FREE:
-            log_row(log, info, t, TR_CONTACT_LOST, p, vx, vx, z[VY], z[VY], z[OMEGA], z[OMEGA], 0.0, 0.0, 0.0, z[Y])
-            if kind == PHASE_SLIDE or resuming:
-                resuming = True
-                slide_t0 = t0 if kind == PHASE_SLIDE else slide_t0
-            reapproach = True
-            kind = PHASE_APPROACH
-            t0 = t
-            duration = 0.0
-            t_end = math.inf
-            switched = True
-        elif (kind == PHASE_APPROACH and mode == MODE_CONTACT and t >= contact_since + plan.blend_time - 1e-9 * dt
-              and (reapproach or p + 1 < n_phases)):
-            if reapproach:  # back on the wall: settle again (into the slide where it was, if one was interrupted)
-                reapproach = False
-                if resuming and slide_t0 + phases[p, PH_DURATION] <= t + plan.blend_time and p + 1 < n_phases:
-                    resuming = False  # the interrupted slide would be over by then: on to the next phase
-                    next_phase = True
-                else:
-                    kind = PHASE_SETTLE
-                    t0 = t
-                    duration = phases[p, PH_DURATION]
-                    settle_tau = 0.0
-                    if resuming:
-                        duration = resume_time(t, slide_t0, z[Y], plan.blend_time, veh.g, tables.traj)
-                        settle_tau = t + duration - slide_t0
-                    t_end = t + duration
-                    switched = True
-            else:
-                next_phase = True
-        elif kind != PHASE_APPROACH and t >= t_end - 1e-9 * dt and (resuming or p + 1 < n_phases):
-            if resuming:  # the interrupted slide goes on, its time counted from when it first began
-                resuming = False
-                kind = PHASE_SLIDE
-                t0 = slide_t0
-                duration = phases[p, PH_DURATION]
-                t_end = slide_t0 + duration
-                switched = True
-            else:
-                next_phase = True
-        if next_phase:
-            p += 1
-            kind = int(phases[p, PH_KIND])
-            t0 = t
-            duration = phases[p, PH_DURATION]
-            t_end = t + duration if kind != PHASE_APPROACH else math.inf
-            settle_tau = 0.0
-            switched = True
-        if switched:
-            xa = x
-            ya = z[Y]
-            tha = z[THETA]
-            pressed = False
-            log_row(log, info, t, TR_PHASE, p, float(kind), float(mode), z[VY], z[VY], z[OMEGA], z[OMEGA], 0.0, 0.0,
-                    0.0, z[Y])
-        tau = t - t0
+        supervise(sv, t, 1e-9 * dt, mode, x, vx, z, plan, phases, veh.g, tables.traj, log, info)
+        p = int(sv[SV_P])
         # --- the controller of the phase
-        if kind == PHASE_SETTLE or kind == PHASE_SLIDE:
-            y_d, v_d, a_d, theta_d = wall_reference(kind, tau, duration, ya, tha, settle_tau, tables.traj)
-            f = system.model_shape(relative_velocity(z[VY], z[OMEGA], mv.r), params.model_friction)
-            model = ModelView(mv.m, mv.J, mv.r, mv.g, schedule_value(tables.mu0c_times, tables.mu0c_values, t), f)
-            cmd = system.law(t, plant_state(z), system.estimates_of(z), Reference(y_d, v_d, a_d, theta_d), model,
-                             params.gains)
+        wall_phase = is_wall_phase(sv)
+        if wall_phase:
+            cmd, y_d, theta_ref = wall_command(system, params, tables, sv, t, z)
             u1 = cmd.u1
             u2 = cmd.u2
             for i in range(n):
                 zs[i] = z[i]
             system.estimate_step(zs, cmd.estimate_rates, dt, params.projection)  # applied after the output
             x_d = wall
-            theta_ref = theta_d
         else:
-            speed = plan.reapproach_speed if reapproach else phases[p, PH_SPEED]
-            target_x = plan.x_wall + r + phases[p, PH_DISTANCE] if kind == PHASE_LEAVE else phases[p, PH_X]
-            if math.isnan(target_x):
-                target_x = xa
-            target_y = phases[p, PH_Y] if kind == PHASE_HOVER else ya
-            if math.isnan(target_y):
-                target_y = ya
-            x_d, vx_d, ax_d, y_d, vy_d, ay_d = flight_reference(kind, tau, duration, xa, ya, target_x, target_y, speed,
-                                                                plan.blend_time, pressed, wall - plan.press_depth)
-            u1, u2, _, theta_ref = position_control(x, vx, z[Y], z[VY], z[THETA], z[OMEGA], x_d, vx_d, ax_d, y_d,
-                                                    vy_d, ay_d, tha, tau, plan.blend_time, mv.m, mv.J, mv.g,
-                                                    plan.drag_model, plan.kp_x, plan.kd_x, plan.kp_y, plan.kd_y,
-                                                    plan.k_theta, plan.k_omega, plan.tilt_max)
+            u1, u2, x_d, y_d, theta_ref = flight_command(sv, t, x, vx, z, plan, phases, mv, wall)
         normal = u1 * np.sin(z[THETA]) if mode == MODE_CONTACT else 0.0
         if k % settings.stride == 0:
             row = out[k // settings.stride]
@@ -321,7 +374,7 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
             for i in range(n):
                 row[2 + i] = z[i]
             row[2 + n] = mode
-            row[3 + n] = kind
+            row[3 + n] = sv[SV_KIND]
             row[4 + n] = u1
             row[5 + n] = u2
             row[6 + n] = x_d
@@ -337,7 +390,7 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
             return
         if k == settings.n_samples:
             return
-        if kind == PHASE_SETTLE or kind == PHASE_SLIDE:
+        if wall_phase:
             for i in range(system.n_plant, n):
                 z[i] = zs[i]
         if mode == MODE_CONTACT and not (u1 * np.sin(z[THETA]) >= 0.0):  # the command itself pulls off the wall
@@ -378,7 +431,7 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
                     if plastic and (u1 * np.sin(z[THETA]) > 0.0 or events >= EVENTS_PER_SUBSTEP):
                         code = TR_IMPACT_CONTACT
                         mode = MODE_CONTACT
-                        contact_since = t_here + a
+                        sv[SV_CONTACT_SINCE] = t_here + a
                     elif plastic:
                         code = TR_IMPACT_PLASTIC_FREE
                     else:
@@ -388,8 +441,8 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
                     vx = vx1
                     z[VY] = vy1
                     z[OMEGA] = om1
-                    if kind == PHASE_APPROACH:
-                        pressed = True
+                    if int(sv[SV_KIND]) == PHASE_APPROACH:
+                        sv[SV_PRESSED] = 1.0
                 else:
                     mu0p = schedule_value(tables.mu0p_times, tables.mu0p_values, t_here)
                     contact_step(system, z, zt, u1, u2, mu0p, params, rem, k1, k2, k3, k4, tmp)
