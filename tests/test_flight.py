@@ -20,8 +20,8 @@ from wallslide.layout import MODE_CONTACT, PHASE_NAMES
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 
-def _batch(name: str, seeds: range):  # type: ignore[no-untyped-def]
-    base = config.load(name)
+def _batch(name: str, seeds: range, mode: str | None = None):  # type: ignore[no-untyped-def]
+    base = config.load(name, mode=mode)
     scen = [replace(base, initial=replace(base.initial, seed=s)) for s in seeds]
     states = [draw_flight_state(s, np.random.default_rng(s.initial.seed)) for s in scen]
     return fly_runs(scen, np.stack([z for z, _ in states]), np.stack([w for _, w in states]))
@@ -37,7 +37,20 @@ def bump():  # type: ignore[no-untyped-def]
     return _batch("bump", range(1, 9))
 
 
-@pytest.mark.parametrize("which", ["approach", "bump"])
+@pytest.fixture(scope="module")
+def approach_digital():  # type: ignore[no-untyped-def]
+    return _batch("approach", range(1, 9), "digital")
+
+
+@pytest.fixture(scope="module")
+def bump_digital():  # type: ignore[no-untyped-def]
+    return _batch("bump", range(1, 9), "digital")
+
+
+ALL = ["approach", "bump", "approach_digital", "bump_digital"]
+
+
+@pytest.mark.parametrize("which", ALL)
 def test_no_penetration_at_any_sample(which, request):
     """x - r >= x_wall - 1e-9 m at every output sample of every run (and in contact exactly on the wall)."""
     res = request.getfixturevalue(which)
@@ -50,7 +63,7 @@ def test_no_penetration_at_any_sample(which, request):
         assert np.all(res.column("vx", i)[on_wall] == 0.0)
 
 
-@pytest.mark.parametrize("which", ["approach", "bump"])
+@pytest.mark.parametrize("which", ALL)
 def test_every_logged_impact_obeys_the_impact_law(which, request):
     res = request.getfixturevalue(which)
     for i in range(res.n_runs):
@@ -72,9 +85,11 @@ def test_every_logged_impact_obeys_the_impact_law(which, request):
         assert all(d["kind"] == "impact_rebound" for d in impacts[:-1])
 
 
-def test_bump_rebounds_then_settles(bump):
+@pytest.mark.parametrize("which", ["bump", "bump_digital"])
+def test_bump_rebounds_then_settles(which, request):
     """1 m/s into a wall with e = 0.5: the first impact is at 1 m/s or a little more (the position loop overshoots
     the ramp), the rebounds shrink, and the last impact is below the plastic threshold."""
+    bump = request.getfixturevalue(which)
     for i in range(bump.n_runs):
         m = flight_metrics(bump, i)
         assert 1.0 <= m["first_impact_speed"] < 1.2
@@ -88,7 +103,9 @@ def test_bump_rebounds_then_settles(bump):
         assert bump.column("mode", i)[-1] == MODE_CONTACT
 
 
-def test_approach_flies_the_whole_manoeuvre(approach):
+@pytest.mark.parametrize("which", ["approach", "approach_digital"])
+def test_approach_flies_the_whole_manoeuvre(which, request):
+    approach = request.getfixturevalue(which)
     for i in range(approach.n_runs):
         m = flight_metrics(approach, i)
         assert m["reached_end"]
@@ -109,8 +126,10 @@ def test_approach_flies_the_whole_manoeuvre(approach):
         assert np.all(mode[t > m["detach_time"] + 0.01] == 0)
 
 
-def test_detachment_happens_where_the_normal_force_reaches_zero(approach):
+@pytest.mark.parametrize("which", ["approach", "approach_digital"])
+def test_detachment_happens_where_the_normal_force_reaches_zero(which, request):
     """N = u1 sin(theta) >= 0 on every contact sample; at the detachment theta is 0 (located, not a sample)."""
+    approach = request.getfixturevalue(which)
     for i in range(approach.n_runs):
         mode = approach.column("mode", i)
         assert np.all(approach.column("normal_force", i)[mode == MODE_CONTACT] >= 0.0)
@@ -147,7 +166,7 @@ BAD = [
     ("restitution = 0.2 ", "restitution = -0.1 ", "flight.restitution = -0.1: must lie in [0, 1]"),
     ("x0 = 1.25 ", "x0 = 0.1 ", "flight.x0 = 0.1: starts inside the wall"),
     ('kind = "approach"', 'kind = "hover"', 'flight.phase[2].kind = \'settle\': asks the supervisor to be on the wall'),
-    ('mode = "digital"', 'mode = "continuous"', 'engine.mode = \'continuous\': a flight ([flight]) runs sampled'),
+    ("distance = 0.5 ", "distance = -0.5 ", "flight.phase[4].distance = -0.5: must be > 0"),
     ("kp_x = 3.0 ", "kp_x = -3.0 ", "flight.gains.kp_x = -3.0: must be > 0"),
 ]
 
@@ -241,7 +260,8 @@ def test_contact_lost_in_a_slide_is_recovered():
     then it goes on to leave: one contact_lost, then leave, detach and the final hover 0.5 m away."""
     res = fly(config.loads(_fast_sine(1.5, 16.0)))
     m = flight_metrics(res, 0)
-    kinds = [d["kind"] if d["kind"] != "phase" else d["phase_kind"] for d in res.transitions[0]]
+    kinds = [d["kind"] if d["kind"] != "phase" else d["phase_kind"] for d in res.transitions[0]
+             if d["kind"] != "impact_plastic_free"]  # a detached cage at rest on the wall may graze it first
     lost = kinds.index("contact_lost")
     assert kinds[lost:] == ["contact_lost", "approach", "impact_contact", "leave", "detach"]
     assert m["contact_lost_in_wall_phase"] == 1 and m["min_gap"] >= 0.0
@@ -268,11 +288,18 @@ def test_the_plain_python_kernels_fly_the_same_numbers(monkeypatch):
     from wallslide.engine.kernels import python_kernels
 
     s = config.loads(config.builtin_text("bump").replace("duration = 12.0 ", "duration = 2.6 "))
-    compiled = fly(s)
+    digital = replace(s, engine=replace(s.engine, mode="digital"))
+    compiled, compiled_digital = fly(s), fly(digital)
     monkeypatch.setattr(flight_module, "kernels_for", python_kernels)
-    plain = fly(s)
-    assert plain.transitions == compiled.transitions and len(compiled.transitions[0]) >= 2  # a phase, an impact
-    np.testing.assert_allclose(plain.rows, compiled.rows, rtol=0, atol=1e-12)
+    plain, plain_digital = fly(s), fly(digital)
+    # sampled: the same operations in the same order, to rounding
+    assert plain_digital.transitions == compiled_digital.transitions and len(compiled_digital.transitions[0]) >= 2
+    np.testing.assert_allclose(plain_digital.rows, compiled_digital.rows, rtol=0, atol=1e-12)
+    # continuous: step sizes follow the error estimates, so rounding moves them a little
+    assert [d["kind"] for d in plain.transitions[0]] == [d["kind"] for d in compiled.transitions[0]]
+    for a, b in zip(plain.transitions[0], compiled.transitions[0]):
+        assert abs(a["t"] - b["t"]) < 1e-9
+    np.testing.assert_allclose(plain.rows, compiled.rows, rtol=0, atol=1e-9)
 
 
 def test_cli_montecarlo_replay_of_a_flight_is_its_row(tmp_path):
@@ -288,3 +315,24 @@ def test_cli_montecarlo_replay_of_a_flight_is_its_row(tmp_path):
     bad = _cli("montecarlo", "bump", "--runs", "3", "--vary", "mu0=uniform(0.2,0.4)", "--out", str(tmp_path / "v"),
                cwd=tmp_path)
     assert bad.returncode == 2 and "--vary mu0=uniform(0.2,0.4): not available for flights" in bad.stderr
+
+
+
+def test_digital_flights_converge_to_continuous_ones():
+    """The sampled flight approaches the continuous one as the rate grows (first order): the height's largest gap
+    and the event times, against continuous mode at rtol 1e-11 (which the default tolerances match to 1e-7 m)."""
+    text = config.builtin_text("approach")
+    ref = fly(config.loads(text.replace("[engine]\n", "[engine]\nrtol = 1e-11\natol = 1e-12\n")))
+    gaps = []
+    for rate in (1000.0, 4000.0):
+        t = text.replace('mode = "continuous"', 'mode = "digital"').replace("rate = 1000.0", f"rate = {rate}")
+        t = t.replace("plant_substep = 0.001 ", f"plant_substep = {1.0 / rate} ")
+        r = fly(config.loads(t))
+        times = [d["t"] for d in r.transitions[0] if d["kind"] != "phase"]
+        ref_times = [d["t"] for d in ref.transitions[0] if d["kind"] != "phase"]
+        assert len(times) == len(ref_times)
+        gaps.append((np.max(np.abs(r.column("y") - ref.column("y"))), max(abs(a - b) for a, b in zip(times, ref_times))))
+    assert gaps[0][0] < 1e-3 and gaps[0][1] < 3e-3
+    assert gaps[1][0] < gaps[0][0] / 3 and gaps[1][1] < gaps[0][1] / 3
+    cont = fly(config.load("approach"))
+    assert np.max(np.abs(cont.column("y") - ref.column("y"))) < 1e-7

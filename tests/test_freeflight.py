@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -71,12 +72,14 @@ def test_horizontal_hover_response_matches_the_linearisation(drag):
         np.testing.assert_allclose(sorted(np.linalg.eigvals(A).real), [-31.703, -3.675, -3.675, -0.946], atol=1e-3)
 
 
-def _hover_scenario(rate: float):  # type: ignore[no-untyped-def]
+def _hover_scenario(rate: float | None):  # type: ignore[no-untyped-def]
+    """A 5-s hover of ``approach``, sampled at ``rate`` (Hz), or in continuous mode for None."""
     text = config.builtin_text("approach")
     start = text.index("[[flight.phase]]")
     text = text[:start] + '[[flight.phase]]\nkind = "hover"\nx = 1.25\ny = 2.5\nduration = 5.0\n'
-    text = text.replace("duration = 25.0 ", "duration = 5.0 ").replace("rate = 1000.0", f"rate = {rate}")
-    text = text.replace("plant_substep = 0.0005", f"plant_substep = {0.5 / rate}")
+    text = text.replace("duration = 25.0 ", "duration = 5.0 ").replace("rate = 1000.0", f"rate = {rate or 1000.0}")
+    text = text.replace('mode = "continuous"', 'mode = "digital"' if rate else 'mode = "continuous"')
+    text = text.replace("plant_substep = 0.001 ", f"plant_substep = {1.0 / (rate or 1000.0)} ")
     for key in ("x_offset", "theta_offset", "omega_offset"):  # x on target, level, at rest: theta stays 0
         start = text.index(f"{key} = [")
         text = text[:start] + f"{key} = [0.0, 0.0]" + text[text.index("]", start) + 1:]
@@ -117,3 +120,21 @@ def test_gains_are_checked():
         FlightGains(kp_x=-1.0)
     with pytest.raises(ParameterError, match="tilt_max"):
         FlightGains(tilt_max=2.0)
+
+
+def _height_error(r):  # type: ignore[no-untyped-def]
+    y0, vy0 = r.column("y")[0], r.column("vy")[0]
+    e0 = y0 - 2.5
+    closed = (e0 + (2 * e0 + vy0) * r.t) * np.exp(-2 * r.t)
+    return np.max(np.abs(r.column("y") - 2.5 - closed))
+
+
+def test_the_continuous_kernel_matches_the_closed_form():
+    """Continuous mode (DOPRI5) holds the closed-form height response to 3e-7 m at the default tolerances (rtol
+    6e-7: the outputs' cubic Hermite interpolation between long steps dominates) and to 1e-9 m at rtol 1e-10;
+    theta stays 0 exactly."""
+    r = fly(_hover_scenario(None))
+    assert _height_error(r) < 3e-7
+    assert np.all(r.column("theta") == 0.0)
+    tight = fly(replace(_hover_scenario(None), engine=replace(_hover_scenario(None).engine, rtol=1e-10, atol=1e-13)))
+    assert _height_error(tight) < 1e-9

@@ -20,7 +20,7 @@ from .engine.kernels import Parts, compile_error, fall_back, kernels_for, run_in
 from .layout import (FLIGHT_LEADING, FLIGHT_STOP_NAMES, FLIGHT_TRAILING, INFO_COUNT, INFO_REASON, INFO_T_STOP,
                      LOG_COLUMNS, MAX_TRANSITIONS, MODE_NAMES, N_LOG_COLUMNS, PHASE_NAMES, TR_PHASE,
                      TRANSITION_NAMES, N_PLANT)
-from .scenario import Scenario
+from .scenario import Mode, Scenario
 
 __all__ = ["FlightResult", "fly", "fly_runs", "draw_flight_state"]
 
@@ -136,9 +136,14 @@ def fly_runs(scenarios: Sequence[Scenario], z0: NDArray[np.float64], w0: NDArray
     if not (np.all(np.isfinite(z0)) and np.all(np.isfinite(w0))):
         raise ValueError("initial states must be finite")
     settings = solver_settings(first)
-    stride = settings.stride
-    n_out = settings.n_samples // stride + 1
-    t = np.round(np.arange(n_out) * stride / settings.rate, 12)
+    continuous = first.engine.mode is Mode.CONTINUOUS
+    if continuous:
+        t = first.output_times()
+        n_out = t.shape[0]
+    else:
+        stride = settings.stride
+        n_out = settings.n_samples // stride + 1
+        t = np.round(np.arange(n_out) * stride / settings.rate, 12)
     cols = FLIGHT_LEADING + first.layout.names + FLIGHT_TRAILING
     start = time.perf_counter()
     ks = kernels_for(parts)
@@ -151,7 +156,11 @@ def fly_runs(scenarios: Sequence[Scenario], z0: NDArray[np.float64], w0: NDArray
         log = np.zeros((n, MAX_TRANSITIONS, N_LOG_COLUMNS))
         info = np.zeros((n, 3))
         with np.errstate(all="ignore"):
-            run_in_threads(ks.run_flight, n, batch, plan, phases, w0, settings, out, log, info)
+            if continuous:
+                run_in_threads(ks.run_flight_continuous, n, batch, plan, phases, w0, t, float(first.duration),
+                               settings, out, log, info)
+            else:
+                run_in_threads(ks.run_flight, n, batch, plan, phases, w0, settings, out, log, info)
         return out, log, info
 
     if ks.compiled:

@@ -155,4 +155,4 @@ N_LOG_COLUMNS = len(LOG_COLUMNS)
 MAX_TRANSITIONS = 256  #: rows of the log kept per run (the count goes on: summary.json says if it was cut)
 #: a flight run's info record: transitions counted, time it stopped (NaN: reached the end), why
 INFO_COUNT, INFO_T_STOP, INFO_REASON = range(3)
-FLIGHT_STOP_NAMES = ("completed", "diverged")
+FLIGHT_STOP_NAMES = ("completed", "diverged", "step_size_collapsed", "max_steps_reached")

@@ -262,10 +262,6 @@ class Scenario:
         self.controller.check(self)
         if self.flight is not None:
             self.flight.check_against(self.plant.vehicle.r)
-            if e.mode is not Mode.DIGITAL:
-                raise ParameterError("engine.mode", e.mode.value, "a flight ([flight]) runs sampled: it needs "
-                                                                  "engine.mode = \"digital\" (continuous mode is not "
-                                                                  "implemented for flights yet)")
             if law.states:
                 raise ParameterError("friction.law", law.name, "has states: flights support static wall laws only")
 

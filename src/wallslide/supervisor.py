@@ -48,11 +48,11 @@ import numpy as np
 from ._jit import jitable
 from .controllers import ModelView
 from .dynamics import relative_velocity
-from .engine.closed_loop import plant_state, schedule_value, segment_index
+from .engine.closed_loop import plant_derivative, plant_state, schedule_value, segment_index
 from .engine.digital import rk4_hold
 from .freeflight import blend, flight_dynamics, min_jerk, position_control
 from .impact import impact_map
-from .layout import (DIVERGENCE_LIMIT, INFO_COUNT, INFO_REASON, INFO_T_STOP, MAX_TRANSITIONS, MODE_CONTACT,
+from .layout import (DIVERGENCE_LIMIT, N_PLANT, INFO_COUNT, INFO_REASON, INFO_T_STOP, MAX_TRANSITIONS, MODE_CONTACT,
                      MODE_FREE, OMEGA, PH_DISTANCE, PH_DURATION, PH_KIND, PH_SPEED, PH_X, PH_Y, PHASE_APPROACH,
                      PHASE_HOVER, PHASE_LEAVE, PHASE_SETTLE, PHASE_SLIDE, THETA, TR_CONTACT_LOST, TR_DETACH,
                      TR_IMPACT_CONTACT, TR_IMPACT_PLASTIC_FREE, TR_IMPACT_REBOUND, TR_PHASE, VY, Y)
@@ -322,6 +322,24 @@ def flight_command(sv, t, x, vx, z, plan, phases, mv, wall):  # type: ignore[no-
 
 
 @jitable
+def store_row(row, x, vx, z, mode, kind, u1, u2, x_d, y_d, theta_ref):  # type: ignore[no-untyped-def]
+    """One output row: x, vx, the engine's state, then the trailing flight columns (:mod:`wallslide.layout`)."""
+    n = z.shape[0]
+    row[0] = x
+    row[1] = vx
+    for i in range(n):
+        row[2 + i] = z[i]
+    row[2 + n] = mode
+    row[3 + n] = kind
+    row[4 + n] = u1
+    row[5 + n] = u2
+    row[6 + n] = x_d
+    row[7 + n] = y_d
+    row[8 + n] = theta_ref
+    row[9 + n] = u1 * np.sin(z[THETA]) if mode == MODE_CONTACT else 0.0
+
+
+@jitable
 def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, info):  # type: ignore[no-untyped-def]
     """Fly one run: ``settings.n_samples`` sample periods; every ``settings.stride``-th sample into ``out``
     (rows: x, vx, the engine's state, then the trailing flight columns of :mod:`wallslide.layout`)."""
@@ -366,21 +384,8 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
             x_d = wall
         else:
             u1, u2, x_d, y_d, theta_ref = flight_command(sv, t, x, vx, z, plan, phases, mv, wall)
-        normal = u1 * np.sin(z[THETA]) if mode == MODE_CONTACT else 0.0
         if k % settings.stride == 0:
-            row = out[k // settings.stride]
-            row[0] = x
-            row[1] = vx
-            for i in range(n):
-                row[2 + i] = z[i]
-            row[2 + n] = mode
-            row[3 + n] = sv[SV_KIND]
-            row[4 + n] = u1
-            row[5 + n] = u2
-            row[6 + n] = x_d
-            row[7 + n] = y_d
-            row[8 + n] = theta_ref
-            row[9 + n] = normal
+            store_row(out[k // settings.stride], x, vx, z, mode, sv[SV_KIND], u1, u2, x_d, y_d, theta_ref)
         finite = abs(u1) < DIVERGENCE_LIMIT and abs(u2) < DIVERGENCE_LIMIT and abs(x) < DIVERGENCE_LIMIT
         for i in range(n):
             finite = finite and abs(z[i]) < DIVERGENCE_LIMIT
@@ -474,3 +479,284 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
                     mode = MODE_FREE
                     x = wall
                     vx = 0.0
+
+
+# --- continuous mode: the controllers evaluated along the solution, Dormand-Prince 5(4) -------------------
+# Butcher tableau of DOPRI5 (Dormand and Prince 1980; Hairer, Norsett and Wanner, Solving ODEs I, Table II.5.2)
+A21 = 1.0 / 5.0
+A31, A32 = 3.0 / 40.0, 9.0 / 40.0
+A41, A42, A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
+A51, A52, A53, A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
+A61, A62, A63, A64, A65 = 9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0
+B1, B3, B4, B5, B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
+E1, E3, E4, E5, E6, E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0,
+                          -1.0 / 40.0)
+C2, C3, C4, C5 = 0.2, 0.3, 0.8, 8.0 / 9.0
+
+
+@jitable
+def flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, dw):  # type: ignore[no-untyped-def]
+    """Continuous mode's right-hand side for the state ``w = (x, vx, *z)`` in ``mode``, the supervisor's phase
+    held: the controller of the phase at (t, w), then free flight or eq. (1); the paper's estimates evolve (through
+    the projection for a projected controller, eqs. (12)-(13)) only in wall phases. Returns
+    ``(u1, u2, x_d, y_d, theta_ref)``."""
+    n = w.shape[0] - 2
+    z = w[2:]
+    dz = dw[2:]
+    veh = params.vehicle
+    wall = plan.x_wall + veh.r
+    if is_wall_phase(sv):
+        cmd, y_d, theta_ref = wall_command(system, params, tables, sv, t, z)
+        u1 = cmd.u1
+        u2 = cmd.u2
+        x_d = wall
+        system.estimate_flow(cmd.estimate_rates, system.estimates_of(z), params.projection, dz)
+    else:
+        u1, u2, x_d, y_d, theta_ref = flight_command(sv, t, w[0], w[1], z, plan, phases, params.model_vehicle, wall)
+        for i in range(system.n_plant, n):
+            dz[i] = 0.0
+    if mode == MODE_FREE:
+        d0, d1, d2, d3, d4, d5 = flight_dynamics(w[1], z[VY], z[THETA], z[OMEGA], u1, u2, veh.m, veh.J, veh.g,
+                                                 plan.drag)
+        dw[0] = d0
+        dw[1] = d1
+        dz[Y] = d2
+        dz[VY] = d3
+        dz[THETA] = d4
+        dz[OMEGA] = d5
+        for i in range(N_PLANT, system.n_plant):  # the wall law's states rest off the wall
+            dz[i] = 0.0
+    else:
+        dw[0] = 0.0
+        dw[1] = 0.0
+        f_plant, rates = system.plant_friction(z, params)
+        plant_derivative(z, u1, u2, schedule_value(tables.mu0p_times, tables.mu0p_values, t), f_plant, veh, dz)
+        system.friction_flow(rates, dz)
+    return u1, u2, x_d, y_d, theta_ref
+
+
+@jitable
+def dopri_step(system, params, tables, sv, plan, phases, t, w, f0, h, mode, K, wn, fn, err):  # type: ignore[no-untyped-def]
+    """One DOPRI5 step of length ``h`` from (t, w) with ``f0 = f(t, w)``: ``wn``, ``fn = f(t + h, wn)`` (first
+    same as last), the embedded error estimate ``err``; ``K`` (5, N) holds the inner stages. Returns the command
+    at the step's end."""
+    N = w.shape[0]
+    k2, k3, k4, k5, k6 = K[0], K[1], K[2], K[3], K[4]
+    for i in range(N):
+        wn[i] = w[i] + h * A21 * f0[i]
+    flight_rhs(system, params, tables, sv, plan, phases, t + C2 * h, wn, mode, k2)
+    for i in range(N):
+        wn[i] = w[i] + h * (A31 * f0[i] + A32 * k2[i])
+    flight_rhs(system, params, tables, sv, plan, phases, t + C3 * h, wn, mode, k3)
+    for i in range(N):
+        wn[i] = w[i] + h * (A41 * f0[i] + A42 * k2[i] + A43 * k3[i])
+    flight_rhs(system, params, tables, sv, plan, phases, t + C4 * h, wn, mode, k4)
+    for i in range(N):
+        wn[i] = w[i] + h * (A51 * f0[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
+    flight_rhs(system, params, tables, sv, plan, phases, t + C5 * h, wn, mode, k5)
+    for i in range(N):
+        wn[i] = w[i] + h * (A61 * f0[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i])
+    flight_rhs(system, params, tables, sv, plan, phases, t + h, wn, mode, k6)
+    for i in range(N):
+        wn[i] = w[i] + h * (B1 * f0[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i])
+    aux = flight_rhs(system, params, tables, sv, plan, phases, t + h, wn, mode, fn)
+    for i in range(N):
+        err[i] = h * (E1 * f0[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * fn[i])
+    return aux
+
+
+@jitable
+def error_norm(w, wn, err, rtol, atol):  # type: ignore[no-untyped-def]
+    """RMS of the error estimate scaled by ``atol + rtol max(|w|, |wn|)`` (Hairer et al., eq. II.4.11)."""
+    acc = 0.0
+    for i in range(w.shape[0]):
+        sc = atol + rtol * max(abs(w[i]), abs(wn[i]))
+        acc += (err[i] / sc) ** 2
+    return math.sqrt(acc / w.shape[0])
+
+
+@jitable
+def event_value(kind, wn, aux, wall):  # type: ignore[no-untyped-def]
+    """The event function at a step's end: the gap (free) or the normal force N = u1 sin(theta) (contact)."""
+    if kind == 1:
+        return wn[0] - wall
+    return aux[0] * np.sin(wn[2 + THETA])
+
+
+@jitable
+def fly_run_continuous(system, params, tables, plan, phases, z0, w0, t_out, t_final, settings, out, log, info):  # type: ignore[no-untyped-def]
+    """Fly one run in continuous mode: the controllers along the solution (no sampling), integrated by DOPRI5 with
+    error control (``engine.rtol``, ``engine.atol``, ``max_step``, ``min_step``, ``max_steps``), restarting at
+    every phase switch and mode change. An impact (gap = 0) or a detachment (N = 0) inside an accepted step is
+    located by step refinement (Illinois on the DOPRI5 step length), the step is cut there, the impact map or the
+    mode switch applied, and the integration restarts. Output samples are cubic Hermite interpolants of the step
+    ends; in free flight the interpolated x is held at the wall if the cubic would dip below it (the step ends
+    never do), in contact it is the wall's exactly."""
+    n = z0.shape[0]
+    N = n + 2
+    w = np.empty(N)
+    w[0] = w0[0]
+    w[1] = w0[1]
+    for i in range(n):
+        w[2 + i] = z0[i]
+    veh = params.vehicle
+    wall = plan.x_wall + veh.r
+    mode = MODE_CONTACT if plan.start_contact > 0.5 else MODE_FREE
+    if mode == MODE_CONTACT:
+        w[0] = wall
+        w[1] = 0.0
+    sv = np.zeros(N_SV)
+    supervisor_start(sv, phases, w[0], w[2:])
+    info[INFO_COUNT] = 0.0
+    info[INFO_T_STOP] = np.nan
+    info[INFO_REASON] = 0.0
+    K = np.empty((5, N))
+    Kt = np.empty((5, N))
+    f0 = np.empty(N)
+    fn = np.empty(N)
+    ft = np.empty(N)
+    wn = np.empty(N)
+    wt = np.empty(N)
+    ws = np.empty(N)
+    fs = np.empty(N)
+    err = np.empty(N)
+    rtol = settings.rtol
+    atol = settings.atol
+    n_out = t_out.shape[0]
+    t = 0.0
+    supervise(sv, t, 1e-12, mode, w[0], w[1], w[2:], plan, phases, veh.g, tables.traj, log, info)
+    aux = flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, f0)
+    k_out = 0
+    while k_out < n_out and t_out[k_out] <= 0.0:
+        store_row(out[k_out], w[0], w[1], w[2:], mode, sv[SV_KIND], aux[0], aux[1], aux[2], aux[3], aux[4])
+        k_out += 1
+    h = settings.initial_step
+    steps = 0
+    stuck = 0  # events in a row at the same time (a cage resting at the wall with N ~ 0)
+    while t < t_final:
+        steps += 1
+        if steps > settings.max_steps:
+            info[INFO_T_STOP] = t
+            info[INFO_REASON] = 3.0
+            return
+        # land on the next supervisor time: a phase's end, the handover after blend_time of contact
+        t_b = t_final
+        if t < sv[SV_T_END] < t_b:
+            t_b = sv[SV_T_END]
+        if int(sv[SV_KIND]) == PHASE_APPROACH and mode == MODE_CONTACT:
+            tc = sv[SV_CONTACT_SINCE] + plan.blend_time
+            if t < tc < t_b:
+                t_b = tc
+        h = min(h, settings.max_step, t_b - t)
+        en = 0.0
+        while True:
+            if h < settings.min_step:
+                info[INFO_T_STOP] = t
+                info[INFO_REASON] = 2.0
+                return
+            aux_n = dopri_step(system, params, tables, sv, plan, phases, t, w, f0, h, mode, K, wn, fn, err)
+            en = error_norm(w, wn, err, rtol, atol)
+            if en <= 1.0:
+                break
+            h *= max(0.2, 0.9 * en ** -0.2) if en < math.inf else 0.2
+        # an event inside the step: cut it there
+        event = 0
+        if mode == MODE_FREE and wn[0] - wall < 0.0:
+            event = 1
+        elif mode == MODE_CONTACT and aux_n[0] * np.sin(wn[2 + THETA]) < 0.0:
+            event = 2
+        if event > 0:
+            a, b = 0.0, h
+            fa = event_value(event, w, aux, wall)
+            fb = event_value(event, wn, aux_n, wall)
+            if not (fa >= 0.0):
+                fa = 0.0
+            side = 0
+            for _ in range(ROOT_ITERATIONS):
+                c = illinois(fa, fb, a, b)
+                aux_t = dopri_step(system, params, tables, sv, plan, phases, t, w, f0, c, mode, Kt, wt, ft, err)
+                fc = event_value(event, wt, aux_t, wall)
+                a, fa, b, fb, side = narrow(a, fa, b, fb, c, fc, side)
+                if fa < GAP_TOLERANCE or b - a < 1e-15 * max(1.0, t):
+                    break
+            h = a
+            aux_n = dopri_step(system, params, tables, sv, plan, phases, t, w, f0, h, mode, K, wn, fn, err)
+            stuck = stuck + 1 if h <= 1e-15 * max(1.0, t) else 0
+        t_new = t + h
+        if event == 0 and t_b - t_new <= 1e-12 * max(1.0, t_b):
+            t_new = t_b
+        # output samples inside (t, t_new]: cubic Hermite between the step's ends
+        while k_out < n_out and t_out[k_out] <= t_new + 1e-12 * max(1.0, t_new):
+            if h > 0.0:
+                s = min(1.0, max(0.0, (t_out[k_out] - t) / h))
+                h00 = (1.0 + 2.0 * s) * (1.0 - s) ** 2
+                h10 = s * (1.0 - s) ** 2
+                h01 = s * s * (3.0 - 2.0 * s)
+                h11 = s * s * (s - 1.0)
+                for i in range(N):
+                    ws[i] = h00 * w[i] + h10 * h * f0[i] + h01 * wn[i] + h11 * h * fn[i]
+            else:
+                for i in range(N):
+                    ws[i] = w[i]
+            if mode == MODE_CONTACT:
+                ws[0] = wall
+                ws[1] = 0.0
+            elif ws[0] < wall:
+                ws[0] = wall
+            aux_o = flight_rhs(system, params, tables, sv, plan, phases, t_out[k_out], ws, mode, fs)
+            store_row(out[k_out], ws[0], ws[1], ws[2:], mode, sv[SV_KIND], aux_o[0], aux_o[1], aux_o[2], aux_o[3],
+                      aux_o[4])
+            k_out += 1
+        t = t_new
+        for i in range(N):
+            w[i] = wn[i]
+            f0[i] = fn[i]
+        aux = aux_n
+        changed = event > 0
+        if event == 1:  # the impact
+            w[0] = wall
+            mu0 = schedule_value(tables.mu0p_times, tables.mu0p_values, t)
+            vx0, vy0, om0 = w[1], w[2 + VY], w[2 + OMEGA]
+            vx1, vy1, om1, p_n, p_t, stick, plastic = impact_map(min(vx0, 0.0), vy0, om0, veh.m, veh.J, veh.r,
+                                                                 plan.restitution, mu0, plan.plastic_speed)
+            if plastic and (aux[0] * np.sin(w[2 + THETA]) > 0.0 or stuck >= EVENTS_PER_SUBSTEP):
+                code = TR_IMPACT_CONTACT
+                mode = MODE_CONTACT
+                sv[SV_CONTACT_SINCE] = t
+            elif plastic:
+                code = TR_IMPACT_PLASTIC_FREE
+            else:
+                code = TR_IMPACT_REBOUND
+            if code != TR_IMPACT_PLASTIC_FREE or stuck == 0:  # a cage grazing the wall: once, not at every try
+                log_row(log, info, t, code, sv[SV_P], vx0, vx1, vy0, vy1, om0, om1, p_n, p_t, 1.0 if stick else 0.0,
+                        w[2 + Y])
+            w[1] = vx1
+            w[2 + VY] = vy1
+            w[2 + OMEGA] = om1
+            if int(sv[SV_KIND]) == PHASE_APPROACH:
+                sv[SV_PRESSED] = 1.0
+        elif event == 2:  # the detachment
+            log_row(log, info, t, TR_DETACH, sv[SV_P], 0.0, 0.0, w[2 + VY], w[2 + VY], w[2 + OMEGA], w[2 + OMEGA], 0.0,
+                    0.0, 0.0, w[2 + Y])
+            mode = MODE_FREE
+            w[0] = wall
+            w[1] = 0.0
+        finite = True
+        for i in range(N):
+            finite = finite and abs(w[i]) < DIVERGENCE_LIMIT
+        if not finite:
+            info[INFO_T_STOP] = t
+            info[INFO_REASON] = 1.0
+            return
+        if supervise(sv, t, 1e-9 * max(1.0, t), mode, w[0], w[1], w[2:], plan, phases, veh.g, tables.traj, log, info):
+            changed = True
+        if changed:  # the right-hand side changed at t: its value there again
+            aux = flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, f0)
+            if mode == MODE_CONTACT and aux[0] * np.sin(w[2 + THETA]) < 0.0:  # the new command pulls off the wall
+                log_row(log, info, t, TR_DETACH, sv[SV_P], 0.0, 0.0, w[2 + VY], w[2 + VY], w[2 + OMEGA],
+                        w[2 + OMEGA], 0.0, 0.0, 0.0, w[2 + Y])
+                mode = MODE_FREE
+                aux = flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, f0)
+            h = max(h, settings.initial_step)
+        else:
+            h *= min(5.0, max(0.2, 0.9 * en ** -0.2)) if en > 0.0 else 5.0

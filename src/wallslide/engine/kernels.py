@@ -123,6 +123,9 @@ class Kernels:
     #: ``run_flight(batch, start, stop, plan, phases, w0, settings, out, log, info)``: flights
     #: (:func:`wallslide.supervisor.fly_run`) of runs ``start`` to ``stop - 1``
     run_flight: Callable[..., None] | None = None
+    #: ``run_flight_continuous(batch, start, stop, plan, phases, w0, t_out, t_final, settings, out, log, info)``:
+    #: flights in continuous mode (:func:`wallslide.supervisor.fly_run_continuous`)
+    run_flight_continuous: Callable[..., None] | None = None
 
 
 # --- the kernels, written once: a generated module, an exec'd namespace, or plain Python ----------------
@@ -198,6 +201,15 @@ def run_flight(batch, start, stop, plan, phases, w0, settings, out, log, info):
 
 
 @compile_kernel(cache=CACHE)
+def run_flight_continuous(batch, start, stop, plan, phases, w0, t_out, t_final, settings, out, log, info):
+    for i in range(start, stop):
+        system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
+                           model_shape, N_PLANT_STATES)
+        _cl.with_run(_supervisor.fly_run_continuous, system, batch, i, plan[i], phases[i], batch.z0[i], w0[i], t_out,
+                     t_final, settings, out[i], log[i], info[i])
+
+
+@compile_kernel(cache=CACHE)
 def hold_sample(batch, i, z, u1, u2, k, settings):
     system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
                            model_shape, N_PLANT_STATES)
@@ -207,7 +219,8 @@ def hold_sample(batch, i, z, u1, u2, k, settings):
 
 def _kernels_from(namespace: dict[str, Any], parts: Parts, compiled: bool) -> Kernels:
     return Kernels(namespace["run_continuous"], namespace["run_digital"], namespace["channels"], namespace["rhs"],
-                   namespace["hold_sample"], compiled, parts, namespace["run_flight"])
+                   namespace["hold_sample"], compiled, parts, namespace["run_flight"],
+                   namespace["run_flight_continuous"])
 
 
 def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
