@@ -258,7 +258,8 @@ def _run_flight(args: argparse.Namespace, scenario: Any) -> int:
     m = summary["metrics"]
     rows = [
         ("scenario", f"{scenario.name} (flight: {' -> '.join(summary['flight']['phases'])}; "
-                     f"{scenario.controller.label} controller on the wall, seed {scenario.initial.seed})"),
+                     f"{scenario.controller.label} controller on the wall, {scenario.engine.mode.value} mode, "
+                     f"seed {scenario.initial.seed})"),
         ("status", summary["message"]),
         ("impacts", f"{m['impacts']} ({m['rebounds']} rebounds), first at "
                     f"{format_value(m['first_impact_time'], 's', missing='-')}, "

@@ -26,17 +26,22 @@ wall it settles again: an interrupted settle from its start, an interrupted slid
 goes on, its time still counted from when it first began (so it ends when it would have).
 
 Contact is a unilateral constraint with two modes: ``free`` (:func:`~wallslide.freeflight.flight_dynamics`)
-and ``contact`` (eq. (1) with ``N = u1 sin(theta)``, x = x_wall + r, v_x = 0). The run is sampled:
-the controllers and the supervisor run at ``engine.rate``, their commands held between samples
-(as in digital mode, :mod:`wallslide.engine.digital`: the paper's estimates are updated by the
-same implicit projected step), the plant is integrated by RK4 on sub-steps of at most
-``engine.plant_substep``. Events are located inside a sub-step by step refinement: when a sub-step
-would end with a negative gap (free) or a negative N (contact), the RK4 step length that ends
-exactly on gap = 0 (N = 0) is found by the Illinois variant of regula falsi (to 1e-13 m, or 1e-15 s),
-the state there is snapped onto the wall, the impact map (:mod:`wallslide.impact`) or the mode switch
-is applied and the sub-step is finished in the new mode. A step never ends inside the wall, so
-``x - r >= x_wall`` at every sample (to rounding). A grazing crossing that enters and leaves the
-wall within one sub-step is not seen (sub-steps are 0.5 ms; at 1 m/s that is a 0.5 mm chord).
+and ``contact`` (eq. (1) with ``N = u1 sin(theta)``, x = x_wall + r, v_x = 0). Two integrators share the
+supervisor (:func:`supervise`) and the controllers (:func:`wall_command`, :func:`flight_command`):
+
+- :func:`fly_run` (``engine.mode = "digital"``): the controllers and the supervisor run at ``engine.rate``,
+  their commands held between samples (as in :mod:`wallslide.engine.digital`: the paper's estimates are
+  updated by the same implicit projected step), the plant is integrated by RK4 on sub-steps of at most
+  ``engine.plant_substep``;
+- :func:`fly_run_continuous` (``"continuous"``): the controllers along the solution, Dormand-Prince 5(4)
+  with error control, steps landing on the supervisor's times.
+
+Events are located inside a step by step refinement: when a step would end with a negative gap (free) or
+a negative N (contact), the step length that ends exactly on gap = 0 (N = 0) is found by the Illinois
+variant of regula falsi (to 1e-13 m, or 1e-15 s), the state there is snapped onto the wall, the impact map
+(:mod:`wallslide.impact`) or the mode switch is applied and the integration goes on in the new mode. A
+step never ends inside the wall, so ``x - r >= x_wall`` at every sample (to rounding). A grazing crossing
+that enters and leaves the wall within one step is not seen.
 """
 
 from __future__ import annotations
