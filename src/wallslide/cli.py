@@ -253,6 +253,8 @@ def _run_flight(args: argparse.Namespace, scenario: Any) -> int:
 
     text, _ = read_source(args.scenario)
     with _reserve_out(args, scenario.name) as res:
+        for warning in scenario.gain_warnings:
+            _warn(warning)
         result = fly(scenario)
         summary = write_flight(res.path, result, text, figures=not args.no_figures, reservation=res)
     m = summary["metrics"]

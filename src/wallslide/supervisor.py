@@ -327,6 +327,33 @@ def flight_command(sv, t, x, vx, z, plan, phases, mv, wall):  # type: ignore[no-
 
 
 @jitable
+def hit_wall(t, vx, z, u1, force_contact, log_free, sv, plan, veh, tables, log, info):  # type: ignore[no-untyped-def]
+    """The impact at time ``t`` of the cage arriving at ``vx`` (z's v_y and omega updated in place by the impact
+    map, the wall's mu0 at ``t``): logged, and ``(vx+, contact)``, contact when it is plastic and the held thrust
+    presses the cage on (N = u1 sin(theta) > 0) or ``force_contact``. ``log_free``: log a plastic impact that
+    leaves the cage free too."""
+    mu0 = schedule_value(tables.mu0p_times, tables.mu0p_values, t)
+    vx1, vy1, om1, p_n, p_t, stick, plastic = impact_map(min(vx, 0.0), z[VY], z[OMEGA], veh.m, veh.J, veh.r,
+                                                         plan.restitution, mu0, plan.plastic_speed)
+    contact = plastic and (u1 * np.sin(z[THETA]) > 0.0 or force_contact)
+    if contact:
+        code = TR_IMPACT_CONTACT
+        sv[SV_CONTACT_SINCE] = t
+    elif plastic:
+        code = TR_IMPACT_PLASTIC_FREE
+    else:
+        code = TR_IMPACT_REBOUND
+    if code != TR_IMPACT_PLASTIC_FREE or log_free:
+        log_row(log, info, t, code, sv[SV_P], vx, vx1, z[VY], vy1, z[OMEGA], om1, p_n, p_t, 1.0 if stick else 0.0,
+                z[Y])
+    z[VY] = vy1
+    z[OMEGA] = om1
+    if int(sv[SV_KIND]) == PHASE_APPROACH:
+        sv[SV_PRESSED] = 1.0
+    return vx1, contact
+
+
+@jitable
 def store_row(row, x, vx, z, mode, kind, u1, u2, x_d, y_d, theta_ref):  # type: ignore[no-untyped-def]
     """One output row: x, vx, the engine's state, then the trailing flight columns (:mod:`wallslide.layout`)."""
     n = z.shape[0]
@@ -435,24 +462,10 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
                     x, z[Y], z[VY], z[THETA], z[OMEGA] = wall, ny, nvy, nth, nom
                     rem -= a
                     events += 1
-                    mu0 = schedule_value(tables.mu0p_times, tables.mu0p_values, t_here + a)
-                    vx1, vy1, om1, p_n, p_t, stick, plastic = impact_map(min(nvx, 0.0), z[VY], z[OMEGA], veh.m, veh.J,
-                                                                         r, plan.restitution, mu0, plan.plastic_speed)
-                    if plastic and (u1 * np.sin(z[THETA]) > 0.0 or events >= EVENTS_PER_SUBSTEP):
-                        code = TR_IMPACT_CONTACT
+                    vx, hit = hit_wall(t_here + a, nvx, z, u1, events >= EVENTS_PER_SUBSTEP, True, sv, plan, veh,
+                                       tables, log, info)
+                    if hit:
                         mode = MODE_CONTACT
-                        sv[SV_CONTACT_SINCE] = t_here + a
-                    elif plastic:
-                        code = TR_IMPACT_PLASTIC_FREE
-                    else:
-                        code = TR_IMPACT_REBOUND
-                    log_row(log, info, t_here + a, code, p, nvx, vx1, z[VY], vy1, z[OMEGA], om1, p_n, p_t,
-                            1.0 if stick else 0.0, z[Y])
-                    vx = vx1
-                    z[VY] = vy1
-                    z[OMEGA] = om1
-                    if int(sv[SV_KIND]) == PHASE_APPROACH:
-                        sv[SV_PRESSED] = 1.0
                 else:
                     mu0p = schedule_value(tables.mu0p_times, tables.mu0p_values, t_here)
                     contact_step(system, z, zt, u1, u2, mu0p, params, rem, k1, k2, k3, k4, tmp)
@@ -720,26 +733,11 @@ def fly_run_continuous(system, params, tables, plan, phases, z0, w0, t_out, t_fi
         changed = event > 0
         if event == 1:  # the impact
             w[0] = wall
-            mu0 = schedule_value(tables.mu0p_times, tables.mu0p_values, t)
-            vx0, vy0, om0 = w[1], w[2 + VY], w[2 + OMEGA]
-            vx1, vy1, om1, p_n, p_t, stick, plastic = impact_map(min(vx0, 0.0), vy0, om0, veh.m, veh.J, veh.r,
-                                                                 plan.restitution, mu0, plan.plastic_speed)
-            if plastic and (aux[0] * np.sin(w[2 + THETA]) > 0.0 or stuck >= EVENTS_PER_SUBSTEP):
-                code = TR_IMPACT_CONTACT
+            # a cage grazing the wall at rest meets it again and again at one instant: logged once, not at every try
+            w[1], hit = hit_wall(t, w[1], w[2:], aux[0], stuck >= EVENTS_PER_SUBSTEP, stuck == 0, sv, plan, veh,
+                                 tables, log, info)
+            if hit:
                 mode = MODE_CONTACT
-                sv[SV_CONTACT_SINCE] = t
-            elif plastic:
-                code = TR_IMPACT_PLASTIC_FREE
-            else:
-                code = TR_IMPACT_REBOUND
-            if code != TR_IMPACT_PLASTIC_FREE or stuck == 0:  # a cage grazing the wall: once, not at every try
-                log_row(log, info, t, code, sv[SV_P], vx0, vx1, vy0, vy1, om0, om1, p_n, p_t, 1.0 if stick else 0.0,
-                        w[2 + Y])
-            w[1] = vx1
-            w[2 + VY] = vy1
-            w[2 + OMEGA] = om1
-            if int(sv[SV_KIND]) == PHASE_APPROACH:
-                sv[SV_PRESSED] = 1.0
         elif event == 2:  # the detachment
             log_row(log, info, t, TR_DETACH, sv[SV_P], 0.0, 0.0, w[2 + VY], w[2 + VY], w[2 + OMEGA], w[2 + OMEGA], 0.0,
                     0.0, 0.0, w[2 + Y])
