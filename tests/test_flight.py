@@ -336,3 +336,26 @@ def test_digital_flights_converge_to_continuous_ones():
     assert gaps[1][0] < gaps[0][0] / 3 and gaps[1][1] < gaps[0][1] / 3
     cont = fly(config.load("approach"))
     assert np.max(np.abs(cont.column("y") - ref.column("y"))) < 1e-7
+
+
+@pytest.mark.parametrize("name", ["sine", "piecewise", "texture"])
+def test_a_flight_that_only_slides_is_the_papers_run(name):
+    """A paper scenario flown as a flight that starts in contact and only slides: in digital mode the same numbers
+    as the engine's digital run (to 1e-11); in continuous mode (DOPRI5 against the engine's Radau IIA) within
+    2e-5 m of height (8e-6 m on piecewise, whose velocity steps DOPRI5 crosses without restarting) and 1e-4 in
+    v_y, theta, omega."""
+    import wallslide as ws
+
+    text = config.builtin_text(name)
+    duration = config.loads(text).duration
+    flight = f'\n[flight]\nstart = "contact"\n\n[[flight.phase]]\nkind = "slide"\nduration = {duration}\n'
+    for mode, atol in (("digital", 1e-11), ("continuous", 1e-4)):
+        t = text.replace('mode = "continuous"', f'mode = "{mode}"')
+        paper = ws.simulate(config.loads(t))
+        flown = fly(config.loads(t + flight))
+        n = paper.states.shape[-1]
+        assert flown.transitions[0] == [] and np.all(flown.column("mode") == MODE_CONTACT)
+        np.testing.assert_allclose(flown.rows[0, :, 2:2 + 4], paper.states[:, :4], rtol=0, atol=atol)
+        np.testing.assert_allclose(flown.column("y"), paper.states[:, 0], rtol=0, atol=min(atol, 2e-5))
+        if mode == "digital":
+            np.testing.assert_allclose(flown.rows[0, :, 2:2 + n], paper.states, rtol=0, atol=atol)
