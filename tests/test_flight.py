@@ -341,9 +341,8 @@ def test_digital_flights_converge_to_continuous_ones():
 @pytest.mark.parametrize("name", ["sine", "piecewise", "texture"])
 def test_a_flight_that_only_slides_is_the_papers_run(name):
     """A paper scenario flown as a flight that starts in contact and only slides: in digital mode the same numbers
-    as the engine's digital run (to 1e-11); in continuous mode (DOPRI5 against the engine's Radau IIA) within
-    2e-5 m of height (8e-6 m on piecewise, whose velocity steps DOPRI5 crosses without restarting) and 1e-4 in
-    v_y, theta, omega."""
+    as the engine's digital run (to 1e-11); in continuous mode (DOPRI5 against the engine's Radau IIA, both
+    restarting at the joins) within 2e-5 m of height (1.3e-6 m measured) and 1e-4 in v_y, theta, omega."""
     import wallslide as ws
 
     text = config.builtin_text(name)

@@ -53,7 +53,7 @@ import numpy as np
 from ._jit import jitable
 from .controllers import ModelView
 from .dynamics import relative_velocity
-from .engine.closed_loop import plant_derivative, plant_state, schedule_value, segment_index
+from .engine.closed_loop import breakpoint_tolerance, plant_derivative, plant_state, schedule_value, segment_index
 from .engine.digital import rk4_hold
 from .freeflight import blend, flight_dynamics, min_jerk, position_control
 from .impact import impact_map
@@ -61,7 +61,7 @@ from .layout import (DIVERGENCE_LIMIT, N_PLANT, INFO_COUNT, INFO_REASON, INFO_T_
                      MODE_FREE, OMEGA, PH_DISTANCE, PH_DURATION, PH_KIND, PH_SPEED, PH_X, PH_Y, PHASE_APPROACH,
                      PHASE_HOVER, PHASE_LEAVE, PHASE_SETTLE, PHASE_SLIDE, THETA, TR_CONTACT_LOST, TR_DETACH,
                      TR_IMPACT_CONTACT, TR_IMPACT_PLASTIC_FREE, TR_IMPACT_REBOUND, TR_PHASE, VY, Y)
-from .trajectories import Reference, segment_reference
+from .trajectories import T_START, Reference, segment_reference
 
 ROOT_ITERATIONS = 100
 GAP_TOLERANCE = 1e-13  #: m (and N for the normal force): an event is located when |gap| is below this
@@ -143,14 +143,15 @@ def log_row(log, info, t, kind, phase, vx0, vx1, vy0, vy1, om0, om1, p_n, p_t, s
 
 
 @jitable
-def wall_reference(kind, tau, duration, ya, tha, settle_tau, traj):  # type: ignore[no-untyped-def]
+def wall_reference(kind, tau, duration, ya, tha, settle_tau, traj, seg):  # type: ignore[no-untyped-def]
     """(y_d, v_d, a_d, theta_d) of a wall phase, ``tau`` s after it began (module docstring); a settle blends
-    from (ya, tha) to the slide's reference at its time ``settle_tau`` (0 before the slide)."""
+    from (ya, tha) to the slide's reference at its time ``settle_tau`` (0 before the slide). A slide uses
+    segment ``seg`` of the trajectory, or the one in force at ``tau`` if ``seg < 0``."""
     if kind == PHASE_SETTLE:
         y0, _, _, th0 = segment_reference(settle_tau, traj[segment_index(traj, settle_tau)])
         y_d, v_d, a_d = blend(ya, y0, tau, duration)
         return y_d, v_d, a_d, blend(tha, th0, tau, duration)[0]
-    row = traj[segment_index(traj, tau)]
+    row = traj[segment_index(traj, tau)] if seg < 0 else traj[seg]
     return segment_reference(tau, row)
 
 
@@ -290,13 +291,16 @@ def is_wall_phase(sv):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def wall_command(system, params, tables, sv, t, z):  # type: ignore[no-untyped-def]
-    """The paper's controller in a wall phase: ``(command, y_d, theta_d)``."""
+def wall_command(system, params, tables, sv, t, z, seg, mu0c):  # type: ignore[no-untyped-def]
+    """The paper's controller in a wall phase: ``(command, y_d, theta_d)``. ``seg`` and ``mu0c`` hold the
+    trajectory's segment and the controller's mu0 (continuous mode, between breakpoints); ``-1`` and NaN: those
+    in force at ``t``."""
     mv = params.model_vehicle
     y_d, v_d, a_d, theta_d = wall_reference(int(sv[SV_KIND]), t - sv[SV_T0], sv[SV_DURATION], sv[SV_YA], sv[SV_THA],
-                                            sv[SV_SETTLE_TAU], tables.traj)
+                                            sv[SV_SETTLE_TAU], tables.traj, seg)
     f = system.model_shape(relative_velocity(z[VY], z[OMEGA], mv.r), params.model_friction)
-    model = ModelView(mv.m, mv.J, mv.r, mv.g, schedule_value(tables.mu0c_times, tables.mu0c_values, t), f)
+    mu0 = schedule_value(tables.mu0c_times, tables.mu0c_values, t) if math.isnan(mu0c) else mu0c
+    model = ModelView(mv.m, mv.J, mv.r, mv.g, mu0, f)
     cmd = system.law(t, plant_state(z), system.estimates_of(z), Reference(y_d, v_d, a_d, theta_d), model,
                      params.gains)
     return cmd, y_d, theta_d
@@ -407,7 +411,7 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
         # --- the controller of the phase
         wall_phase = is_wall_phase(sv)
         if wall_phase:
-            cmd, y_d, theta_ref = wall_command(system, params, tables, sv, t, z)
+            cmd, y_d, theta_ref = wall_command(system, params, tables, sv, t, z, -1, math.nan)
             u1 = cmd.u1
             u2 = cmd.u2
             for i in range(n):
@@ -513,18 +517,18 @@ C2, C3, C4, C5 = 0.2, 0.3, 0.8, 8.0 / 9.0
 
 
 @jitable
-def flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, dw):  # type: ignore[no-untyped-def]
+def flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, hold, dw):  # type: ignore[no-untyped-def]
     """Continuous mode's right-hand side for the state ``w = (x, vx, *z)`` in ``mode``, the supervisor's phase
     held: the controller of the phase at (t, w), then free flight or eq. (1); the paper's estimates evolve (through
     the projection for a projected controller, eqs. (12)-(13)) only in wall phases. Returns
-    ``(u1, u2, x_d, y_d, theta_ref)``."""
+    ``(u1, u2, x_d, y_d, theta_ref)``. ``hold``: the pieces held between breakpoints (:func:`hold_pieces`)."""
     n = w.shape[0] - 2
     z = w[2:]
     dz = dw[2:]
     veh = params.vehicle
     wall = plan.x_wall + veh.r
     if is_wall_phase(sv):
-        cmd, y_d, theta_ref = wall_command(system, params, tables, sv, t, z)
+        cmd, y_d, theta_ref = wall_command(system, params, tables, sv, t, z, int(hold[0]), hold[2])
         u1 = cmd.u1
         u2 = cmd.u2
         x_d = wall
@@ -548,13 +552,39 @@ def flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, dw):  # typ
         dw[0] = 0.0
         dw[1] = 0.0
         f_plant, rates = system.plant_friction(z, params)
-        plant_derivative(z, u1, u2, schedule_value(tables.mu0p_times, tables.mu0p_values, t), f_plant, veh, dz)
+        plant_derivative(z, u1, u2, hold[1], f_plant, veh, dz)
         system.friction_flow(rates, dz)
     return u1, u2, x_d, y_d, theta_ref
 
 
 @jitable
-def dopri_step(system, params, tables, sv, plan, phases, t, w, f0, h, mode, K, wn, fn, err):  # type: ignore[no-untyped-def]
+def hold_pieces(sv, t, tables, hold):  # type: ignore[no-untyped-def]
+    """Continuous mode: what is held from ``t`` to the next breakpoint, into ``hold``: the slide's trajectory
+    segment (-1 in other phases), the wall's and the controller's mu0 (right-continuous, as the engine takes
+    them, :func:`wallslide.engine.closed_loop.next_breakpoint`). Returns the next breakpoint after ``t``."""
+    tol = breakpoint_tolerance(t)
+    nxt = math.inf
+    if int(sv[SV_KIND]) == PHASE_SLIDE:
+        traj = tables.traj
+        seg = segment_index(traj, t - sv[SV_T0] + tol)
+        hold[0] = seg
+        if seg + 1 < traj.shape[0] and sv[SV_T0] + traj[seg + 1, T_START] > t + tol:
+            nxt = sv[SV_T0] + traj[seg + 1, T_START]
+    else:
+        hold[0] = -1.0
+    hold[1] = schedule_value(tables.mu0p_times, tables.mu0p_values, t + tol)
+    hold[2] = schedule_value(tables.mu0c_times, tables.mu0c_values, t + tol)
+    for j in range(tables.mu0p_times.shape[0]):
+        if t + tol < tables.mu0p_times[j] < nxt:
+            nxt = tables.mu0p_times[j]
+    for j in range(tables.mu0c_times.shape[0]):
+        if t + tol < tables.mu0c_times[j] < nxt:
+            nxt = tables.mu0c_times[j]
+    return nxt
+
+
+@jitable
+def dopri_step(system, params, tables, sv, plan, phases, t, w, f0, h, mode, hold, K, wn, fn, err):  # type: ignore[no-untyped-def]
     """One DOPRI5 step of length ``h`` from (t, w) with ``f0 = f(t, w)``: ``wn``, ``fn = f(t + h, wn)`` (first
     same as last), the embedded error estimate ``err``; ``K`` (5, N) holds the inner stages. Returns the command
     at the step's end."""
@@ -562,22 +592,22 @@ def dopri_step(system, params, tables, sv, plan, phases, t, w, f0, h, mode, K, w
     k2, k3, k4, k5, k6 = K[0], K[1], K[2], K[3], K[4]
     for i in range(N):
         wn[i] = w[i] + h * A21 * f0[i]
-    flight_rhs(system, params, tables, sv, plan, phases, t + C2 * h, wn, mode, k2)
+    flight_rhs(system, params, tables, sv, plan, phases, t + C2 * h, wn, mode, hold, k2)
     for i in range(N):
         wn[i] = w[i] + h * (A31 * f0[i] + A32 * k2[i])
-    flight_rhs(system, params, tables, sv, plan, phases, t + C3 * h, wn, mode, k3)
+    flight_rhs(system, params, tables, sv, plan, phases, t + C3 * h, wn, mode, hold, k3)
     for i in range(N):
         wn[i] = w[i] + h * (A41 * f0[i] + A42 * k2[i] + A43 * k3[i])
-    flight_rhs(system, params, tables, sv, plan, phases, t + C4 * h, wn, mode, k4)
+    flight_rhs(system, params, tables, sv, plan, phases, t + C4 * h, wn, mode, hold, k4)
     for i in range(N):
         wn[i] = w[i] + h * (A51 * f0[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
-    flight_rhs(system, params, tables, sv, plan, phases, t + C5 * h, wn, mode, k5)
+    flight_rhs(system, params, tables, sv, plan, phases, t + C5 * h, wn, mode, hold, k5)
     for i in range(N):
         wn[i] = w[i] + h * (A61 * f0[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i])
-    flight_rhs(system, params, tables, sv, plan, phases, t + h, wn, mode, k6)
+    flight_rhs(system, params, tables, sv, plan, phases, t + h, wn, mode, hold, k6)
     for i in range(N):
         wn[i] = w[i] + h * (B1 * f0[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i])
-    aux = flight_rhs(system, params, tables, sv, plan, phases, t + h, wn, mode, fn)
+    aux = flight_rhs(system, params, tables, sv, plan, phases, t + h, wn, mode, hold, fn)
     for i in range(N):
         err[i] = h * (E1 * f0[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * fn[i])
     return aux
@@ -638,12 +668,15 @@ def fly_run_continuous(system, params, tables, plan, phases, z0, w0, t_out, t_fi
     ws = np.empty(N)
     fs = np.empty(N)
     err = np.empty(N)
+    hold = np.empty(3)
+    held = np.empty(3)
     rtol = settings.rtol
     atol = settings.atol
     n_out = t_out.shape[0]
     t = 0.0
     supervise(sv, t, 1e-12, mode, w[0], w[1], w[2:], plan, phases, veh.g, tables.traj, log, info)
-    aux = flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, f0)
+    hold_pieces(sv, t, tables, hold)
+    aux = flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, hold, f0)
     k_out = 0
     while k_out < n_out and t_out[k_out] <= 0.0:
         store_row(out[k_out], w[0], w[1], w[2:], mode, sv[SV_KIND], aux[0], aux[1], aux[2], aux[3], aux[4])
@@ -657,8 +690,13 @@ def fly_run_continuous(system, params, tables, plan, phases, z0, w0, t_out, t_fi
             info[INFO_T_STOP] = t
             info[INFO_REASON] = 3.0
             return
+        # the pieces in force from t on; if they changed (a breakpoint was reached) the derivative there again
+        for i in range(3):
+            held[i] = hold[i]
+        t_b = min(t_final, hold_pieces(sv, t, tables, hold))
+        if hold[0] != held[0] or hold[1] != held[1] or hold[2] != held[2]:
+            aux = flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, hold, f0)
         # land on the next supervisor time: a phase's end, the handover after blend_time of contact
-        t_b = t_final
         if t < sv[SV_T_END] < t_b:
             t_b = sv[SV_T_END]
         if int(sv[SV_KIND]) == PHASE_APPROACH and mode == MODE_CONTACT:
@@ -672,7 +710,7 @@ def fly_run_continuous(system, params, tables, plan, phases, z0, w0, t_out, t_fi
                 info[INFO_T_STOP] = t
                 info[INFO_REASON] = 2.0
                 return
-            aux_n = dopri_step(system, params, tables, sv, plan, phases, t, w, f0, h, mode, K, wn, fn, err)
+            aux_n = dopri_step(system, params, tables, sv, plan, phases, t, w, f0, h, mode, hold, K, wn, fn, err)
             en = error_norm(w, wn, err, rtol, atol)
             if en <= 1.0:
                 break
@@ -692,13 +730,13 @@ def fly_run_continuous(system, params, tables, plan, phases, z0, w0, t_out, t_fi
             side = 0
             for _ in range(ROOT_ITERATIONS):
                 c = illinois(fa, fb, a, b)
-                aux_t = dopri_step(system, params, tables, sv, plan, phases, t, w, f0, c, mode, Kt, wt, ft, err)
+                aux_t = dopri_step(system, params, tables, sv, plan, phases, t, w, f0, c, mode, hold, Kt, wt, ft, err)
                 fc = event_value(event, wt, aux_t, wall)
                 a, fa, b, fb, side = narrow(a, fa, b, fb, c, fc, side)
                 if fa < GAP_TOLERANCE or b - a < 1e-15 * max(1.0, t):
                     break
             h = a
-            aux_n = dopri_step(system, params, tables, sv, plan, phases, t, w, f0, h, mode, K, wn, fn, err)
+            aux_n = dopri_step(system, params, tables, sv, plan, phases, t, w, f0, h, mode, hold, K, wn, fn, err)
             stuck = stuck + 1 if h <= 1e-15 * max(1.0, t) else 0
         t_new = t + h
         if event == 0 and t_b - t_new <= 1e-12 * max(1.0, t_b):
@@ -721,7 +759,7 @@ def fly_run_continuous(system, params, tables, plan, phases, z0, w0, t_out, t_fi
                 ws[1] = 0.0
             elif ws[0] < wall:
                 ws[0] = wall
-            aux_o = flight_rhs(system, params, tables, sv, plan, phases, t_out[k_out], ws, mode, fs)
+            aux_o = flight_rhs(system, params, tables, sv, plan, phases, t_out[k_out], ws, mode, hold, fs)
             store_row(out[k_out], ws[0], ws[1], ws[2:], mode, sv[SV_KIND], aux_o[0], aux_o[1], aux_o[2], aux_o[3],
                       aux_o[4])
             k_out += 1
@@ -754,12 +792,13 @@ def fly_run_continuous(system, params, tables, plan, phases, z0, w0, t_out, t_fi
         if supervise(sv, t, 1e-9 * max(1.0, t), mode, w[0], w[1], w[2:], plan, phases, veh.g, tables.traj, log, info):
             changed = True
         if changed:  # the right-hand side changed at t: its value there again
-            aux = flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, f0)
+            hold_pieces(sv, t, tables, hold)
+            aux = flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, hold, f0)
             if mode == MODE_CONTACT and aux[0] * np.sin(w[2 + THETA]) < 0.0:  # the new command pulls off the wall
                 log_row(log, info, t, TR_DETACH, sv[SV_P], 0.0, 0.0, w[2 + VY], w[2 + VY], w[2 + OMEGA],
                         w[2 + OMEGA], 0.0, 0.0, 0.0, w[2 + Y])
                 mode = MODE_FREE
-                aux = flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, f0)
+                aux = flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, hold, f0)
             h = max(h, settings.initial_step)
         else:
             h *= min(5.0, max(0.2, 0.9 * en ** -0.2)) if en > 0.0 else 5.0
