@@ -44,9 +44,6 @@ from ._validate import ParameterError, require_finite
 #: 1 cm/s and hop about 0.3 mm off the wall against the built-in scenarios' 0.15 m/s^2 press toward it.
 PLASTIC_SPEED = 0.02
 
-#: transition kinds recorded in a flight's log (summary.json ``transitions``)
-IMPACT_STICK, IMPACT_SLIDE = 1, 2
-
 
 class ImpactOutcome(NamedTuple):
     """The velocities just after an impact and the impulses that made them.
