@@ -123,22 +123,14 @@ def narrow(a, fa, b, fb, c, fc, side):  # type: ignore[no-untyped-def]
 
 @jitable
 def log_row(log, info, t, kind, phase, vx0, vx1, vy0, vy1, om0, om1, p_n, p_t, stick, y):  # type: ignore[no-untyped-def]
+    """One transition into the log (columns :data:`wallslide.layout.LOG_COLUMNS`), counted even when the log is
+    full."""
     k = int(info[INFO_COUNT])
     if k < MAX_TRANSITIONS:
-        row = log[k]
-        row[0] = t
-        row[1] = kind
-        row[2] = phase
-        row[3] = vx0
-        row[4] = vx1
-        row[5] = vy0
-        row[6] = vy1
-        row[7] = om0
-        row[8] = om1
-        row[9] = p_n
-        row[10] = p_t
-        row[11] = stick
-        row[12] = y
+        values = (float(t), float(kind), float(phase), float(vx0), float(vx1), float(vy0), float(vy1), float(om0),
+                  float(om1), float(p_n), float(p_t), float(stick), float(y))
+        for j in range(len(values)):
+            log[k, j] = values[j]
     info[INFO_COUNT] = k + 1
 
 
@@ -358,6 +350,15 @@ def hit_wall(t, vx, z, u1, force_contact, log_free, sv, plan, veh, tables, log, 
 
 
 @jitable
+def within_limit(a):  # type: ignore[no-untyped-def]
+    """Every entry finite and below DIVERGENCE_LIMIT in magnitude (else the run has diverged)."""
+    for i in range(a.shape[0]):
+        if not abs(a[i]) < DIVERGENCE_LIMIT:  # also catches NaN
+            return False
+    return True
+
+
+@jitable
 def store_row(row, x, vx, z, mode, kind, u1, u2, x_d, y_d, theta_ref):  # type: ignore[no-untyped-def]
     """One output row: x, vx, the engine's state, then the trailing flight columns (:mod:`wallslide.layout`)."""
     n = z.shape[0]
@@ -422,10 +423,8 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
             u1, u2, x_d, y_d, theta_ref = flight_command(sv, t, x, vx, z, plan, phases, mv, wall)
         if k % settings.stride == 0:
             store_row(out[k // settings.stride], x, vx, z, mode, sv[SV_KIND], u1, u2, x_d, y_d, theta_ref)
-        finite = abs(u1) < DIVERGENCE_LIMIT and abs(u2) < DIVERGENCE_LIMIT and abs(x) < DIVERGENCE_LIMIT
-        for i in range(n):
-            finite = finite and abs(z[i]) < DIVERGENCE_LIMIT
-        if not finite:
+        if not (abs(u1) < DIVERGENCE_LIMIT and abs(u2) < DIVERGENCE_LIMIT and abs(x) < DIVERGENCE_LIMIT
+                and within_limit(z)):
             info[INFO_T_STOP] = t
             info[INFO_REASON] = 1.0
             return
@@ -782,10 +781,7 @@ def fly_run_continuous(system, params, tables, plan, phases, z0, w0, t_out, t_fi
             mode = MODE_FREE
             w[0] = wall
             w[1] = 0.0
-        finite = True
-        for i in range(N):
-            finite = finite and abs(w[i]) < DIVERGENCE_LIMIT
-        if not finite:
+        if not within_limit(w):
             info[INFO_T_STOP] = t
             info[INFO_REASON] = 1.0
             return
