@@ -287,7 +287,7 @@ def test_the_plain_python_kernels_fly_the_same_numbers(monkeypatch):
     import wallslide.flight as flight_module
     from wallslide.engine.kernels import python_kernels
 
-    s = config.loads(config.builtin_text("bump").replace("duration = 12.0 ", "duration = 2.6 "))
+    s = config.loads(config.builtin_text("bump").replace("duration = 12.0 ", "duration = 3.6 "))
     digital = replace(s, engine=replace(s.engine, mode="digital"))
     compiled, compiled_digital = fly(s), fly(digital)
     monkeypatch.setattr(flight_module, "kernels_for", python_kernels)
