@@ -14,7 +14,9 @@ The building blocks, each citing the paper's equations:
   with the estimators (14)-(15) and the smooth projection (10)-(11), :class:`Projection`;
 - :class:`Gains` and :data:`PRESETS` (``paper`` = Table 1, ``certified`` = Table 1 with k2 = 1);
 - trajectories :class:`SineTrajectory`, :class:`PiecewiseTrajectory`, :class:`ConstantVelocityTrajectory`;
-- :class:`Scenario` (what a TOML file describes), :func:`load_scenario`, and :func:`simulate`.
+- :class:`Scenario` (what a TOML file describes), :func:`load_scenario`, and :func:`simulate`;
+- flights to, along and away from the wall (docs/flight.md): :func:`fly` a scenario with a
+  :class:`FlightPlan` of :class:`Phase` s, the free-flight :class:`FlightGains`, the :func:`impact` law.
 
 Example
 -------
@@ -39,6 +41,10 @@ from .controllers import (AdaptiveController, Command, Controller, ControllerMod
                           KnownFrictionController, ModelView)
 from .dynamics import Vehicle, WallContactPlant, friction_force, normal_force, relative_velocity, sliding_dynamics
 from .engine import PythonFallbackWarning, simulate, simulate_runs
+from .flight import FlightResult, fly, fly_runs
+from .flightplan import FlightPlan, Phase
+from .freeflight import FlightGains
+from .impact import ImpactOutcome, impact
 from .friction import FrictionLaw, MagicFormula, Mu0Schedule, SmoothedCoulomb, magic_formula
 from .gains import PRESETS, Gains, certificate_failures
 from .layout import StateLayout
@@ -51,9 +57,10 @@ from .sensors import Sensors
 from .trajectories import ConstantVelocityTrajectory, PiecewiseTrajectory, Reference, Segment, SineTrajectory
 
 __all__ = [
-    "Actuator", "AdaptiveController", "Command", "ConfigError", "ConstantVelocityTrajectory", "Controller", "ControllerModel",
-    "EngineSettings", "EstimatorForm", "FrictionLaw", "Gains", "Ideal", "InitialConditions", "KnownFrictionController",
-    "LaggedRotors",
+    "Actuator", "AdaptiveController", "Command", "ConfigError", "ConstantVelocityTrajectory", "Controller",
+    "ControllerModel", "EngineSettings", "EstimatorForm", "FlightGains", "FlightPlan", "FlightResult", "FrictionLaw",
+    "Gains", "Ideal", "ImpactOutcome", "InitialConditions", "KnownFrictionController", "LaggedRotors", "Phase",
+    "fly", "fly_runs", "impact",
     "MagicFormula", "Mode", "ModelView", "Mu0Schedule", "PRESETS", "ParameterError", "PiecewiseTrajectory",
     "PluginError", "Projection", "PythonFallbackWarning", "Reference", "Rotors", "RunMetrics", "RunStatus", "Scenario",
     "Segment", "Sensors", "SimulationResult", "SineTrajectory", "SmoothedCoulomb", "StateLayout", "Status", "Vehicle",

@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from .config import BUILTIN, ConfigError
+from .config import ALL_BUILTIN, BUILTIN, FLIGHT_BUILTIN, ConfigError
 from .plugins import PluginError
 
 EXIT_BAD_INPUT = 2
@@ -120,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p = sub.add_parser("run", help="simulate one scenario and write its outputs")
-    p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(BUILTIN)}) or a TOML file")
+    p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(ALL_BUILTIN)}) or a TOML file")
     _add_common(p)
     p.add_argument("--out", type=Path, help="output directory (default: a new out/NAME[-k])")
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
@@ -147,7 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="initial states per law and scenario of the robustness study (default 5)")
 
     p = sub.add_parser("montecarlo", help="many runs with random initial states and drawn parameters")
-    p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(BUILTIN)}) or a TOML file")
+    p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(ALL_BUILTIN)}) or a TOML file")
     p.add_argument("--runs", type=_integer("--runs", 1), required=True, help="number of runs")
     p.add_argument("--seed", type=_seed, help="seed of the whole study (default: the scenario's initial.seed)")
     p.add_argument("--vary", action="append", default=[], metavar="KEY=DIST",
@@ -205,7 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
     p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
-    p.add_argument("name", metavar="NAME", help=", ".join(BUILTIN))
+    p.add_argument("name", metavar="NAME", help=", ".join(ALL_BUILTIN))
     return parser
 
 
@@ -242,6 +242,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .outputs import write_run
 
     scenario = _load(args)
+    if scenario.flight is not None:
+        return _run_flight(args, scenario)
     with _reserve_out(args, scenario.name) as res:
         for warning in scenario.gain_warnings:
             _warn(warning)
@@ -277,6 +279,89 @@ def cmd_run(args: argparse.Namespace) -> int:
     width = max(len(k) for k, _ in rows)
     for k, v in rows:
         print(f"{k:<{width}}  {v}")
+    return 0
+
+
+def _run_flight(args: argparse.Namespace, scenario: Any) -> int:
+    """``wallslide run`` of a scenario with a [flight] table (wallslide.supervisor)."""
+    from .config import read_source
+    from .flight import fly
+    from .flight_report import write_flight
+    from .metrics import format_value
+
+    text, _ = read_source(args.scenario)
+    with _reserve_out(args, scenario.name) as res:
+        for warning in scenario.gain_warnings:
+            _warn(warning)
+        result = fly(scenario)
+        summary = write_flight(res.path, result, text, figures=not args.no_figures, reservation=res)
+    m = summary["metrics"]
+    rows = [
+        ("scenario", f"{scenario.name} (flight: {' -> '.join(summary['flight']['phases'])}; "
+                     f"{scenario.controller.label} controller on the wall, {scenario.engine.mode.value} mode, "
+                     f"seed {scenario.initial.seed})"),
+        ("status", summary["message"]),
+        ("impacts", f"{m['impacts']} ({m['rebounds']} rebounds), first at "
+                    f"{format_value(m['first_impact_time'], 's', missing='-')}, "
+                    f"{format_value(m['first_impact_speed'], 'm/s', missing='-')}"),
+        ("contact from", format_value(m["contact_time"], "s", missing="never")),
+        ("detached at", format_value(m["detach_time"], "s", missing="never")),
+        ("min gap x - r - x_wall", format_value(m["min_gap"], "m")),
+        ("max |y - y_d| sliding (settled)", format_value(m["max_abs_y_error_slide_settled"], "m", missing="-")),
+    ]
+    if "final_gap_error" in m:
+        rows.append(("final |gap - distance|", format_value(m["final_gap_error"], "m")))
+    rows += [("simulation time", f"{summary['engine']['compute_seconds'] * 1e3:.1f} ms, kernel loading included "
+                                 f"({summary['engine']['backend']})"), ("written to", str(res.path))]
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"{k:<{width}}  {v}")
+    return 0
+
+
+def _montecarlo_flight(args: argparse.Namespace, scenario: Any) -> int:
+    """``wallslide montecarlo`` of a scenario with a [flight] table: initial states drawn per run."""
+    import time
+
+    from .flight_report import run_flight_montecarlo, write_flight_montecarlo
+
+    for key in ("vary", "scheduler", "cluster"):
+        value = getattr(args, key, None)
+        if value is not None and value != []:
+            shown = value[0] if isinstance(value, list) else value
+            raise ConfigError(f"--{key} {shown}: not available for flights ([flight] scenarios) yet")
+    seed = scenario.initial.seed if args.seed is None else args.seed
+    if args.replay is not None:  # one run of the study, with all its files
+        from .config import read_source
+        from .flight import fly
+        from .flight_report import write_flight
+        from .montecarlo import run_seed
+
+        if args.replay >= args.runs:
+            raise ConfigError(f"--replay = {args.replay}: the study has runs 0 to {args.runs - 1}")
+        run = run_seed(seed, args.replay)
+        with _reserve_out(args, scenario.name, f"-run-{args.replay}") as res:
+            summary = write_flight(res.path, fly(scenario, seed=run), read_source(args.scenario)[0], reservation=res)
+        print(f"run {args.replay} of the study (seed {run}, `wallslide run {args.scenario} --seed {run}`): "
+              f"{summary['message']}")
+        print(f"written to {res.path}")
+        return 0
+    with _reserve_out(args, scenario.name, "-montecarlo") as res:
+        start = time.perf_counter()
+        seeds, metrics, status = run_flight_montecarlo(scenario, args.runs, seed)
+        elapsed = time.perf_counter() - start
+        command = f"wallslide montecarlo {args.scenario} --runs {args.runs} --seed {seed}"
+        summary = write_flight_montecarlo(res.path, scenario, seeds, metrics, status, command, reservation=res)
+    q = summary["metrics"]
+    print(f"{args.runs} runs of {scenario.name} in {elapsed:.2f} s: "
+          + ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items()))
+    print(f"min gap: worst {q['min_gap']['min']:.3g} m; impacts: median {q['impacts']['median']:g}, "
+          f"max {q['impacts']['max']:g}; contact from: median {q['contact_time']['median']:.3g} s")
+    y = q["max_abs_y_error_slide_settled"]
+    if y.get("median") is not None:
+        print(f"max |y - y_d| sliding (settled): median {y['median']:.4g} m, 95 % {y['q95']:.4g} m, "
+              f"worst {y['max']:.4g} m")
+    print(f"written to {res.path}")
     return 0
 
 
@@ -372,6 +457,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     cluster = cluster_options(args.scheduler, args.cluster, args.workers, args.scheduler_timeout, args.replay)
     scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, rate=args.rate,
                            sensors=args.sensors or None)
+    if scenario.flight is not None:
+        return _montecarlo_flight(args, scenario)
     seed = scenario.initial.seed if args.seed is None else args.seed
     base_doc = config.scenario_to_dict(scenario)
     varies = [parse_vary(text, base_doc) for text in args.vary]
@@ -488,6 +575,8 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
     for name in BUILTIN:
         print(f"{name:<13} {builtin_summary(name)}")
+    for name in FLIGHT_BUILTIN:  # flights: free flight, impact, contact (docs/flight.md)
+        print(f"{name:<13} (flight) {builtin_summary(name)}")
     return 0
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -208,6 +209,8 @@ class Scenario:
     description: str = ""
     #: digital mode: what the controller measures (:mod:`wallslide.sensors`); off by default
     sensors: Sensors = Sensors()
+    #: a :class:`~wallslide.flightplan.FlightPlan` (``[flight]``): fly to, along and away from the wall
+    flight: Any = None
 
     def __post_init__(self) -> None:
         require_positive("scenario.duration", self.duration)
@@ -275,6 +278,23 @@ class Scenario:
                                      f"is not an estimate of this controller (its estimates: "
                                      f"{', '.join(sorted(known)) or 'none'})")
         self.controller.check(self)
+        if self.flight is not None:
+            self.flight.check_against(self.plant.vehicle.r)
+            if law.states:
+                raise ParameterError("friction.law", law.name, "has states: flights support static wall laws only")
+            act = type(self.plant.actuator)
+            if not act.passthrough:  # the supervisor applies its commands as they are (docs/flight.md)
+                raise ParameterError("actuator.type", act.name or act.__name__,
+                                     "flights fly the ideal vehicle only (rotor limits and lag are not modelled in "
+                                     "free flight)")
+            if getattr(self.controller, "tilt_guard", None) is not None:
+                guard = self.controller.tilt_guard
+                raise ParameterError("controller.tilt_limits", [guard.theta_min, guard.theta_max],
+                                     "the tilt saturation does not apply in flights (the supervisor's wall phases "
+                                     "call the controller's law directly)")
+            if self.sensors.enabled:
+                raise ParameterError("sensors.enabled", True, "flights read the true states (sensors apply to "
+                                     "the engine's digital mode)")
 
     @property
     def layout(self) -> StateLayout:

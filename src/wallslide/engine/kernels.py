@@ -155,6 +155,12 @@ class Kernels:
     compiled: bool
     parts: Parts
     control_sample: Callable[..., None]
+    #: ``run_flight(batch, start, stop, plan, phases, w0, settings, out, log, info)``: flights
+    #: (:func:`wallslide.supervisor.fly_run`) of runs ``start`` to ``stop - 1``
+    run_flight: Callable[..., None] | None = None
+    #: ``run_flight_continuous(batch, start, stop, plan, phases, w0, t_out, t_final, settings, out, log, info)``:
+    #: flights in continuous mode (:func:`wallslide.supervisor.fly_run_continuous`)
+    run_flight_continuous: Callable[..., None] | None = None
 
 
 # --- the kernels, written once: a generated module, an exec'd namespace, or plain Python ----------------
@@ -178,6 +184,7 @@ import numpy as _np
 from wallslide.engine import closed_loop as _cl
 from wallslide.engine import continuous as _continuous
 from wallslide.engine import digital as _digital
+from wallslide import supervisor as _supervisor
 
 law = as_jitable(_controller.law)
 plant_shape = as_jitable(_plant.shape)
@@ -224,6 +231,24 @@ def rhs(batch, i, t, z, row, mu0p, mu0c):
 
 
 @compile_kernel(cache=CACHE)
+def run_flight(batch, start, stop, plan, phases, w0, settings, out, log, info):
+    for i in range(start, stop):
+        system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
+                           model_shape, N_PLANT_STATES, tilt, actuate, actuator_flow, rotor_forces)
+        _cl.with_run(_supervisor.fly_run, system, batch, i, plan[i], phases[i], batch.z0[i], w0[i], settings, out[i],
+                     log[i], info[i])
+
+
+@compile_kernel(cache=CACHE)
+def run_flight_continuous(batch, start, stop, plan, phases, w0, t_out, t_final, settings, out, log, info):
+    for i in range(start, stop):
+        system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
+                           model_shape, N_PLANT_STATES, tilt, actuate, actuator_flow, rotor_forces)
+        _cl.with_run(_supervisor.fly_run_continuous, system, batch, i, plan[i], phases[i], batch.z0[i], w0[i], t_out,
+                     t_final, settings, out[i], log[i], info[i])
+
+
+@compile_kernel(cache=CACHE)
 def hold_sample(batch, i, z, u1, u2, k, settings):
     system = _cl.System(law, estimates_of, estimate_flow, estimate_step, plant_friction, loop_friction, friction_flow,
                            model_shape, N_PLANT_STATES, tilt, actuate, actuator_flow, rotor_forces)
@@ -240,7 +265,8 @@ def control_sample(batch, i, z, k, settings, out):
 
 def _kernels_from(namespace: dict[str, Any], parts: Parts, compiled: bool) -> Kernels:
     return Kernels(namespace["run_continuous"], namespace["run_digital"], namespace["channels"], namespace["rhs"],
-                   namespace["hold_sample"], compiled, parts, namespace["control_sample"])
+                   namespace["hold_sample"], compiled, parts, namespace["control_sample"], namespace["run_flight"],
+                   namespace["run_flight_continuous"])
 
 
 def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
