@@ -238,3 +238,37 @@ def test_the_gymnasium_blocks_of_docs_interop_run() -> None:
     assert blocks
     for block in blocks:
         exec(compile(block, "docs/interop.md", "exec"), {})
+
+
+def test_on_rotors_the_action_is_the_rotor_forces_and_lag_is_the_engines() -> None:
+    """rotor-limits (rotors in [0, 9.81] N, l = 0.17 m, tau_m = 20 ms), 4 s in digital mode: the
+    adaptive controller through the env (its command desaturated into rotor-force actions) gives the
+    engine's states and lagged rotor forces at every sample to 1e-9 (measured 4e-14)."""
+    base = ws.load_scenario("rotor-limits")
+    s = _every_sample(replace(base, duration=4.0))
+    engine = ws.simulate(s)
+    env = WallSlideEnv(s)
+    assert env.rotor_limits == (0.0, 9.81)
+    policy = ControllerPolicy(s.controller, env)
+    obs, info = env.reset()
+    states, forces = [obs[:4]], []
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy(obs, info["t"]))
+        states.append(obs[:4])
+        forces.append((info["f1"], info["f2"]))
+        if terminated or truncated:
+            break
+    assert truncated and not terminated
+    np.testing.assert_allclose(np.array(states), engine.states[:, :4], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.array(forces), np.stack([engine.channel("f1"), engine.channel("f2")], 1)[1:],
+                               rtol=0, atol=1e-9)
+    # the action's scale: a = -1 is f_min, a = +1 is f_max, per rotor; u2 = l (f2 - f1)
+    assert env.inputs_of(np.array([-1.0, 1.0])) == pytest.approx((9.81, 0.17 * 9.81), rel=1e-15)
+    assert env.inputs_of(np.array([0.0, 0.0])) == pytest.approx((9.81, 0.0), abs=1e-15)
+    np.testing.assert_allclose(env.action_of(*env.inputs_of(np.array([0.3, -0.4]))), [0.3, -0.4], atol=1e-14)
+    np.testing.assert_allclose(env.action_of(40.0, 0.0), [1.0, 1.0])  # more than the rotors give: both at f_max
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gymnasium.make(ENV_ID, scenario=s).unwrapped)
+    with pytest.raises(ValueError, match="u1_max, u2_max: the action of a vehicle with rotors"):
+        WallSlideEnv(s, u1_max=30.0)

@@ -315,7 +315,11 @@ class Scenario:
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
                                  or not 0 <= seed < MAX_SEED):
             raise ValueError(f"seed = {seed!r}: must be an integer in [0, 2**63)")
-        rng = np.random.default_rng(self.initial.seed if seed is None else seed)
+        return self.initial_state_from(np.random.default_rng(self.initial.seed if seed is None else seed))
+
+    def initial_state_from(self, rng: np.random.Generator) -> NDArray[np.float64]:
+        """The initial state drawn with ``rng`` (:meth:`InitialConditions.draw`), the wall law's states
+        at their start and the actuator's at the controller's first command."""
         act = self.plant.actuator
         n_act = len(type(act).states)
         z = self.initial.draw(self.reference0(), rng, self.controller,

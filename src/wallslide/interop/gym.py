@@ -21,6 +21,11 @@ action : ``Box(-1, 1, (2,), float64)``
     ``u2 = a2 * u2_max`` in [-u2_max, u2_max] (N m). Defaults from the true vehicle:
     ``u1_max = 4 m g`` (thrust-to-weight ratio 4) and ``u2_max = m g r`` (the vehicle's weight at
     the cage radius). Actions outside [-1, 1], of another shape or not finite raise ValueError.
+    On a vehicle with rotors (``[actuator] type = "rotors"``, :mod:`wallslide.actuators`) the action
+    is the two rotor forces instead: ``f_i = f_min + (a_i + 1) / 2 (f_max - f_min)`` (N), giving
+    ``u1 = f1 + f2`` and ``u2 = l (f2 - f1)`` (eqs. (A1)-(A2)); with motor lag these are the
+    commanded forces, and the rotors follow them with the time constant ``tau_m`` (their forces are
+    in ``info["f1"]``, ``info["f2"]``).
 observation : ``Box(float64, (8,))``
     ``(y, vy, theta, omega, y_d, v_d, a_d, theta_d)`` at ``t_k``: the plant's state (m, m/s, rad,
     rad/s) and the desired trajectory (m, m/s, m/s^2, rad). Bounds: +-1e8 (the engine's divergence
@@ -75,6 +80,7 @@ from ..engine.closed_loop import TILT_MAX, plain_update, projected_update, recor
 from ..engine.inputs import pack, solver_settings
 from ..engine.kernels import Parts, compile_error, fall_back, kernels_for
 from ..layout import DIVERGENCE_LIMIT, EV_TILT, EVENT_NAMES, N_EVENTS, N_PLANT, PLANT_STATES
+from ..actuators.base import desaturate, wrench
 from ..scenario import Scenario
 from ..trajectories import Reference
 
@@ -156,10 +162,12 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
         if type(self.scenario.plant.law).states:
             raise ValueError(f"scenario.plant.law = {type(self.scenario.plant.law).name}: a friction law with states "
                              "(stiff, continuous mode only) cannot be stepped sample by sample")
-        if type(self.scenario.plant.actuator).states:
-            raise ValueError(f"scenario.plant.actuator = {type(self.scenario.plant.actuator).__name__}: an actuator "
-                             "with states (lagged rotors) is not supported by the environment yet (its observation "
-                             "is the plant's four states); use tau_m = 0")
+        act = self.scenario.plant.actuator
+        self.rotor_limits = act.limits()  #: (f_min, f_max) per rotor (N) when the action is rotor forces, else None
+        if self.rotor_limits is not None and (u1_max is not None or u2_max is not None):
+            raise ValueError("u1_max, u2_max: the action of a vehicle with rotors is its rotor forces, scaled to "
+                             f"[f_min, f_max] = {list(self.rotor_limits)} N (leave u1_max, u2_max out)")
+        self._n_plant = N_PLANT + len(type(act).states)  # the plant's states and the actuator's (rotor forces)
         veh = self.scenario.plant.vehicle
         self.u1_max = float(THRUST_TO_WEIGHT * veh.m * veh.g if u1_max is None else u1_max)
         self.u2_max = float(veh.m * veh.g * veh.r if u2_max is None else u2_max)
@@ -182,7 +190,7 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
         self._parts = Parts.of(self.scenario)
         self._kernels = kernels_for(self._parts)
         self._batch = pack([self.scenario], np.zeros((1, self.scenario.layout.size)), self._kernels.compiled)
-        self._z = np.full(N_PLANT, np.nan)
+        self._z = np.full(self._n_plant, np.nan)
         self._k = 0
         self._events = np.full(N_EVENTS, np.nan)
         self._done = True
@@ -192,6 +200,11 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
     def inputs_of(self, action: ArrayLike) -> tuple[float, float]:
         """``(u1, u2)`` in N and N m of a normalised action (checked: shape (2,), finite, in [-1, 1])."""
         a = self._checked(action)
+        if self.rotor_limits is not None:
+            lo, hi = self.rotor_limits
+            f1, f2 = (lo + (a + 1.0) * 0.5 * (hi - lo)).tolist()
+            u1, u2 = wrench(f1, f2, self.scenario.plant.actuator.l)
+            return float(u1), float(u2)
         return float((a[0] + 1.0) * 0.5 * self.u1_max), float(a[1] * self.u2_max)
 
     @staticmethod
@@ -210,8 +223,15 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
 
     def action_of(self, u1: float, u2: float) -> NDArray[np.float64]:
         """The normalised action commanding thrust ``u1`` (N) and torque ``u2`` (N m); ValueError if
-        either lies outside [0, u1_max] or [-u2_max, u2_max]."""
+        either lies outside [0, u1_max] or [-u2_max, u2_max]. On a vehicle with rotors: the action of
+        the rotor forces the actuator makes of that command (its attitude-first desaturation,
+        :func:`wallslide.actuators.base.desaturate`), so any command has an action."""
         u1, u2 = float(u1), float(u2)
+        if self.rotor_limits is not None:
+            lo, hi = self.rotor_limits
+            act = self.scenario.plant.actuator
+            f1, f2, _ = desaturate(u1, u2, lo, hi, act.l)
+            return np.clip(np.array([2.0 * (f1 - lo) / (hi - lo) - 1.0, 2.0 * (f2 - lo) / (hi - lo) - 1.0]), -1.0, 1.0)
         if not (0.0 <= u1 <= self.u1_max):
             raise ValueError(f"u1 = {u1!r} N: outside the action range [0, u1_max = {self.u1_max:g}] N")
         if not (-self.u2_max <= u2 <= self.u2_max):
@@ -229,7 +249,8 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
         seed : int, optional
             Seeds ``np_random`` (the first reset without one uses the scenario's ``initial.seed``).
         options : dict, optional
-            ``{"initial_state": (y, vy, theta, omega)}`` starts from that state instead of a draw.
+            ``{"initial_state": (y, vy, theta, omega)}`` starts from that state instead of a draw (with
+            lagged rotors also their forces: ``(y, vy, theta, omega, f1, f2)``).
         """
         if seed is None and not self._seeded:
             seed = int(self.scenario.initial.seed)
@@ -246,12 +267,14 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
             raise ValueError(f"options: unknown key(s) {sorted(options)} (known: initial_state)")
         if state is None:
             s = self.scenario
-            z = s.initial.draw(s.reference0(), self.np_random, s.controller)[:N_PLANT]
+            z = s.initial_state_from(self.np_random)
+            z = np.concatenate([z[:N_PLANT], z[s.layout.actuator_states]])
         else:
             z = np.asarray(state, dtype=float)
-            if z.shape != (N_PLANT,) or not np.all(np.isfinite(z)):
-                raise ValueError(f"options['initial_state'] must be {N_PLANT} finite numbers "
-                                 f"({', '.join(PLANT_STATES)}), got {state!r}")
+            names = PLANT_STATES + type(self.scenario.plant.actuator).states
+            if z.shape != (self._n_plant,) or not np.all(np.isfinite(z)):
+                raise ValueError(f"options['initial_state'] must be {self._n_plant} finite numbers "
+                                 f"({', '.join(names)}), got {state!r}")
         self._z = np.array(z, dtype=float)
         self._history = [self._z.copy()]  # the true plant state at each sample (for the sensors' delays)
         self._k = 0
@@ -271,13 +294,13 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
         a = self._checked(action)
         u1, u2 = self.inputs_of(a)
         t = self._k / self.rate
-        stop = bool(record_events(t, self._z, u1, 1.0, self._events))
+        stop = bool(record_events(t, self._z, self._applied_thrust(u1, u2), 1.0, self._events))
         if not stop:
             self._hold(u1, u2)
             self._k += 1
             if self.scenario.sensors.enabled:
                 self._history.append(self._z.copy())
-            stop = bool(record_events(self._k / self.rate, self._z, u1, 1.0, self._events))
+            stop = bool(record_events(self._k / self.rate, self._z, self._applied_thrust(u1, u2), 1.0, self._events))
         terminated = stop or not np.isnan(self._events[EV_TILT])
         truncated = not terminated and self._k >= self.n_samples
         self._done = terminated or truncated
@@ -297,6 +320,12 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
             self._batch = pack([self.scenario], np.zeros((1, self.scenario.layout.size)), False)
             self._kernels.hold_sample(self._batch, 0, self._z, u1, u2, self._k, self.settings)
 
+    def _applied_thrust(self, u1: float, u2: float) -> float:
+        """The thrust the vehicle receives for the command (the lagged rotors' present forces), N."""
+        if type(self.scenario.plant.actuator).passthrough:
+            return u1
+        return float(self.scenario.plant.actuator.apply(u1, u2, tuple(self._z[N_PLANT:self._n_plant]))[0])
+
     def _reference(self, t: float) -> Reference:
         return Reference(*(float(v) for v in self.scenario.trajectory.reference(t)))
 
@@ -311,12 +340,12 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
         return out
 
     def _observation(self) -> NDArray[np.float64]:
-        plant = self._measured() if self.scenario.sensors.enabled else self._z
+        plant = self._measured() if self.scenario.sensors.enabled else self._z[:N_PLANT]
         return np.concatenate([plant, self._reference(self._k / self.rate)]).astype(np.float64)
 
     def _reward(self, a: NDArray[np.float64]) -> float:
         w = self.reward_weights
-        y, vy, theta, omega = self._z
+        y, vy, theta, omega = self._z[:N_PLANT]
         y_d, v_d, _, theta_d = self._reference(self._k / self.rate)
         cost = (w.position * (y - y_d) ** 2 + w.velocity * (vy - v_d) ** 2 + w.tilt * (theta - theta_d) ** 2
                 + w.angular_rate * omega**2 + w.action * float(a @ a))
@@ -326,7 +355,11 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
         events = {EVENT_NAMES[k]: float(v) for k, v in enumerate(self._events) if not np.isnan(v)}
         info: dict[str, Any] = {"t": self._k / self.rate, "events": events}
         if self.scenario.sensors.enabled:
-            info["state"] = self._z.copy()
+            info["state"] = self._z[:N_PLANT].copy()
+        if inputs and self.rotor_limits is not None:  # the rotor forces applied over the step just taken
+            act = self.scenario.plant.actuator
+            f1, f2, _ = act.forces(*inputs, tuple(self._z[N_PLANT:self._n_plant]))
+            info["f1"], info["f2"] = float(f1), float(f2)
         if inputs:
             info["u1"], info["u2"] = inputs
         return info
