@@ -342,22 +342,26 @@ def load_baseline(src: Path) -> Any:
     """Import another commit's ``src/wallslide`` as the package ``wallslide_baseline``.
 
     The tree is copied once to ``~/.cache/wallslide/baseline-<digest>/`` (so numba caches its kernels
-    there between benchmark runs), and its one absolute reference to its own package (the built-in
-    scenario files) is pointed at the copy.
+    there between benchmark runs), and its absolute references to its own package (the built-in
+    scenario files, the built-in parts' specs such as ``"wallslide.friction.magic_formula:MagicFormula"``,
+    the generated kernel modules' imports) are pointed at the copy.
     """
     import hashlib
     import importlib
+    import re
 
     files = sorted(p for p in src.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
     digest = hashlib.sha256(b"".join(p.read_bytes() for p in files)).hexdigest()[:16]
-    root = Path.home() / ".cache" / "wallslide" / f"baseline-{digest}"
+    root = Path.home() / ".cache" / "wallslide" / f"baseline2-{digest}"
     pkg = root / "wallslide_baseline"
     if not pkg.exists():
         shutil.copytree(src, pkg, ignore=shutil.ignore_patterns("__pycache__"))
         for path in pkg.rglob("*.py"):
             text = path.read_text()
-            if '"wallslide.scenarios"' in text:
-                path.write_text(text.replace('"wallslide.scenarios"', '"wallslide_baseline.scenarios"'))
+            new = re.sub(r"\bwallslide\.(?=[a-z_])", "wallslide_baseline.", text)
+            new = re.sub(r"\b(from|import) wallslide\b(?![_.])", r"\1 wallslide_baseline", new)
+            if new != text:
+                path.write_text(new)
     sys.path.insert(0, str(root))
     return importlib.import_module("wallslide_baseline")
 
