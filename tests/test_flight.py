@@ -370,3 +370,14 @@ def test_what_flights_do_not_model_is_refused(extra: str, key: str) -> None:
 
     with pytest.raises(config.ConfigError, match=key.replace(".", r"\.")):
         config.loads(config.builtin_text("approach") + extra)
+
+
+def test_compare_and_animate_refuse_a_flight_output_by_name(tmp_path: Path) -> None:
+    from wallslide.config import ConfigError
+    from wallslide.rundir import read_run_dir
+
+    r = subprocess.run([sys.executable, "-m", "wallslide", "run", "bump", "--no-figures", "--out", str(tmp_path / "f")],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    with pytest.raises(ConfigError, match=r"a flight's output \(its config.toml has \[flight\]\)"):
+        read_run_dir(tmp_path / "f", "DIR")

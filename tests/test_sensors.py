@@ -142,3 +142,13 @@ def test_robustness_sensor_rows() -> None:
         assert sampled.y_error_median == pytest.approx(exact.y_error_median, abs=2e-4)
     assert cell[(sensor_row(10.0), "sine")].status_counts == {"tilt_out_of_range": 1}
     assert "| sensors 10x datasheet @ 4000 Hz | sine | 0/1 | tilt_out_of_range 1 |" in markdown(rob)
+
+
+def test_compare_reads_a_run_with_sensors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A sensed run's trajectory.csv has the measured columns too: compare reads it beside a plain one."""
+    for name, extra in (("a", ["--sensors"]), ("b", [])):
+        assert main(["run", "sine", "--mode", "digital", "--no-figures", "--out", str(tmp_path / name), *extra]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "c")]) == 0
+    out = capsys.readouterr().out
+    assert "sensors.enabled = true" in out.splitlines()[0] and (tmp_path / "c").is_dir()

@@ -95,6 +95,7 @@ def read_run_dir(path: str | Path, what: str = "OUTDIR") -> RunOutput:
     directory) when it is not one."""
     from . import config
     from .result import channels_of
+    from .sensors import MEASURED
 
     folder = Path(path)
     shown = f"{what} = '{_show(folder)}'"
@@ -114,6 +115,9 @@ def read_run_dir(path: str | Path, what: str = "OUTDIR") -> RunOutput:
         scenario = config.load(folder / "config.toml")
     except ConfigError as err:
         raise ConfigError(f"{shown}: its config.toml is not valid: {err}") from None
+    if scenario.flight is not None:
+        raise ConfigError(f"{shown}: a flight's output (its config.toml has [flight]); compare and animate read "
+                          "runs on the wall (docs/flight.md: path.png and states.png are a flight's figures)")
     try:
         summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError) as err:
@@ -127,7 +131,7 @@ def read_run_dir(path: str | Path, what: str = "OUTDIR") -> RunOutput:
             raise ConfigError(f"{shown}: trajectory.csv is {size} bytes; at most {MAX_CSV_BYTES} (1 GiB) are read")
         with open(csv, encoding="utf-8") as fh:
             header = fh.readline().strip().split(",")
-            expected = list(channels_of(scenario.layout))
+            expected = list(channels_of(scenario.layout)) + (list(MEASURED) if scenario.sensors.enabled else [])
             if header != expected:
                 raise ConfigError(f"{shown}: trajectory.csv has the columns {','.join(header)[:200]}, "
                                   f"not those of its config.toml ({','.join(expected)})")
