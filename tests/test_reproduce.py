@@ -194,6 +194,10 @@ def test_claims_json(reproduction: Path) -> None:
     summary = json.loads((reproduction / "summary.json").read_text())
     assert summary["certificates"]["paper"]["certified"] is False
     assert summary["certificates"]["certified"]["rate"] == pytest.approx(0.131895, abs=2e-6)
+    # ... and the rate digital mode needs (wallslide certify --scenario; docs/sampling.md)
+    rates = {name: summary["sampled_data"][name]["min_rate"] for name in ("sine", "piecewise", "texture")}
+    assert rates == pytest.approx({"sine": 1307.0, "piecewise": 2140.0, "texture": 799.0}, abs=1.0)
+    assert "How fast must the digital controller run" in (reproduction / "report.md").read_text()
 
 
 def test_existing_output_is_refused(reproduction: Path) -> None:
