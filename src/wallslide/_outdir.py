@@ -383,6 +383,26 @@ class Reservation:
     lock: Path  #: the lock file beside the target, held while the reservation lasts
 
 
+def _hold_lock(lock: Path, parent: Path, named: str, shown: str) -> tuple[list[Path], int]:
+    """Create the missing parents of an output (``parent``) and take its ``lock``: ``(created, fd)``.
+    One line naming the output (``named``, e.g. ``--out = 'x'``) if another process holds it or the
+    lock cannot be made; the parents created are removed again then."""
+    created = _make_parents(parent, shown)
+    try:
+        try:
+            fd = _try_lock(lock)
+        except OSError as err:
+            raise OutputError(f"{named}: cannot reserve it ('{_show(lock)}': {err.strerror})") from None
+        if fd is None:
+            pid = _read_pid(lock)
+            raise OutputBusy(f"{named}: another wallslide process{f' (pid {pid})' if pid else ''} "
+                             "is writing it; nothing was changed")
+    except BaseException:
+        _remove_created(created)
+        raise
+    return created, fd
+
+
 @contextmanager
 def reserve_output(path: Path, force: bool = False, inputs: tuple[Path, ...] = ()) -> Iterator[Reservation]:
     """Check ``path`` (see :func:`check_output_dir`) and hold it for this process until the block
@@ -395,19 +415,7 @@ def reserve_output(path: Path, force: bool = False, inputs: tuple[Path, ...] = (
     target = path.resolve()
     key = _key(target.name)
     lock = target.parent / f".wallslide-{key}.lock"
-    created = _make_parents(target.parent, shown)
-    try:
-        try:
-            fd = _try_lock(lock)
-        except OSError as err:
-            raise OutputError(f"--out = '{shown}': cannot reserve it ('{_show(lock)}': {err.strerror})") from None
-        if fd is None:
-            pid = _read_pid(lock)
-            raise OutputBusy(f"--out = '{shown}': another wallslide process{f' (pid {pid})' if pid else ''} "
-                             "is writing it; nothing was changed")
-    except BaseException:
-        _remove_created(created)
-        raise
+    created, fd = _hold_lock(lock, target.parent, f"--out = '{shown}'", shown)
     done = False
     try:
         _clean_stale(target.parent, key, target)
@@ -583,20 +591,8 @@ def atomic_file(path: Path, force: bool = False, what: str = "--out") -> Iterato
     target = path.absolute()
     key = _key(target.name)
     parent = target.parent
-    created = _make_parents(parent, shown)
     lock = parent / f".wallslide-{key}.lock"
-    try:
-        try:
-            fd = _try_lock(lock)
-        except OSError as err:
-            raise OutputError(f"{what} = '{shown}': cannot reserve it ('{_show(lock)}': {err.strerror})") from None
-        if fd is None:
-            pid = _read_pid(lock)
-            raise OutputBusy(f"{what} = '{shown}': another wallslide process{f' (pid {pid})' if pid else ''} "
-                             "is writing it; nothing was changed")
-    except BaseException:
-        _remove_created(created)
-        raise
+    created, fd = _hold_lock(lock, parent, f"{what} = '{shown}'", shown)
     done = False
     tmp: Path | None = None
     try:

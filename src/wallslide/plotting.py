@@ -103,6 +103,18 @@ def annotate_status(fig: Figure, result: SimulationResult) -> None:
         fig.suptitle(f"WARNING: {st.message}", color="#b00000", fontsize=10)
 
 
+def _finish(fig: Figure, axs: list[Axes], result: SimulationResult, axes: Sequence[Axes] | None,
+            title_always: bool = False) -> tuple[Figure, list[Axes]]:
+    """The time axis's label on the last panel; on a figure of our own (``axes`` None) the run's title
+    and its status note (the title also on given axes when ``title_always``)."""
+    axs[-1].set_xlabel("time t [s]")
+    if title_always or axes is None:
+        axs[0].set_title(_title(result), fontsize=10)
+    if axes is None:
+        annotate_status(fig, result)
+    return fig, axs
+
+
 def plot_states(result: SimulationResult, axes: Sequence[Axes] | None = None, *,
                 legend: bool = True) -> tuple[Figure, list[Axes]]:
     """Height, vertical velocity, tilt and angular velocity against their references (cf. Figs. 3, 5, 7)."""
@@ -121,11 +133,7 @@ def plot_states(result: SimulationResult, axes: Sequence[Axes] | None = None, *,
         _breakpoints(ax, result)
     if legend:
         axs[0].legend(loc="best", fontsize=8)
-    axs[-1].set_xlabel("time t [s]")
-    axs[0].set_title(_title(result), fontsize=10)
-    if axes is None:
-        annotate_status(fig, result)
-    return fig, axs
+    return _finish(fig, axs, result, axes, title_always=True)
 
 
 def plot_estimates(result: SimulationResult, ax: Axes | None = None, *, which: Sequence[str] | None = None,
@@ -172,11 +180,7 @@ def plot_tracking_errors(result: SimulationResult, axes: Sequence[Axes] | None =
         ax.axhline(0.0, color="0.5", lw=0.6)
         ax.grid(True, lw=0.4, alpha=0.6)
         _breakpoints(ax, result)
-    axs[-1].set_xlabel("time t [s]")
-    axs[0].set_title(_title(result), fontsize=10)
-    if axes is None:
-        annotate_status(fig, result)
-    return fig, axs
+    return _finish(fig, axs, result, axes, title_always=True)
 
 
 def plot_abs_errors(result: SimulationResult, axes: Sequence[Axes] | None = None, *, color: str | None = None,
@@ -192,11 +196,7 @@ def plot_abs_errors(result: SimulationResult, axes: Sequence[Axes] | None = None
         ax.set_ylabel(ylabel)
         ax.grid(True, which="major", lw=0.4, alpha=0.6)
         _breakpoints(ax, result)
-    axs[-1].set_xlabel("time t [s]")
-    if axes is None:
-        axs[0].set_title(_title(result), fontsize=10)
-        annotate_status(fig, result)
-    return fig, axs
+    return _finish(fig, axs, result, axes)
 
 
 def plot_inputs(result: SimulationResult, axes: Sequence[Axes] | None = None, *,
@@ -210,11 +210,7 @@ def plot_inputs(result: SimulationResult, axes: Sequence[Axes] | None = None, *,
         ax.set_ylabel(ylabel)
         ax.grid(True, lw=0.4, alpha=0.6)
         _breakpoints(ax, result)
-    axs[-1].set_xlabel("time t [s]")
-    if axes is None:
-        axs[0].set_title(_title(result), fontsize=10)
-        annotate_status(fig, result)
-    return fig, axs
+    return _finish(fig, axs, result, axes)
 
 
 def plot_rotor_forces(result: SimulationResult, axes: Sequence[Axes] | None = None) -> tuple[Figure, list[Axes]]:
@@ -245,11 +241,7 @@ def plot_rotor_forces(result: SimulationResult, axes: Sequence[Axes] | None = No
     axs[1].plot(t, result.f1 + result.f2, color=COLORS["actual"], lw=1.0, label="applied $f_1 + f_2$")
     axs[1].set_ylabel("thrust [N]")
     axs[1].legend(loc="best", fontsize=8)
-    axs[-1].set_xlabel("time t [s]")
-    if axes is None:
-        axs[0].set_title(_title(result), fontsize=10)
-        annotate_status(fig, result)
-    return fig, axs
+    return _finish(fig, axs, result, axes)
 
 
 def _title(result: SimulationResult) -> str:

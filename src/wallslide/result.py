@@ -106,11 +106,12 @@ UNITS = {"t": "s", **dict(zip(PLANT_STATES, PLANT_UNITS)), "y_d": "m", "vy_d": "
          **dict(zip(MEASURED, PLANT_UNITS))}
 
 
-def channels_of(layout: StateLayout) -> tuple[str, ...]:
+def channels_of(layout: StateLayout, sensed: bool = False) -> tuple[str, ...]:
     """Columns of trajectory.csv for a state layout, in order. The actuator's states (the rotor forces
-    of lagged rotors) are written once, as the channels ``f1``, ``f2`` next to the commands."""
+    of lagged rotors) are written once, as the channels ``f1``, ``f2`` next to the commands; with
+    sensors (``sensed``), what the controller read comes last (``y_meas`` ... ``omega_meas``)."""
     states = tuple(n for n in layout.names if n not in layout.actuator)
-    return ("t", *states, *REFERENCE_CHANNELS, *CSV_CONTROL_CHANNELS)
+    return ("t", *states, *REFERENCE_CHANNELS, *CSV_CONTROL_CHANNELS, *(MEASURED if sensed else ()))
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,7 +153,7 @@ class SimulationResult:
     def channels(self) -> tuple[str, ...]:
         """Every channel by name (the columns of trajectory.csv); with sensors, what the controller
         read last (``y_meas`` ... ``omega_meas``)."""
-        return channels_of(self.layout) + (MEASURED if self.measured is not None else ())
+        return channels_of(self.layout, self.measured is not None)
 
     @property
     def estimate_names(self) -> tuple[str, ...]:

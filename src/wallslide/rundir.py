@@ -95,7 +95,6 @@ def read_run_dir(path: str | Path, what: str = "OUTDIR") -> RunOutput:
     directory) when it is not one."""
     from . import config
     from .result import channels_of
-    from .sensors import MEASURED
 
     folder = Path(path)
     shown = f"{what} = '{_show(folder)}'"
@@ -131,7 +130,7 @@ def read_run_dir(path: str | Path, what: str = "OUTDIR") -> RunOutput:
             raise ConfigError(f"{shown}: trajectory.csv is {size} bytes; at most {MAX_CSV_BYTES} (1 GiB) are read")
         with open(csv, encoding="utf-8") as fh:
             header = fh.readline().strip().split(",")
-            expected = list(channels_of(scenario.layout)) + (list(MEASURED) if scenario.sensors.enabled else [])
+            expected = list(channels_of(scenario.layout, scenario.sensors.enabled))
             if header != expected:
                 raise ConfigError(f"{shown}: trajectory.csv has the columns {','.join(header)[:200]}, "
                                   f"not those of its config.toml ({','.join(expected)})")

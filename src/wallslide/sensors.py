@@ -55,6 +55,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from ._jit import jitable
 from ._validate import ParameterError
 
 CHANNELS = ("y", "vy", "theta", "omega")
@@ -179,14 +180,24 @@ class Sensors:
                 np.array([0.0 if q is None else q for q in self.quantisation], dtype=float))
 
 
+@jitable
+def read(x, noise, step):  # type: ignore[no-untyped-def]
+    """What a sensor reports of the (delayed) true value ``x`` with the additive ``noise``: rounded to
+    the nearest multiple of ``step`` (halves up), none if ``step <= 0``. Used by digital mode's kernel,
+    :func:`measure` and the Gymnasium environment alike."""
+    m = x + noise
+    if step > 0.0:
+        return step * math.floor(m / step + 0.5)
+    return m
+
+
 def measure(true: NDArray[np.float64], additive: NDArray[np.float64], delay: Any, step: Any) -> NDArray[np.float64]:
-    """The model in plain numpy, for checks: measured (K, 4) from true plant states (K, 4) at every
+    """The model in plain Python, for checks: measured (K, 4) from true plant states (K, 4) at every
     sample and the additive noise (K, 4), as the kernel computes it."""
     out = np.empty_like(true)
-    k = np.arange(true.shape[0])
-    for c in range(4):
-        x = true[np.maximum(k - int(delay[c]), 0), c] + additive[:, c]
-        out[:, c] = x if step[c] <= 0.0 else step[c] * np.floor(x / step[c] + 0.5)
+    for k in range(true.shape[0]):
+        for c in range(4):
+            out[k, c] = read(float(true[max(k - int(delay[c]), 0), c]), float(additive[k, c]), float(step[c]))
     return out
 
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from .._jit import jitable
 from ..layout import N_PLANT
+from ..sensors import read
 from .closed_loop import control, interval_at, plant_derivative, record_events, schedule_value
 
 
@@ -140,10 +141,7 @@ def sample_run(system, params, tables, z0, settings, noise, delay, step, z_out, 
             for c in range(N_PLANT):
                 hist[k % depth, c] = z[c]
             for c in range(N_PLANT):
-                x = hist[max(k - delay[c], 0) % depth, c] + noise[k, c]
-                if step[c] > 0.0:
-                    x = step[c] * math.floor(x / step[c] + 0.5)
-                zc[c] = x
+                zc[c] = read(hist[max(k - delay[c], 0) % depth, c], noise[k, c], step[c])
             for c in range(N_PLANT, z.shape[0]):
                 zc[c] = z[c]
         cmd, _ = control(system, t, zc, system.estimates_of(z), params, interval_at(tables, t))

@@ -82,6 +82,7 @@ from ..engine.kernels import Parts, compile_error, fall_back, kernels_for
 from ..layout import DIVERGENCE_LIMIT, EV_TILT, EVENT_NAMES, N_EVENTS, N_PLANT, PLANT_STATES
 from ..actuators.base import desaturate, wrench
 from ..scenario import Scenario
+from ..sensors import read
 from ..trajectories import Reference
 
 __all__ = ["ENV_ID", "OBSERVATIONS", "ControllerPolicy", "RewardWeights", "WallSlideEnv", "register_envs"]
@@ -335,8 +336,8 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
         k = self._k
         out = np.empty(N_PLANT)
         for c in range(N_PLANT):
-            x = self._history[max(k - int(self._delay[c]), 0)][c] + self._noise[k, c]
-            out[c] = x if self._step[c] <= 0.0 else self._step[c] * np.floor(x / self._step[c] + 0.5)
+            out[c] = read(float(self._history[max(k - int(self._delay[c]), 0)][c]), float(self._noise[k, c]),
+                          float(self._step[c]))
         return out
 
     def _observation(self) -> NDArray[np.float64]:
