@@ -9,6 +9,7 @@ import pytest
 from scipy.linalg import expm
 
 import wallslide as ws
+from wallslide import _jit
 from wallslide.config import with_overrides
 from wallslide.engine.reference import reference_solution
 
@@ -262,3 +263,50 @@ def test_stale_kernel_caches_are_removed_when_any_source_changes(tmp_path) -> No
     assert not invalidate_stale_caches(pkg) and cached.exists()  # nothing changed: caches kept
     (pkg / "friction.py").write_text("A = 3\n")  # an equation module changed
     assert invalidate_stale_caches(pkg) and not cached.exists()
+
+
+def test_borrowed_views_alias_their_buffer_in_compiled_code_and_in_python() -> None:
+    """``wallslide._jit.borrowed``: a view of ``buffer[start:start + size]`` with the given shape, C order,
+    writes going to the buffer, the same from compiled code (numba's carray, not reference-counted) as
+    from Python (a numpy view)."""
+    pytest.importorskip("numba")
+    import numba
+
+    from wallslide._jit import borrowed
+
+    def fill(buffer):  # type: ignore[no-untyped-def]
+        a = borrowed(buffer, 3, (2, 4))
+        b = borrowed(buffer, 11, 5)
+        for i in range(2):
+            for j in range(4):
+                a[i, j] = 10.0 * i + j
+        b[:] = -1.0
+        return a[1, 2] + b.sum() + a.shape[0] * 100 + b.shape[0] * 1000
+
+    compiled = numba.njit(fill)
+    for f in (compiled, fill):
+        buffer = np.zeros(20)
+        assert f(buffer) == 12.0 - 5.0 + 200 + 5000
+        expected = np.zeros(20)
+        expected[3:11] = [0, 1, 2, 3, 10, 11, 12, 13]
+        expected[11:16] = -1.0
+        np.testing.assert_array_equal(buffer, expected)
+
+
+def test_work_buffers_outlive_every_run_of_a_threaded_batch() -> None:
+    """Each run's work arrays are views of a buffer its kernel owns: a batch on two threads, whose runs
+    allocate and free buffers concurrently, gives every run bit for bit as it runs alone, in both modes."""
+    for mode in (ws.Mode.CONTINUOUS, ws.Mode.DIGITAL):
+        s = shortened(replace(scenario("piecewise"), engine=replace(scenario("piecewise").engine, mode=mode)), 12.0)
+        z0 = np.array([s.draw_initial_state(seed) for seed in range(24)])
+
+        before = _jit.threads()
+        try:
+            _jit.set_threads(2)
+            batch = ws.simulate(s, z0)
+        finally:
+            _jit.set_threads(before)
+        for i in (0, 7, 23):
+            alone = ws.simulate(s, z0[i])
+            np.testing.assert_array_equal(batch.states[:, i], alone.states)
+            np.testing.assert_array_equal(batch.event_times[i], alone.event_times[0])

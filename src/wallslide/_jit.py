@@ -171,3 +171,42 @@ def backend_name() -> str:
     if HAVE_NUMBA and _numba is not None:
         return f"numba {_numba.__version__}"
     return "python (numba not available or disabled)"
+
+
+def borrowed(buffer, start, shape):  # type: ignore[no-untyped-def]
+    """``buffer[start : start + size]`` as an array of ``shape``, a view the compiled code does not
+    reference-count.
+
+    numba counts the references of every array passed to a function it does not inline (an atomic
+    increment at entry, a decrement at exit): in the integrator's inner loop, where the right-hand
+    side, Newton and the LU solves take a dozen work arrays per call, that was a third of a run's
+    time. A view made here has no owner of its own (numba's ``carray``), so nothing is counted; the
+    caller must keep ``buffer`` alive for as long as the view is used (see
+    :func:`wallslide.engine.radau.workspace_buffers`). From Python it is an ordinary numpy view.
+    """
+    size = 1
+    for s in (shape if isinstance(shape, tuple) else (shape,)):
+        size *= int(s)
+    return buffer[start:start + size].reshape(shape)
+
+
+if _numba is not None and HAVE_NUMBA:
+    from numba.core import types as _types
+    from numba.extending import intrinsic as _intrinsic, overload as _overload
+
+    @_intrinsic
+    def _element_pointer(typingctx: Any, array: Any, start: Any) -> Any:
+        """The address of ``array.flat[start]`` as a typed pointer (no bounds check: the caller's job)."""
+
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            ary = context.make_array(signature.args[0])(context, builder, args[0])
+            return builder.gep(ary.data, [args[1]])
+
+        return _types.CPointer(array.dtype)(array, start), codegen
+
+    @_overload(borrowed)
+    def _borrowed_compiled(buffer, start, shape):  # type: ignore[no-untyped-def]
+        def impl(buffer, start, shape):  # type: ignore[no-untyped-def]
+            return _numba.carray(_element_pointer(buffer, start), shape)
+
+        return impl

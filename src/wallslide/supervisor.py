@@ -431,7 +431,7 @@ def fly_run(system, params, tables, plan, phases, z0, w0, settings, out, log, in
         if k == settings.n_samples:
             return
         if wall_phase:
-            for i in range(system.n_plant, n):
+            for i in range(system.n_plant(), n):
                 z[i] = zs[i]
         if mode == MODE_CONTACT and not (u1 * np.sin(z[THETA]) >= 0.0):  # the command itself pulls off the wall
             log_row(log, info, t, TR_DETACH, p, 0.0, 0.0, z[VY], z[VY], z[OMEGA], z[OMEGA], 0.0, 0.0, 0.0, z[Y])
@@ -534,7 +534,7 @@ def flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, hold, dw): 
         system.estimate_flow(cmd.estimate_rates, system.estimates_of(z), params.projection, dz)
     else:
         u1, u2, x_d, y_d, theta_ref = flight_command(sv, t, w[0], w[1], z, plan, phases, params.model_vehicle, wall)
-        for i in range(system.n_plant, n):
+        for i in range(system.n_plant(), n):
             dz[i] = 0.0
     if mode == MODE_FREE:
         d0, d1, d2, d3, d4, d5 = flight_dynamics(w[1], z[VY], z[THETA], z[OMEGA], u1, u2, veh.m, veh.J, veh.g,
@@ -545,7 +545,7 @@ def flight_rhs(system, params, tables, sv, plan, phases, t, w, mode, hold, dw): 
         dz[VY] = d3
         dz[THETA] = d4
         dz[OMEGA] = d5
-        for i in range(N_PLANT, system.n_plant):  # the wall law's states rest off the wall
+        for i in range(N_PLANT, system.n_plant()):  # the wall law's states rest off the wall
             dz[i] = 0.0
     else:
         dw[0] = 0.0

@@ -14,7 +14,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._jit import jitable, jitable_inline
+from .._jit import borrowed, jitable, jitable_inline
 from ..controllers import Command, ModelView
 from ..controllers.tilt_guard import guarded_torque
 from ..dynamics import relative_velocity, sliding_dynamics
@@ -36,11 +36,13 @@ class System(NamedTuple):
     loop_friction: Any  #: (z, f_model, params) -> (f, rates): the same, sharing f_model when it is the truth
     friction_flow: Any  #: (rates, dz): writes the wall's states' derivatives into dz
     model_shape: Any  #: the controller's model of the wall's shape(v_rel, law) (a static law)
-    n_plant: Any  #: how many states the plant integrates: its four, the wall law's and the actuator's
+    n_plant: Any  #: () -> how many states the plant integrates: its four, the wall law's and the actuator's
     tilt: Any  #: (command, z, model, tilt record) -> command: the tilt saturation, or the identity
     actuate: Any  #: (z, u1, u2, params) -> (u1_applied, u2_applied, rates): the actuator (see .kernels)
     actuator_flow: Any  #: (rates, dz): writes the actuator's states' derivatives into dz
     rotor_forces: Any  #: (z, u1, u2, params) -> (f1, f2, saturated): the applied rotor forces (channels)
+    n_states: Any  #: () -> the number of states: the plant's and the controller's estimates
+    # (n_plant and n_states are functions returning constants, so that loops over the states unroll)
 
 
 class Params(NamedTuple):
@@ -71,6 +73,39 @@ class Tables(NamedTuple):
 def tables_of(batch, i):  # type: ignore[no-untyped-def]
     """Run ``i``'s time tables in a :class:`~wallslide.engine.inputs.Batch`."""
     return Tables(batch.traj[i], batch.mu0p_times[i], batch.mu0p_values[i], batch.mu0c_times[i], batch.mu0c_values[i])
+
+
+@jitable
+def tables_size(tables):  # type: ignore[no-untyped-def]
+    """Entries :func:`borrowed_tables` needs."""
+    return (tables.traj.size + tables.mu0p_times.size + tables.mu0p_values.size + tables.mu0c_times.size
+            + tables.mu0c_values.size)
+
+
+@jitable
+def borrowed_copy(buffer, start, a):  # type: ignore[no-untyped-def]
+    """A copy of array ``a`` in ``buffer[start:]``, as a view numba does not reference-count."""
+    flat = a.reshape(a.size)  # a loop, not ``out[:] = a``: numba compiles slice assignment slowly (seconds)
+    for k in range(a.size):
+        buffer[start + k] = flat[k]
+    return borrowed(buffer, start, a.shape)
+
+
+@jitable
+def borrowed_tables(tables, buffer, start):  # type: ignore[no-untyped-def]
+    """A copy of ``tables`` in ``buffer[start:]`` as views numba does not reference-count
+    (:func:`wallslide._jit.borrowed`), for loops that look up the interval at every sample; the
+    caller keeps ``buffer`` alive while they are used."""
+    k = start
+    traj = borrowed_copy(buffer, k, tables.traj)
+    k += tables.traj.size
+    mu0p_times = borrowed_copy(buffer, k, tables.mu0p_times)
+    k += tables.mu0p_times.size
+    mu0p_values = borrowed_copy(buffer, k, tables.mu0p_values)
+    k += tables.mu0p_values.size
+    mu0c_times = borrowed_copy(buffer, k, tables.mu0c_times)
+    k += tables.mu0c_times.size
+    return Tables(traj, mu0p_times, mu0p_values, mu0c_times, borrowed_copy(buffer, k, tables.mu0c_values))
 
 
 @jitable
@@ -110,7 +145,7 @@ def schedule_value(times, values, t):  # type: ignore[no-untyped-def]
     return values[k]
 
 
-@jitable
+@jitable_inline
 def interval_at(tables, t):  # type: ignore[no-untyped-def]
     """The :class:`Interval` in force at time ``t``."""
     return Interval(tables.traj[segment_index(tables.traj, t)],

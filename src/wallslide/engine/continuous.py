@@ -27,13 +27,13 @@ import math
 
 import numpy as np
 
-from .._jit import jitable
+from .._jit import jitable, jitable_inline
 from ..layout import EV_DIVISOR, EV_MAX_STEPS, EV_NEWTON_FAILED, EV_STEP_COLLAPSED, EV_TILT, LOCATED
 from ..layout import DIVISOR_SINGULAR, TERMINATING, THETA
-from .closed_loop import breakpoint_tolerance, closed_loop_derivative, interval_at, next_breakpoint, record_events
-from .radau import (E1, E2, E3, EPS, MAX_FACTOR, MIN_FACTOR, collocation_polynomial, factor, first_tilt_excursion,
+from .closed_loop import breakpoint_tolerance, closed_loop_derivative, next_breakpoint, record_events
+from .radau import (E1, E2, E3, EPS, MAX_FACTOR, MIN_FACTOR, borrowed_interval, collocation_polynomial, factor, first_tilt_excursion,
                     initial_guess, locate_crossing, lu_solve, make_workspace, newton, predict_factor, refresh_jacobian,
-                    rms, write_dense_output)
+                    rms, workspace_buffers, write_dense_output)
 
 
 @jitable
@@ -65,14 +65,26 @@ def blank_after_stop(t, t_out, k_out, z_out, events):  # type: ignore[no-untyped
 
 @jitable
 def integrate_run(system, params, tables, z0, t_out, t_final, settings, z_out, events, stats):  # type: ignore[no-untyped-def]
-    """Integrate one run of the continuous closed loop; fills ``z_out`` (T, n), ``events``, ``stats``."""
-    n = z0.shape[0]
+    """Integrate one run of the continuous closed loop; fills ``z_out`` (T, n), ``events``, ``stats``.
+
+    Owns the run's workspace buffers (:func:`~.radau.workspace_buffers`): they live until
+    :func:`integrate` returns."""
+    n = system.n_states()
+    buffers = workspace_buffers(n)
+    integrate(system, params, tables, z0, t_out, t_final, settings, z_out, events, stats, make_workspace(n, *buffers),
+              buffers)
+
+
+@jitable
+def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, events, stats, ws, owner):  # type: ignore[no-untyped-def]
+    """:func:`integrate_run` with the workspace ``ws`` (a :class:`~.radau.Workspace`; ``owner`` holds the
+    buffers it is made of, passed so that they live until the integration ends)."""
+    n = system.n_states()
     rtol = settings.rtol
     atol = settings.atol
     fixed = settings.fixed_step  # > 0: verification mode, constant steps and no error control
     max_iter = settings.newton_max_iterations
     newton_tol = max(10.0 * EPS / rtol, min(0.03, math.sqrt(rtol)))
-    ws = make_workspace(n)
     z, z_new, z_old, f0, f_new, zs, fs, scale, err, ze, aux, aux_s = (
         ws.z, ws.z_new, ws.z_old, ws.f0, ws.f_new, ws.zs, ws.fs, ws.scale, ws.err, ws.ze, ws.aux, ws.aux_s)
     Z, W, F, dW, Q, jac, lu_r, lu_c, piv_r, piv_c, f_r, f_c = (
@@ -81,7 +93,7 @@ def integrate_run(system, params, tables, z0, t_out, t_final, settings, z_out, e
     n_out = t_out.shape[0]
 
     t = 0.0
-    iv = interval_at(tables, t)
+    iv = borrowed_interval(tables, t, ws.row)
     closed_loop_derivative(system, t, z, params, iv, f0, aux)
     stats.rhs_evaluations += 1
     k_out = 0
@@ -97,7 +109,7 @@ def integrate_run(system, params, tables, z0, t_out, t_final, settings, z_out, e
         # a new interval between breakpoints: the right-hand side may have jumped at t;
         # the pieces in force just after t (breakpoints within the tolerance of t count as passed)
         t_b = next_breakpoint(tables, t, t_final)
-        iv = interval_at(tables, t + breakpoint_tolerance(t))
+        iv = borrowed_interval(tables, t + breakpoint_tolerance(t), ws.row)
         closed_loop_derivative(system, t, z, params, iv, f0, aux)
         stats.rhs_evaluations += 1
         refresh_jacobian(system, t, z, f0, params, iv, jac, zs, fs, aux_s, stats)

@@ -16,10 +16,11 @@ import math
 
 import numpy as np
 
-from .._jit import jitable
+from .._jit import borrowed, jitable, jitable_inline
 from ..layout import N_PLANT
 from ..sensors import read
-from .closed_loop import control, interval_at, plant_derivative, record_events, schedule_value
+from .closed_loop import (borrowed_copy, borrowed_tables, control, interval_at, plant_derivative, record_events,
+                          schedule_value, tables_size)
 
 
 @jitable
@@ -31,7 +32,7 @@ def _next_switch(times, t, t_end):  # type: ignore[no-untyped-def]
     return nxt
 
 
-@jitable
+@jitable_inline
 def plant_rates(system, z, u1, u2, mu0p, params, dz):  # type: ignore[no-untyped-def]
     """The plant's derivatives (eq. (1), the wall law's states and the actuator's) with the commands
     ``u1``, ``u2`` held, into ``dz``."""
@@ -45,7 +46,7 @@ def plant_rates(system, z, u1, u2, mu0p, params, dz):  # type: ignore[no-untyped
 @jitable
 def rk4_hold(system, z, u1, u2, mu0p, params, dt, n_sub, k1, k2, k3, k4, tmp):  # type: ignore[no-untyped-def]
     """``n_sub`` classic RK4 steps of the plant (its states in z) with the inputs held."""
-    n = system.n_plant
+    n = system.n_plant()
     for _ in range(n_sub):
         plant_rates(system, z, u1, u2, mu0p, params, k1)
         for i in range(n):
@@ -61,11 +62,11 @@ def rk4_hold(system, z, u1, u2, mu0p, params, dt, n_sub, k1, k2, k3, k4, tmp):  
             z[i] += dt * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
 
 
-@jitable
+@jitable_inline
 def hold_plant(system, params, tables, z, u1, u2, t, t_next, plant_substep, k1, k2, k3, k4, tmp):  # type: ignore[no-untyped-def]
     """The plant (its states in ``z``, updated in place) from ``t`` to ``t_next`` (s) with ``u1`` (N) and
     ``u2`` (N m) held: RK4 on equal sub-steps of at most ``plant_substep`` (s), restarting at switches of
-    the wall's mu0. ``k1`` ... ``tmp`` are work arrays of ``system.n_plant`` entries. Returns the number of
+    the wall's mu0. ``k1`` ... ``tmp`` are work arrays of ``system.n_plant()`` entries. Returns the number of
     sub-steps."""
     n_total = 0
     a = t
@@ -92,7 +93,7 @@ def hold_sample(system, params, tables, z, u1, u2, k, settings):  # type: ignore
     """One sample period of digital mode from outside the engine (the Gym environment): the plant's
     states in ``z`` from ``t_k = k / rate`` to ``t_(k+1)`` with ``u1``, ``u2`` held, exactly as
     :func:`sample_run` holds a command. Returns the number of RK4 sub-steps."""
-    k1, k2, k3, k4, tmp = rk4_scratch(z, system.n_plant)
+    k1, k2, k3, k4, tmp = rk4_scratch(z, system.n_plant())
     rate = settings.rate
     return hold_plant(system, params, tables, z, u1, u2, k / rate, (k + 1) / rate, settings.plant_substep,
                       k1, k2, k3, k4, tmp)
@@ -123,18 +124,43 @@ def sample_run(system, params, tables, z0, settings, noise, delay, step, z_out, 
     (the state at sample 0 before ``delay[c]`` samples have passed; ``Q_c`` rounds to a multiple of
     ``step[c]``, none if 0) and its own estimates as they are; what it read goes to ``m_out``. Without
     them it reads the true states. The plant, the estimates' update and the checks are the same."""
+    n = z0.shape[0]
+    n_plant = system.n_plant()
+    depth = 1
+    for c in range(N_PLANT):
+        depth = max(depth, delay[c] + 1)
+    # the run's work arrays and a copy of its tables, as views of one buffer that numba does not
+    # reference-count (a third of digital mode's time went to counting them at every sample)
+    buffer = np.empty(2 * n + 5 * n_plant + depth * N_PLANT + events.shape[0] + tables_size(tables))
+    z = borrowed_copy(buffer, 0, z0)
+    zc = borrowed_copy(buffer, n, z0)
+    scratch = borrowed(buffer, 2 * n, (5, n_plant))
+    for r in range(5):
+        for c in range(n_plant):
+            scratch[r, c] = z0[c]
+    k = 2 * n + 5 * n_plant
+    hist = borrowed(buffer, k, (depth, N_PLANT))
+    k += depth * N_PLANT
+    ev = borrowed_copy(buffer, k, events)
+    k += events.shape[0]
+    sample_loop(system, params, borrowed_tables(tables, buffer, k), settings, noise, delay, step, z_out, m_out, ev,
+                stats, z, zc if noise.shape[0] > 0 else z, scratch, hist, buffer)
+    for c in range(events.shape[0]):
+        events[c] = ev[c]
+
+
+@jitable
+def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_out, events, stats, z, zc,  # type: ignore[no-untyped-def]
+                scratch, hist, owner):
+    """The samples of :func:`sample_run`, on its work arrays (``owner`` is the buffer they are views
+    of, passed so that it lives until the loop ends)."""
     rate = settings.rate
     dt_s = 1.0 / rate
     stride = settings.stride
     n_samples = settings.n_samples
-    sensed = noise.shape[0] > 0
-    z = z0.copy()
-    zc = z0.copy() if sensed else z  # what the controller reads: the true state without sensors
-    k1, k2, k3, k4, tmp = rk4_scratch(z, system.n_plant)
-    depth = 1
-    for c in range(N_PLANT):
-        depth = max(depth, delay[c] + 1)
-    hist = np.empty((depth, N_PLANT))
+    sensed = noise.shape[0] > 0  # else zc is z: the controller reads the true state
+    k1, k2, k3, k4, tmp = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
+    depth = hist.shape[0]
     for k in range(n_samples + 1):
         t = k / rate
         if sensed:

@@ -23,8 +23,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._jit import jitable
-from .closed_loop import TILT_MAX, closed_loop_derivative, event_margin
+from .._jit import borrowed, jitable, jitable_inline
+from ..trajectories import SEGMENT_COLUMNS
+from .closed_loop import TILT_MAX, Interval, closed_loop_derivative, event_margin, interval_at
 
 S6 = math.sqrt(6.0)
 # nodes, error weights, the eigenvalues of the inverse coefficient matrix, and the transformation
@@ -81,15 +82,65 @@ class Workspace(NamedTuple):
     piv_c: Any
     f_r: Any  #: (n,) Newton right-hand side, real block
     f_c: Any  #: (n,) complex block
+    row: Any  #: (SEGMENT_COLUMNS,) the trajectory segment in force (a copy: see :func:`borrowed_interval`)
 
 
 @jitable
-def make_workspace(n):  # type: ignore[no-untyped-def]
-    return Workspace(np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
-                     np.empty(n), np.empty(n), np.empty(n), np.empty(2), np.empty(2), np.zeros((3, n)),
-                     np.empty((3, n)), np.empty((3, n)), np.empty((3, n)), np.zeros((n, 3)), np.empty((n, n)),
-                     np.empty((n, n)), np.empty((n, n), dtype=np.complex128), np.empty(n, dtype=np.int64),
-                     np.empty(n, dtype=np.int64), np.empty(n), np.empty(n, dtype=np.complex128))
+def workspace_sizes(n):  # type: ignore[no-untyped-def]
+    """Entries of the real, complex and integer buffers of a :class:`Workspace` of ``n`` states."""
+    return 11 * n + 4 + 15 * n + 2 * n * n + SEGMENT_COLUMNS, n * n + n, 2 * n
+
+
+@jitable
+def workspace_buffers(n):  # type: ignore[no-untyped-def]
+    """The three buffers a :class:`Workspace` of ``n`` states is made of (see :func:`make_workspace`).
+
+    Whoever calls this owns them and must keep them alive while the workspace is used: pass them
+    down into the function that uses the workspace, do not let them go out of scope before it."""
+    n_real, n_complex, n_int = workspace_sizes(n)
+    return np.zeros(n_real), np.zeros(n_complex, dtype=np.complex128), np.zeros(n_int, dtype=np.int64)
+
+
+@jitable
+def make_workspace(n, real, cplx, ints):  # type: ignore[no-untyped-def]
+    """Every array of one run's integration, as views into the buffers of :func:`workspace_buffers`
+    that numba does not reference-count (:func:`wallslide._jit.borrowed`): the hot calls (the
+    right-hand side, Newton, the LU solves) pass them by pointer alone. ``Z`` and ``Q`` start at zero."""
+    z, z_new, z_old, f0, f_new = (borrowed(real, 0, n), borrowed(real, n, n), borrowed(real, 2 * n, n),
+                                  borrowed(real, 3 * n, n), borrowed(real, 4 * n, n))
+    zs, fs, scale, err, ze = (borrowed(real, 5 * n, n), borrowed(real, 6 * n, n), borrowed(real, 7 * n, n),
+                              borrowed(real, 8 * n, n), borrowed(real, 9 * n, n))
+    k = 10 * n
+    aux = borrowed(real, k, 2)
+    aux_s = borrowed(real, k + 2, 2)
+    k += 4
+    Z = borrowed(real, k, (3, n))
+    W = borrowed(real, k + 3 * n, (3, n))
+    F = borrowed(real, k + 6 * n, (3, n))
+    dW = borrowed(real, k + 9 * n, (3, n))
+    Q = borrowed(real, k + 12 * n, (n, 3))
+    k += 15 * n
+    jac = borrowed(real, k, (n, n))
+    lu_r = borrowed(real, k + n * n, (n, n))
+    k += 2 * n * n
+    f_r = borrowed(real, k, n)
+    row = borrowed(real, k + n, SEGMENT_COLUMNS)
+    lu_c = borrowed(cplx, 0, (n, n))
+    f_c = borrowed(cplx, n * n, n)
+    piv_r = borrowed(ints, 0, n)
+    piv_c = borrowed(ints, n, n)
+    return Workspace(z, z_new, z_old, f0, f_new, zs, fs, scale, err, ze, aux, aux_s, Z, W, F, dW, Q, jac, lu_r, lu_c,
+                     piv_r, piv_c, f_r, f_c, row)
+
+
+@jitable
+def borrowed_interval(tables, t, row):  # type: ignore[no-untyped-def]
+    """:func:`~.closed_loop.interval_at` with the segment's row copied into the workspace's ``row``
+    (a view of the batch's table would be reference-counted at every right-hand side)."""
+    iv = interval_at(tables, t)
+    for k in range(row.shape[0]):
+        row[k] = iv.row[k]
+    return Interval(row, iv.mu0_plant, iv.mu0_model)
 
 
 @jitable
