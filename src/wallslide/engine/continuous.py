@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from .._jit import jitable, jitable_inline
+from .._jit import jitable
 from ..layout import EV_DIVISOR, EV_MAX_STEPS, EV_NEWTON_FAILED, EV_STEP_COLLAPSED, EV_TILT, LOCATED
 from ..layout import DIVISOR_SINGULAR, TERMINATING, THETA
 from .closed_loop import breakpoint_tolerance, closed_loop_derivative, next_breakpoint, record_events

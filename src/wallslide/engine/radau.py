@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._jit import borrowed, jitable, jitable_inline
+from .._jit import borrowed, jitable
 from ..trajectories import SEGMENT_COLUMNS
 from .closed_loop import TILT_MAX, Interval, closed_loop_derivative, event_margin, interval_at
 
