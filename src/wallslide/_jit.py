@@ -180,9 +180,13 @@ def borrowed(buffer, start, shape):  # type: ignore[no-untyped-def]
     numba counts the references of every array passed to a function it does not inline (an atomic
     increment at entry, a decrement at exit): in the integrator's inner loop, where the right-hand
     side, Newton and the LU solves take a dozen work arrays per call, that was a third of a run's
-    time. A view made here has no owner of its own (numba's ``carray``), so nothing is counted; the
-    caller must keep ``buffer`` alive for as long as the view is used (see
-    :func:`wallslide.engine.radau.workspace_buffers`). From Python it is an ordinary numpy view.
+    time. A view made here has no owner of its own (numba's ``carray``), so nothing is counted, and
+    nothing keeps ``buffer`` alive for it: numba frees an array after the last statement that names
+    it, so the buffer itself must be named at or after the views' last use. The engine passes it
+    down as an argument of the function that uses the views (see
+    :func:`wallslide.engine.continuous.integrate_run`, :func:`wallslide.engine.digital.sample_run`),
+    and reads results back from the buffer, not from a view. From Python it is an ordinary numpy
+    view (which does keep its buffer alive).
     """
     size = 1
     for s in (shape if isinstance(shape, tuple) else (shape,)):

@@ -141,12 +141,13 @@ def sample_run(system, params, tables, z0, settings, noise, delay, step, z_out, 
     k = 2 * n + 5 * n_plant
     hist = borrowed(buffer, k, (depth, N_PLANT))
     k += depth * N_PLANT
-    ev = borrowed_copy(buffer, k, events)
+    k_events = k
+    ev = borrowed_copy(buffer, k_events, events)
     k += events.shape[0]
     sample_loop(system, params, borrowed_tables(tables, buffer, k), settings, noise, delay, step, z_out, m_out, ev,
                 stats, z, zc if noise.shape[0] > 0 else z, scratch, hist, buffer)
-    for c in range(events.shape[0]):
-        events[c] = ev[c]
+    for c in range(events.shape[0]):  # read from the buffer itself, not a view: numba may free it after its last use
+        events[c] = buffer[k_events + c]
 
 
 @jitable
