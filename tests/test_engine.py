@@ -293,6 +293,27 @@ def test_borrowed_views_alias_their_buffer_in_compiled_code_and_in_python() -> N
         np.testing.assert_array_equal(buffer, expected)
 
 
+def test_a_borrowed_view_reads_its_own_data_while_its_buffer_is_named() -> None:
+    """The rule the engine follows (``borrowed``'s docstring): numba frees an array after the last statement
+    that names it, and a borrowed view does not keep it alive; with the buffer named after the view's last
+    use, a new allocation of the same size does not take its memory."""
+    pytest.importorskip("numba")
+    import numba
+
+    from wallslide._jit import borrowed
+
+    @numba.njit
+    def kept(n):  # type: ignore[no-untyped-def]
+        buffer = np.empty(n)
+        buffer[0] = 1.0
+        view = borrowed(buffer, 0, n)
+        other = np.zeros(n)
+        other[0] = 42.0
+        return view[0], other[0], buffer.shape[0]
+
+    assert kept(1000) == (1.0, 42.0, 1000)
+
+
 def test_work_buffers_outlive_every_run_of_a_threaded_batch() -> None:
     """Each run's work arrays are views of a buffer its kernel owns: a batch on two threads, whose runs
     allocate and free buffers concurrently, gives every run bit for bit as it runs alone, in both modes."""
