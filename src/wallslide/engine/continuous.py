@@ -30,8 +30,9 @@ import numpy as np
 from .._jit import jitable
 from ..layout import EV_DIVISOR, EV_MAX_STEPS, EV_NEWTON_FAILED, EV_STEP_COLLAPSED, EV_TILT, LOCATED
 from ..layout import DIVISOR_SINGULAR, TERMINATING, THETA
-from .closed_loop import breakpoint_tolerance, closed_loop_derivative, next_breakpoint, record_events
-from .radau import (E1, E2, E3, EPS, MAX_FACTOR, MIN_FACTOR, borrowed_interval, collocation_polynomial, factor, first_tilt_excursion,
+from .closed_loop import (borrowed_tables, breakpoint_tolerance, closed_loop_derivative, interval_at, next_breakpoint,
+                          record_events, tables_size)
+from .radau import (E1, E2, E3, EPS, MAX_FACTOR, MIN_FACTOR, collocation_polynomial, factor, first_tilt_excursion,
                     initial_guess, locate_crossing, lu_solve, make_workspace, newton, predict_factor, refresh_jacobian,
                     rms, workspace_buffers, write_dense_output)
 
@@ -67,12 +68,13 @@ def blank_after_stop(t, t_out, k_out, z_out, events):  # type: ignore[no-untyped
 def integrate_run(system, params, tables, z0, t_out, t_final, settings, z_out, events, stats):  # type: ignore[no-untyped-def]
     """Integrate one run of the continuous closed loop; fills ``z_out`` (T, n), ``events``, ``stats``.
 
-    Owns the run's workspace buffers (:func:`~.radau.workspace_buffers`): they live until
-    :func:`integrate` returns."""
+    Owns the run's workspace buffers (:func:`~.radau.workspace_buffers`) and a copy of its tables
+    (:func:`~.closed_loop.borrowed_tables`): they live until :func:`integrate` returns."""
     n = system.n_states()
     buffers = workspace_buffers(n)
-    integrate(system, params, tables, z0, t_out, t_final, settings, z_out, events, stats, make_workspace(n, *buffers),
-              buffers)
+    table_buffer = np.empty(tables_size(tables))
+    integrate(system, params, borrowed_tables(tables, table_buffer, 0), z0, t_out, t_final, settings, z_out, events,
+              stats, make_workspace(n, *buffers), (buffers, table_buffer))
 
 
 @jitable
@@ -93,7 +95,7 @@ def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, event
     n_out = t_out.shape[0]
 
     t = 0.0
-    iv = borrowed_interval(tables, t, ws.row)
+    iv = interval_at(tables, t)
     closed_loop_derivative(system, t, z, params, iv, f0, aux)
     stats.rhs_evaluations += 1
     k_out = 0
@@ -109,7 +111,7 @@ def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, event
         # a new interval between breakpoints: the right-hand side may have jumped at t;
         # the pieces in force just after t (breakpoints within the tolerance of t count as passed)
         t_b = next_breakpoint(tables, t, t_final)
-        iv = borrowed_interval(tables, t + breakpoint_tolerance(t), ws.row)
+        iv = interval_at(tables, t + breakpoint_tolerance(t))
         closed_loop_derivative(system, t, z, params, iv, f0, aux)
         stats.rhs_evaluations += 1
         refresh_jacobian(system, t, z, f0, params, iv, jac, zs, fs, aux_s, stats)

@@ -24,8 +24,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .._jit import borrowed, jitable
-from ..trajectories import SEGMENT_COLUMNS
-from .closed_loop import TILT_MAX, Interval, closed_loop_derivative, event_margin, interval_at
+from .closed_loop import TILT_MAX, closed_loop_derivative, event_margin
 
 S6 = math.sqrt(6.0)
 # nodes, error weights, the eigenvalues of the inverse coefficient matrix, and the transformation
@@ -82,13 +81,12 @@ class Workspace(NamedTuple):
     piv_c: Any
     f_r: Any  #: (n,) Newton right-hand side, real block
     f_c: Any  #: (n,) complex block
-    row: Any  #: (SEGMENT_COLUMNS,) the trajectory segment in force (a copy: see :func:`borrowed_interval`)
 
 
 @jitable
 def workspace_sizes(n):  # type: ignore[no-untyped-def]
     """Entries of the real, complex and integer buffers of a :class:`Workspace` of ``n`` states."""
-    return 11 * n + 4 + 15 * n + 2 * n * n + SEGMENT_COLUMNS, n * n + n, 2 * n
+    return 11 * n + 4 + 15 * n + 2 * n * n, n * n + n, 2 * n
 
 
 @jitable
@@ -124,23 +122,12 @@ def make_workspace(n, real, cplx, ints):  # type: ignore[no-untyped-def]
     lu_r = borrowed(real, k + n * n, (n, n))
     k += 2 * n * n
     f_r = borrowed(real, k, n)
-    row = borrowed(real, k + n, SEGMENT_COLUMNS)
     lu_c = borrowed(cplx, 0, (n, n))
     f_c = borrowed(cplx, n * n, n)
     piv_r = borrowed(ints, 0, n)
     piv_c = borrowed(ints, n, n)
     return Workspace(z, z_new, z_old, f0, f_new, zs, fs, scale, err, ze, aux, aux_s, Z, W, F, dW, Q, jac, lu_r, lu_c,
-                     piv_r, piv_c, f_r, f_c, row)
-
-
-@jitable
-def borrowed_interval(tables, t, row):  # type: ignore[no-untyped-def]
-    """:func:`~.closed_loop.interval_at` with the segment's row copied into the workspace's ``row``
-    (a view of the batch's table would be reference-counted at every right-hand side)."""
-    iv = interval_at(tables, t)
-    for k in range(row.shape[0]):
-        row[k] = iv.row[k]
-    return Interval(row, iv.mu0_plant, iv.mu0_model)
+                     piv_r, piv_c, f_r, f_c)
 
 
 @jitable
