@@ -7,6 +7,7 @@ tables, plus the flight plan's record and phase table) -> the compiled kernel of
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -15,12 +16,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .engine.inputs import pack, records, solver_settings
+from .engine.inputs import new_stats, pack, records, solver_settings
 from .engine.kernels import Parts, compile_error, fall_back, kernels_for, run_guarded, run_in_threads
-from .layout import (FLIGHT_LEADING, FLIGHT_STOP_NAMES, FLIGHT_TRAILING, INFO_COUNT, INFO_REASON, INFO_T_STOP,
-                     LOG_COLUMNS, MAX_TRANSITIONS, MODE_NAMES, N_LOG_COLUMNS, PHASE_NAMES, TR_PHASE,
-                     TRANSITION_NAMES, N_PLANT)
+from .layout import (EVENT_NAMES, FLIGHT_LEADING, FLIGHT_TRAILING, INFO_COUNT, LOG_COLUMNS, MAX_TRANSITIONS,
+                     MODE_NAMES, N_EVENTS, N_FLIGHT_CHANNELS, N_INFO, N_LOG_COLUMNS, N_PLANT, PHASE_NAMES,
+                     SUPERVISOR_DTYPE, TERMINATING, TR_PHASE, TRANSITION_NAMES)
 from .scenario import Mode, Scenario
+from .sensors import pack_sensors
 
 __all__ = ["FlightResult", "fly", "fly_runs", "draw_flight_state"]
 
@@ -69,7 +71,9 @@ class FlightResult:
     transitions_dropped : array (N,)
         Transitions beyond the log's capacity (MAX_TRANSITIONS), not kept.
     stop_reason : list of str
-        Per run: ``completed`` or ``diverged``.
+        Per run: ``completed``, or the first terminating event's name (:data:`wallslide.layout.EVENT_NAMES`:
+        ``diverged``, ``divisor_nonpositive``, ``step_size_collapsed``, ``max_steps_reached``, ``interrupted``,
+        ``wall_time_exceeded``, ``<part>_nonfinite``).
     t_stop : array (N,)
         When a run stopped early (NaN: it reached the end), s.
     scenarios : tuple of Scenario
@@ -123,21 +127,28 @@ def fly_runs(scenarios: Sequence[Scenario], z0: ArrayLike, w0: ArrayLike) -> Fli
 
     ``z0`` (N, n): the engine's initial state of each run (``scenario.layout.names``); ``w0`` (N, 2): its
     ``(x, v_x)`` (m, m/s), a free start outside the wall (``x - r - x_wall >= 0``); N = len(scenarios).
+
+    The engine's hybrid kernels fly them (:mod:`wallslide.engine.hybrid`): the same integrators, parts and checks
+    as a slide's, with x and v_x stored after the actuator's states.
     """
     scenarios = tuple(scenarios)
     if not scenarios:
         raise ValueError("fly_runs needs at least one scenario")
     first = scenarios[0]
-    parts = Parts.of(first)
-    n_ph = len(first.flight.phases)
     for s in scenarios:
         if s.flight is None:
             raise ValueError(f"scenario {s.name!r} has no [flight] table: use wallslide.simulate")
+    parts = Parts.of(first)
+    n_ph = len(first.flight.phases)
+    for s in scenarios:
         if Parts.of(s) != parts or s.duration != first.duration or s.engine != first.engine \
-                or len(s.flight.phases) != n_ph:
-            raise ValueError("all flights of a batch need the same parts, duration, engine settings and phases")
+                or len(s.flight.phases) != n_ph or s.sensors.enabled != first.sensors.enabled:
+            raise ValueError("all flights of a batch need the same parts, duration, engine settings, sensors and phases")
     n = len(scenarios)
     z0, w0 = _check_starts(scenarios, z0, w0)
+    layout = first.layout
+    n_plant = layout.n_plant_states
+    state = np.ascontiguousarray(np.concatenate([z0[:, :n_plant], w0, z0[:, n_plant:]], axis=1))
     settings = solver_settings(first)
     continuous = first.engine.mode is Mode.CONTINUOUS
     if continuous:
@@ -147,40 +158,65 @@ def fly_runs(scenarios: Sequence[Scenario], z0: ArrayLike, w0: ArrayLike) -> Fli
         stride = settings.stride
         n_out = settings.n_samples // stride + 1
         t = np.round(np.arange(n_out) * stride / settings.rate, 12)
-    cols = FLIGHT_LEADING + first.layout.names + FLIGHT_TRAILING
+    cols = FLIGHT_LEADING + layout.names + FLIGHT_TRAILING
     start = time.perf_counter()
     ks = kernels_for(parts)
 
-    def run(ks: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        batch = pack(scenarios, z0, ks.compiled)
+    def run(ks: Any) -> tuple[NDArray[np.float64], ...]:
+        batch = pack(scenarios, state, ks.compiled)
         plan = records([s.flight.record() for s in scenarios], ks.compiled)
         phases = np.ascontiguousarray(np.stack([s.flight.phase_table() for s in scenarios]))
-        out = np.full((n, n_out, len(cols)), np.nan)
+        sv = np.zeros(n, dtype=SUPERVISOR_DTYPE)
+        sv = sv if ks.compiled else sv.view(np.recarray)
+        z_out = np.full((n, n_out, state.shape[1]), np.nan)
+        events = np.full((n, N_EVENTS), np.nan)
+        stats = new_stats(n, ks.compiled)
         log = np.zeros((n, MAX_TRANSITIONS, N_LOG_COLUMNS))
-        info = np.zeros((n, 3))
+        info = np.zeros((n, N_INFO))
+        channels = np.full((n, n_out, N_FLIGHT_CHANNELS), np.nan)
         with np.errstate(all="ignore"):
             limits = {"stop": settings.stop, "max_wall_seconds": first.engine.max_wall_seconds,
                       "label": ks.parts.describe()}
             if continuous:
-                run_in_threads(ks.run_flight_continuous, n, batch, plan, phases, w0, t, float(first.duration),
-                               settings, out, log, info, **limits)
+                run_in_threads(ks.run_flight_continuous, n, batch, plan, phases, sv, t, float(first.duration),
+                               settings, z_out, events, stats, log, info, channels, **limits)
             else:
-                run_in_threads(ks.run_flight, n, batch, plan, phases, w0, settings, out, log, info, **limits)
-        return out, log, info
+                sensors = pack_sensors(scenarios, settings.n_samples)
+                m_out = np.full((n, n_out if first.sensors.enabled else 0, N_PLANT), np.nan)
+                sums = np.zeros((n, n_out, 2 + len(layout.controller)))
+                run_in_threads(ks.run_flight, n, batch, plan, phases, sv, settings, sensors, z_out, m_out, events,
+                               stats, sums, log, info, channels, **limits)
+        return z_out, events, log, info, channels
 
     if ks.compiled:
         try:
-            out, log, info = run_guarded(parts, lambda: run(ks))
+            z_out, events, log, info, channels = run_guarded(parts, lambda: run(ks))
         except compile_error() as err:
             ks = fall_back(parts, err)
     if not ks.compiled:
-        out, log, info = run_guarded(parts, lambda: run(ks))
+        z_out, events, log, info, channels = run_guarded(parts, lambda: run(ks))
     elapsed = time.perf_counter() - start
+    rows = np.concatenate([z_out[:, :, n_plant:n_plant + 2], z_out[:, :, :n_plant], z_out[:, :, n_plant + 2:],
+                           channels], axis=2)
+    stopped = [_stop_of(e) for e in events]
+    for i, (reason, t_stop) in enumerate(stopped):  # nothing after a run stopped is the model's
+        if reason != "completed":
+            rows[i, t > t_stop + 1e-12] = np.nan
     counts = info[:, INFO_COUNT].astype(np.int64)
-    return FlightResult(t=t, rows=out, columns=cols, transitions=[_log_rows(log[i], counts[i]) for i in range(n)],
+    return FlightResult(t=t, rows=rows, columns=cols, transitions=[_log_rows(log[i], counts[i]) for i in range(n)],
                         transitions_dropped=np.maximum(0, counts - MAX_TRANSITIONS),
-                        stop_reason=[FLIGHT_STOP_NAMES[int(r)] for r in info[:, INFO_REASON]],
-                        t_stop=info[:, INFO_T_STOP].copy(), scenarios=scenarios, compute_seconds=elapsed)
+                        stop_reason=[r for r, _ in stopped], t_stop=np.array([ts for _, ts in stopped]),
+                        scenarios=scenarios, compute_seconds=elapsed)
+
+
+def _stop_of(events: NDArray[np.float64]) -> tuple[str, float]:
+    """A flight's status and the time it stopped (NaN: it reached its end) from its event times: the first
+    terminating event (:data:`wallslide.layout.TERMINATING`), by name (:data:`wallslide.layout.EVENT_NAMES`)."""
+    first, when = "completed", math.inf
+    for k in TERMINATING:
+        if events[k] < when:
+            first, when = EVENT_NAMES[k], float(events[k])
+    return first, (when if first != "completed" else math.nan)
 
 
 def _check_starts(scenarios: tuple[Scenario, ...], z0: ArrayLike, w0: ArrayLike) -> tuple[NDArray[np.float64],

@@ -182,9 +182,20 @@ LOG_COLUMNS = ("t", "kind", "phase", "vx_before", "vx_after", "vy_before", "vy_a
                "omega_after", "p_n", "p_t", "stick", "y")
 N_LOG_COLUMNS = len(LOG_COLUMNS)
 MAX_TRANSITIONS = 256  #: rows of the log kept per run (the count goes on: summary.json says if it was cut)
-#: a flight run's info record: transitions counted, time it stopped (NaN: reached the end), why
-INFO_COUNT, INFO_T_STOP, INFO_REASON = range(3)
-FLIGHT_STOP_NAMES = ("completed", "diverged", "step_size_collapsed", "max_steps_reached", "interrupted",
-                     "wall_time_exceeded")
-#: INFO_REASON of a flight stopped by the stop flag: STOP_REASON_BASE + the flag's value
-FLIGHT_STOP_REASON_BASE = 3
+#: a flight run's info record: transitions counted
+INFO_COUNT = 0
+N_INFO = 1
+#: a flight's engine state: the scenario's state vector with the cage centre's x and v_x (m, m/s) stored after
+#: the actuator's states, so that the plant's states stay contiguous and the estimates last
+FREE_STATES = ("x", "vx")
+#: the supervisor's state of one flight (one record per run; fields read by name in the kernels):
+#: the phase index and kind in force, when it began (s), its reference blends' duration (s), when it ends (s),
+#: the slide time a settle blends toward (s), the anchor of its references (x, y in m, theta in rad), whether
+#: the approach has pressed on after a first impact, whether it re-approaches after a contact lost in a wall
+#: phase, whether it resumes an interrupted slide, when that slide began (s), when the contact mode began (s),
+#: and the contact mode (MODE_FREE, MODE_CONTACT)
+SUPERVISOR_DTYPE = np.dtype([(name, np.float64) for name in (
+    "phase", "kind", "t0", "duration", "t_end", "settle_tau", "xa", "ya", "tha", "pressed", "reapproach",
+    "resuming", "slide_t0", "contact_since", "mode")], align=True)
+#: the channels a flight writes beside its states at every output sample (its trajectory's trailing columns)
+N_FLIGHT_CHANNELS = len(FLIGHT_TRAILING)

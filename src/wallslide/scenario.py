@@ -298,21 +298,6 @@ class Scenario:
         self.controller.check(self)
         if self.flight is not None:
             self.flight.check_against(self.plant.vehicle.r)
-            if law.states:
-                raise ParameterError("friction.law", law.name, "has states: flights support static wall laws only")
-            act = type(self.plant.actuator)
-            if not act.passthrough:  # the supervisor applies its commands as they are (docs/flight.md)
-                raise ParameterError("actuator.type", act.name or act.__name__,
-                                     "flights fly the ideal vehicle only (rotor limits and lag are not modelled in "
-                                     "free flight)")
-            if getattr(self.controller, "tilt_guard", None) is not None:
-                guard = self.controller.tilt_guard
-                raise ParameterError("controller.tilt_limits", [guard.theta_min, guard.theta_max],
-                                     "the tilt saturation does not apply in flights (the supervisor's wall phases "
-                                     "call the controller's law directly)")
-            if self.sensors.enabled:
-                raise ParameterError("sensors.enabled", True, "flights read the true states (sensors apply to "
-                                     "the engine's digital mode)")
 
     @property
     def layout(self) -> StateLayout:

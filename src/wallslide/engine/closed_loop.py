@@ -45,6 +45,7 @@ class System(NamedTuple):
     rotor_forces: Any  #: (z, u1, u2, params) -> (f1, f2, saturated): the applied rotor forces (channels)
     n_states: Any  #: () -> the number of states: the plant's and the controller's estimates
     n_friction: Any  #: () -> how many states the wall's law has (stored after the plant's four)
+    resting_rates: Any  #: () -> the estimates' rates off the wall (all zero): they rest in a flight's free phases
     # (n_plant and n_states are functions returning constants, so that loops over the states unroll)
 
 
@@ -314,17 +315,28 @@ def nonfinite_part(system, z, f_model, cmd, u1, u2, f_plant, dz, params):  # typ
 
 
 @jitable
-def closed_loop_derivative(system, t, z, params, iv, dz, aux):  # type: ignore[no-untyped-def]
+def closed_loop_derivative(system, t, z, params, iv, dz, aux, flight):  # type: ignore[no-untyped-def]
     """Right-hand side of the continuous closed loop; ``aux`` receives ``(u1, divisor, part)``, u1 the
     applied thrust (the commanded one for the ideal actuator), part the PART_* code of the part that
-    made the derivative non-finite (:func:`nonfinite_part`; 0 while it is finite: one sum checked)."""
+    made the derivative non-finite (:func:`nonfinite_part`; 0 while it is finite: one sum checked).
+
+    A flight (``flight`` not None, :mod:`.hybrid`) takes the command of the phase in force and the rigid
+    body's rates of the mode in force; a slide (None) is compiled without either."""
     estimates = system.estimates_of(z)
-    cmd, f_model = control(system, t, z, estimates, params, iv)
+    if flight is None:
+        cmd, f_model = control(system, t, z, estimates, params, iv)
+    else:
+        cmd, f_model, _, _, _ = phase_command(system, params, flight, t, z, estimates, iv.row, iv.mu0_model)
     u1, u2, actuator_rates = system.actuate(z, cmd.u1, cmd.u2, params)
-    f_plant, friction_rates = system.loop_friction(z, f_model, params)
-    plant_derivative(z, u1, u2, iv.mu0_plant, f_plant, params.vehicle, dz)
+    if flight is None:
+        f_plant, friction_rates = system.loop_friction(z, f_model, params)
+        plant_derivative(z, u1, u2, iv.mu0_plant, f_plant, params.vehicle, dz)
+    else:  # the wall's own law: in an approach pressed on the wall no model of it is evaluated
+        f_plant, friction_rates = system.plant_friction(z, params)
     system.friction_flow(friction_rates, dz)
     system.actuator_flow(actuator_rates, dz)
+    if flight is not None:
+        body_flow(system, z, u1, u2, iv.mu0_plant, f_plant, params, flight, dz)
     system.estimate_flow(cmd.estimate_rates, estimates, params.projection, dz)
     aux[0] = u1
     aux[1] = cmd.divisor
@@ -440,7 +452,7 @@ def rhs(system, params, tables, t, z, row, mu0_plant, mu0_model):  # type: ignor
     """The closed loop's derivative at (t, z) with the pieces of one interval (for scipy)."""
     dz = np.empty(z.shape[0])
     aux = np.empty(3)
-    closed_loop_derivative(system, t, z, params, Interval(row, mu0_plant, mu0_model), dz, aux)
+    closed_loop_derivative(system, t, z, params, Interval(row, mu0_plant, mu0_model), dz, aux, None)
     return dz
 
 
@@ -473,3 +485,9 @@ def output_channels(system, params, tables, t, z, zc, sensed, out):  # type: ign
     out[7] = f1
     out[8] = f2
     out[9] = saturated
+
+
+# the flight's pieces (the supervisor's command, the rigid body's modes): imported last, since they build on the
+# functions above (a flight's command is a slide's, command_at, on the phase's reference)
+from ..supervisor import phase_command  # noqa: E402
+from .hybrid import body_flow  # noqa: E402

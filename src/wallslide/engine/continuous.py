@@ -30,7 +30,10 @@ import numpy as np
 from .._jit import jitable, read_flag
 from ..layout import (EV_DIVISOR, EV_INTERRUPTED, EV_MAX_STEPS, EV_NEWTON_FAILED, EV_STEP_COLLAPSED, EV_TILT,
                       EV_WALL_TIME, LOCATED, STOP_CHECK_INTERVAL, STOP_INTERRUPTED, STOP_NONE)
-from ..layout import DIVISOR_SINGULAR, TERMINATING, THETA
+from ..layout import DIVISOR_SINGULAR, MODE_CONTACT, MODE_FREE, TERMINATING, THETA
+from .hybrid import (EVENTS_PER_SUBSTEP, detach, flight_check, flight_interval, flight_outputs, guard_value, impact, polynomial_guard,
+                     start_flight, supervise_at)
+from ..supervisor import next_supervisor_time
 from .closed_loop import (borrowed_tables, breakpoint_tolerance, closed_loop_derivative, interval_at, next_breakpoint,
                           record_events, record_nonfinite, tables_size)
 from .radau import (E1, E2, E3, EPS, MAX_FACTOR, MIN_FACTOR, collocation_polynomial, factor, first_tilt_excursion,
@@ -81,8 +84,9 @@ def blank_after_stop(t, t_out, k_out, z_out, events):  # type: ignore[no-untyped
 
 
 @jitable
-def integrate_run(system, params, tables, z0, t_out, t_final, settings, z_out, events, stats):  # type: ignore[no-untyped-def]
-    """Integrate one run of the continuous closed loop; fills ``z_out`` (T, n), ``events``, ``stats``.
+def integrate_run(system, params, tables, z0, t_out, t_final, settings, z_out, events, stats, flight):  # type: ignore[no-untyped-def]
+    """Integrate one run of the continuous closed loop; fills ``z_out`` (T, n), ``events``, ``stats`` (a flight's
+    channels and transitions too: ``flight``, :class:`.hybrid.Flight`; None for a slide).
 
     Owns the run's workspace buffers (:func:`~.radau.workspace_buffers`) and a copy of its tables
     (:func:`~.closed_loop.borrowed_tables`): they live until :func:`integrate` returns."""
@@ -90,13 +94,17 @@ def integrate_run(system, params, tables, z0, t_out, t_final, settings, z_out, e
     buffers = workspace_buffers(n)
     table_buffer = np.empty(tables_size(tables))
     integrate(system, params, borrowed_tables(tables, table_buffer, 0), z0, t_out, t_final, settings, z_out, events,
-              stats, make_workspace(n, *buffers), (buffers, table_buffer))
+              stats, make_workspace(n, *buffers), (buffers, table_buffer), flight)
 
 
 @jitable
-def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, events, stats, ws, owner):  # type: ignore[no-untyped-def]
+def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, events, stats, ws, owner, flight):  # type: ignore[no-untyped-def]
     """:func:`integrate_run` with the workspace ``ws`` (a :class:`~.radau.Workspace`; ``owner`` holds the
-    buffers it is made of, passed so that they live until the integration ends)."""
+    buffers it is made of, passed so that they live until the integration ends).
+
+    Mode by mode: the integration restarts at every breakpoint, and for a flight also at the supervisor's times
+    (:func:`wallslide.supervisor.next_supervisor_time`) and at every located guard (:mod:`.hybrid`), where the
+    reset is applied; a slide is the run that starts in contact and never leaves."""
     n = system.n_states()
     rtol = settings.rtol
     atol = settings.atol
@@ -111,26 +119,45 @@ def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, event
     n_out = t_out.shape[0]
 
     t = 0.0
-    iv = interval_at(tables, t)
-    closed_loop_derivative(system, t, z, params, iv, f0, aux)
+    if flight is None:
+        iv = interval_at(tables, t)
+    else:
+        start_flight(system, params, flight, z)
+        supervise_at(system, params, tables, flight, t, 1e-12, z)
+        iv = flight_interval(flight, tables, t)
+    closed_loop_derivative(system, t, z, params, iv, f0, aux, flight)
     stats.rhs_evaluations += 1
     k_out = 0
     while k_out < n_out and t_out[k_out] <= 0.0:
         z_out[k_out, :] = z
         k_out += 1
-    if record_nonfinite(t, aux[2], events) or record_events(t, z, aux[0], aux[1], events):
-        return
+    if flight is None:
+        if record_nonfinite(t, aux[2], events) or record_events(t, z, aux[0], aux[1], events):
+            return
+    else:
+        flight_outputs(system, params, flight, iv, t_out, z_out, 0, k_out)
+        if record_nonfinite(t, aux[2], events) or flight_check(t, z, aux[0], aux[1], flight, events):
+            return
 
     h = fixed if fixed > 0.0 else settings.initial_step
     steps = 0
+    stuck = 0
     while t < t_final:
         # a new interval between breakpoints: the right-hand side may have jumped at t;
         # the pieces in force just after t (breakpoints within the tolerance of t count as passed)
         t_b = next_breakpoint(tables, t, t_final)
-        iv = interval_at(tables, t + breakpoint_tolerance(t))
-        closed_loop_derivative(system, t, z, params, iv, f0, aux)
+        if flight is None:
+            iv = interval_at(tables, t + breakpoint_tolerance(t))
+        else:  # the supervisor acts at t; the pieces of its phase; a command that pulls off the wall detaches
+            supervise_at(system, params, tables, flight, t, breakpoint_tolerance(t), z)
+            t_b = min(t_b, next_supervisor_time(flight.sv, t, flight.plan, flight.traj))
+            iv = flight_interval(flight, tables, t + breakpoint_tolerance(t))
+            closed_loop_derivative(system, t, z, params, iv, f0, aux, flight)
+            if int(flight.sv.mode) == MODE_CONTACT and aux[0] * np.sin(z[THETA]) < 0.0:
+                detach(system, params, flight, t, z)
+        closed_loop_derivative(system, t, z, params, iv, f0, aux, flight)
         stats.rhs_evaluations += 1
-        refresh_jacobian(system, t, z, f0, params, iv, jac, zs, fs, aux_s, stats)
+        refresh_jacobian(system, t, z, f0, params, iv, jac, zs, fs, aux_s, stats, flight)
         current_jac = True
         lu_h = -1.0  # step size of the current LU factors (none yet)
         have_poly = False  # collocation polynomial of the previous step in this interval
@@ -180,7 +207,8 @@ def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, event
                         factor(jac, h, lu_r, piv_r, lu_c, piv_c)
                         lu_h = h
                     converged, n_iter, rate, hit, bad = newton(system, t, z, h, Z, W, F, dW, scale, newton_tol, max_iter,
-                                                          lu_r, piv_r, lu_c, piv_c, params, iv, zs, aux_s, f_r, f_c)
+                                                          lu_r, piv_r, lu_c, piv_c, params, iv, zs, aux_s, f_r, f_c,
+                                                          flight)
                     stats.rhs_evaluations += 3 * n_iter
                     singular = singular or hit
                     if bad > 0.0:  # kept for the step, as `singular` is: the step collapses because of it
@@ -188,7 +216,7 @@ def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, event
                     if not converged:
                         if current_jac:
                             break
-                        refresh_jacobian(system, t, z, f0, params, iv, jac, zs, fs, aux_s, stats)
+                        refresh_jacobian(system, t, z, f0, params, iv, jac, zs, fs, aux_s, stats, flight)
                         current_jac = True
                         lu_h = -1.0
                 if not converged:
@@ -213,7 +241,7 @@ def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, event
                 if rejected and not (en <= 1.0):
                     for i in range(n):
                         zs[i] = z[i] + err[i]
-                    closed_loop_derivative(system, t, zs, params, iv, fs, aux_s)
+                    closed_loop_derivative(system, t, zs, params, iv, fs, aux_s, flight)
                     stats.rhs_evaluations += 1
                     if aux_s[2] > 0.0:
                         part = aux_s[2]
@@ -237,10 +265,30 @@ def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, event
             step_factor = min(MAX_FACTOR, safety * predict_factor(h, h_old, en, err_old))
             if not recompute_jac and step_factor < 1.2:
                 step_factor = 1.0
-            closed_loop_derivative(system, t_new, z_new, params, iv, f_new, aux)
+            closed_loop_derivative(system, t_new, z_new, params, iv, f_new, aux, flight)
             stats.rhs_evaluations += 1
             collocation_polynomial(Z, Q)
+            if flight is not None and guard_value(system, params, flight, z_new, aux[0]) < 0.0:
+                # a guard crossed inside the step: the step ends there, the reset is applied, a new mode begins
+                s_e = polynomial_guard(system, params, flight, iv, t, h, z, Q, zs, aux_s, fs)
+                t_e = t + s_e * h
+                k_from = k_out
+                k_out = write_dense_output(t, h, t_e, z, Q, t_out, k_out, z_out)
+                flight_outputs(system, params, flight, iv, t_out, z_out, k_from, k_out)
+                for i in range(n):
+                    z[i] = zs[i]
+                t = t_e
+                stuck = stuck + 1 if s_e * h <= 1e-15 * max(1.0, t) else 0  # events in a row at one instant
+                if int(flight.sv.mode) == MODE_FREE:  # a cage resting on the wall is logged once, then kept on it
+                    impact(system, params, tables, flight, t, z, aux_s[0], stuck >= EVENTS_PER_SUBSTEP, stuck == 0)
+                else:
+                    detach(system, params, flight, t, z)
+                h = max(h, settings.initial_step)
+                break
+            k_from = k_out
             k_out = write_dense_output(t, h, t_new, z, Q, t_out, k_out, z_out)
+            if flight is not None:
+                flight_outputs(system, params, flight, iv, t_out, z_out, k_from, k_out)
             for i in range(n):
                 z_old[i] = z[i]
                 z[i] = z_new[i]
@@ -252,14 +300,17 @@ def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, event
             err_old = en
             t = t_new
             if recompute_jac:
-                refresh_jacobian(system, t, z, f0, params, iv, jac, zs, fs, aux_s, stats)
+                refresh_jacobian(system, t, z, f0, params, iv, jac, zs, fs, aux_s, stats, flight)
                 current_jac = True
                 lu_h = -1.0
             else:
                 current_jac = False
             h = fixed if fixed > 0.0 else h * step_factor
-            stop = record_nonfinite(t, aux[2], events) or record_events(t, z, aux[0], aux[1], events)
-            locate_events(system, t, t_prev, h_prev, params, iv, z_old, Q, zs, events)
+            if flight is None:
+                stop = record_nonfinite(t, aux[2], events) or record_events(t, z, aux[0], aux[1], events)
+                locate_events(system, t, t_prev, h_prev, params, iv, z_old, Q, zs, events)
+            else:
+                stop = record_nonfinite(t, aux[2], events) or flight_check(t, z, aux[0], aux[1], flight, events)
             if stop:
                 blank_after_stop(t, t_out, k_out, z_out, events)
                 return

@@ -17,12 +17,16 @@ import math
 import numpy as np
 
 from .._jit import borrowed, jitable, jitable_inline, read_flag
-from ..layout import (EV_INTERRUPTED, EV_WALL_TIME, N_PLANT, PART_CONTROLLER, PART_NONE, STOP_CHECK_INTERVAL,
-                      STOP_INTERRUPTED, STOP_NONE)
+from ..layout import (EV_INTERRUPTED, EV_WALL_TIME, MODE_CONTACT, MODE_FREE, N_PLANT, PART_CONTROLLER, PART_NONE,
+                      STOP_CHECK_INTERVAL, STOP_INTERRUPTED, STOP_NONE)
 from ..sensors import read
 from ..trajectories import Reference, segment_reference
+from .hybrid import (EVENTS_PER_SUBSTEP, GAP_TOLERANCE, applied_thrust, body_flow, detach, detach_if_pulled,
+                     flight_check, flight_sample_command, guard_value, impact, start_flight, supervise_at,
+                     write_channels)
+from ..supervisor import illinois, is_wall_phase, narrow
 from .closed_loop import (borrowed_copy, borrowed_tables, command_at, command_part, control, interval_at,
-                          plant_derivative, plant_part, record_events, record_nonfinite, schedule_value,
+                          plant_part, record_events, record_nonfinite, schedule_value,
                           state_is_finite, tables_size)
 
 
@@ -36,15 +40,16 @@ def _next_switch(times, t, t_end):  # type: ignore[no-untyped-def]
 
 
 @jitable_inline
-def plant_rates(system, z, u1, u2, mu0p, params, dz):  # type: ignore[no-untyped-def]
-    """The plant's derivatives (eq. (1), the wall law's states and the actuator's) with the commands
-    ``u1``, ``u2`` held, into ``dz``. Returns the sum of the parts' forces: with :func:`stage_total` of ``dz``
-    (their states' rates), not finite when one of them is not (see :func:`nonfinite_stage`)."""
+def plant_rates(system, z, u1, u2, mu0p, params, dz, flight):  # type: ignore[no-untyped-def]
+    """The plant's derivatives (eq. (1), the wall law's states and the actuator's; a flight's in the mode in
+    force, :func:`.hybrid.body_flow`) with the commands ``u1``, ``u2`` held, into ``dz``. Returns the sum of
+    the parts' forces: with :func:`stage_total` of ``dz`` (their states' rates), not finite when one of them
+    is not (see :func:`nonfinite_stage`)."""
     a1, a2, actuator_rates = system.actuate(z, u1, u2, params)
     f, friction_rates = system.plant_friction(z, params)
-    plant_derivative(z, a1, a2, mu0p, f, params.vehicle, dz)
     system.friction_flow(friction_rates, dz)
     system.actuator_flow(actuator_rates, dz)
+    body_flow(system, z, a1, a2, mu0p, f, params, flight, dz)
     return a1 + a2 + f
 
 
@@ -67,31 +72,31 @@ def nonfinite_stage(system, z, u1, u2, params, dz):  # type: ignore[no-untyped-d
 
 
 @jitable
-def rk4_hold(system, z, u1, u2, mu0p, params, dt, n_sub, k1, k2, k3, k4, tmp):  # type: ignore[no-untyped-def]
-    """``n_sub`` classic RK4 steps of the plant (its states in z) with the inputs held. Returns the PART_*
+def rk4_hold(system, z, u1, u2, mu0p, params, dt, n_sub, k1, k2, k3, k4, tmp, flight):  # type: ignore[no-untyped-def]
+    """``n_sub`` classic RK4 steps of the plant (its states in z; a flight's in the mode in force) with the inputs held. Returns the PART_*
     code of the first part that returned a non-finite value (0: none; it stops at that stage, z left at
     the start of the sub-step)."""
     n = system.n_plant()
     for _ in range(n_sub):
-        if not abs(plant_rates(system, z, u1, u2, mu0p, params, k1) + stage_total(k1, n)) < math.inf:
+        if not abs(plant_rates(system, z, u1, u2, mu0p, params, k1, flight) + stage_total(k1, n)) < math.inf:
             part = nonfinite_stage(system, z, u1, u2, params, k1)
             if part != PART_NONE:
                 return part
         for i in range(n):
             tmp[i] = z[i] + 0.5 * dt * k1[i]
-        if not abs(plant_rates(system, tmp, u1, u2, mu0p, params, k2) + stage_total(k2, n)) < math.inf:
+        if not abs(plant_rates(system, tmp, u1, u2, mu0p, params, k2, flight) + stage_total(k2, n)) < math.inf:
             part = nonfinite_stage(system, tmp, u1, u2, params, k2)
             if part != PART_NONE:
                 return part
         for i in range(n):
             tmp[i] = z[i] + 0.5 * dt * k2[i]
-        if not abs(plant_rates(system, tmp, u1, u2, mu0p, params, k3) + stage_total(k3, n)) < math.inf:
+        if not abs(plant_rates(system, tmp, u1, u2, mu0p, params, k3, flight) + stage_total(k3, n)) < math.inf:
             part = nonfinite_stage(system, tmp, u1, u2, params, k3)
             if part != PART_NONE:
                 return part
         for i in range(n):
             tmp[i] = z[i] + dt * k3[i]
-        if not abs(plant_rates(system, tmp, u1, u2, mu0p, params, k4) + stage_total(k4, n)) < math.inf:
+        if not abs(plant_rates(system, tmp, u1, u2, mu0p, params, k4, flight) + stage_total(k4, n)) < math.inf:
             part = nonfinite_stage(system, tmp, u1, u2, params, k4)
             if part != PART_NONE:
                 return part
@@ -112,12 +117,67 @@ def hold_plant(system, params, tables, z, u1, u2, t, t_next, plant_substep, k1, 
         b = _next_switch(tables.mu0p_times, a, t_next)
         mu0p = schedule_value(tables.mu0p_times, tables.mu0p_values, a)
         n_sub = max(1, int(math.ceil((b - a) / plant_substep - 1e-9)))
-        part = rk4_hold(system, z, u1, u2, mu0p, params, (b - a) / n_sub, n_sub, k1, k2, k3, k4, tmp)
+        part = rk4_hold(system, z, u1, u2, mu0p, params, (b - a) / n_sub, n_sub, k1, k2, k3, k4, tmp, None)
         n_total += n_sub
         if part != PART_NONE:
             return n_total, part
         a = b
     return n_total, PART_NONE
+
+
+@jitable
+def hybrid_hold(system, params, tables, flight, z, u1, u2, t, t_next, plant_substep, k1, k2, k3, k4, tmp, zt):  # type: ignore[no-untyped-def]
+    """Digital mode's plant of a flight (:mod:`.hybrid`) from ``t`` to ``t_next`` (s) with ``u1``, ``u2`` held: RK4 on equal
+    sub-steps of at most ``plant_substep`` (s), as :func:`.digital.hold_plant`, each cut where a guard is crossed
+    (Illinois on the step length), the reset applied and the rest of the sub-step flown in the new mode. Returns
+    the number of RK4 steps and the PART_* code of a part that returned a non-finite value (0: none)."""
+    n = system.n_plant()
+    n_sub = max(1, int(math.ceil((t_next - t) / plant_substep - 1e-9)))
+    h_sub = (t_next - t) / n_sub
+    n_steps = 0
+    for j in range(n_sub):
+        ts = t + j * h_sub
+        rem = h_sub
+        events = 0
+        while rem > 0.0:
+            t_here = ts + (h_sub - rem)
+            mu0p = schedule_value(tables.mu0p_times, tables.mu0p_values, t_here)
+            for i in range(n):
+                zt[i] = z[i]
+            part = rk4_hold(system, zt, u1, u2, mu0p, params, rem, 1, k1, k2, k3, k4, tmp, flight)
+            n_steps += 1
+            if part != 0:
+                return n_steps, part
+            fb = guard_value(system, params, flight, zt, applied_thrust(system, params, zt, u1, u2))
+            if fb >= 0.0 or (events >= EVENTS_PER_SUBSTEP and int(flight.sv.mode) == MODE_CONTACT):
+                for i in range(n):
+                    z[i] = zt[i]
+                rem = 0.0
+                continue
+            # the guard crosses 0 inside: locate it (g(a) >= 0 > g(b))
+            a, b = 0.0, rem
+            fa = max(0.0, guard_value(system, params, flight, z, applied_thrust(system, params, z, u1, u2)))
+            side = 0
+            for _ in range(100):
+                c = illinois(fa, fb, a, b)
+                for i in range(n):
+                    zt[i] = z[i]
+                rk4_hold(system, zt, u1, u2, mu0p, params, c, 1, k1, k2, k3, k4, tmp, flight)
+                fc = guard_value(system, params, flight, zt, applied_thrust(system, params, zt, u1, u2))
+                a, fa, b, fb, side = narrow(a, fa, b, fb, c, fc, side)
+                if fa < GAP_TOLERANCE or b - a < 1e-15:
+                    break
+            if a > 0.0:
+                rk4_hold(system, z, u1, u2, mu0p, params, a, 1, k1, k2, k3, k4, tmp, flight)
+                n_steps += 1
+            rem -= a
+            events += 1
+            if int(flight.sv.mode) == MODE_FREE:
+                impact(system, params, tables, flight, t_here + a, z, applied_thrust(system, params, z, u1, u2),
+                       events >= EVENTS_PER_SUBSTEP, True)
+            else:
+                detach(system, params, flight, t_here + a, z)
+    return n_steps, 0
 
 
 @jitable
@@ -167,7 +227,7 @@ def sample_step(system, params, t, z, ref, mu0_model, dt, out):  # type: ignore[
 
 @jitable
 def sample_run(system, params, tables, z0, settings, noise, delay, step, z_out, m_out, events,  # type: ignore[no-untyped-def]
-               stats, sums):
+               stats, sums, flight):
     """Simulate ``settings.n_samples`` sample periods of one run; output every ``settings.stride``
     samples into ``z_out``.
 
@@ -181,7 +241,12 @@ def sample_run(system, params, tables, z0, settings, noise, delay, step, z_out, 
     controller reads channel c of the plant at sample k as ``Q_c(x_c[k - delay[c]] + noise[k, c])``
     (the state at sample 0 before ``delay[c]`` samples have passed; ``Q_c`` rounds to a multiple of
     ``step[c]``, none if 0) and its own estimates as they are; what it read goes to ``m_out``. Without
-    them it reads the true states. The plant, the estimates' update and the checks are the same."""
+    them it reads the true states. The plant, the estimates' update and the checks are the same.
+
+    A flight (``flight``, :class:`.hybrid.Flight`; None for a slide) runs the same loop: at every sample the
+    supervisor acts first, the controller of its phase reads the measurements, its channels are written beside
+    the states, and the plant is held by :func:`hybrid_hold`, which locates impacts and detachments inside its
+    sub-steps. The estimates adapt only in the wall phases."""
     n = z0.shape[0]
     n_plant = system.n_plant()
     depth = 1
@@ -189,14 +254,14 @@ def sample_run(system, params, tables, z0, settings, noise, delay, step, z_out, 
         depth = max(depth, delay[c] + 1)
     # the run's work arrays and a copy of its tables, as views of one buffer that numba does not
     # reference-count (a third of digital mode's time went to counting them at every sample)
-    buffer = np.empty(2 * n + 5 * n_plant + depth * N_PLANT + events.shape[0] + (n - n_plant) + tables_size(tables))
+    buffer = np.empty(2 * n + 6 * n_plant + depth * N_PLANT + events.shape[0] + (n - n_plant) + tables_size(tables))
     z = borrowed_copy(buffer, 0, z0)
     zc = borrowed_copy(buffer, n, z0)
-    scratch = borrowed(buffer, 2 * n, (5, n_plant))
-    for r in range(5):
+    scratch = borrowed(buffer, 2 * n, (6, n_plant))
+    for r in range(6):
         for c in range(n_plant):
             scratch[r, c] = z0[c]
-    k = 2 * n + 5 * n_plant
+    k = 2 * n + 6 * n_plant
     hist = borrowed(buffer, k, (depth, N_PLANT))
     k += depth * N_PLANT
     k_events = k
@@ -205,14 +270,14 @@ def sample_run(system, params, tables, z0, settings, noise, delay, step, z_out, 
     before = borrowed(buffer, k, (n - n_plant,))
     k += n - n_plant
     sample_loop(system, params, borrowed_tables(tables, buffer, k), settings, noise, delay, step, z_out, m_out, ev,
-                stats, z, zc if noise.shape[0] > 0 else z, scratch, hist, sums, before, buffer)
+                stats, z, zc if noise.shape[0] > 0 else z, scratch, hist, sums, before, buffer, flight)
     for c in range(events.shape[0]):  # read from the buffer itself, not a view: numba may free it after its last use
         events[c] = buffer[k_events + c]
 
 
 @jitable
 def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_out, events, stats, z, zc,  # type: ignore[no-untyped-def]
-                scratch, hist, sums, before, owner):
+                scratch, hist, sums, before, owner, flight):
     """The samples of :func:`sample_run`, on its work arrays (``before``: the estimates before a step;
     ``owner`` is the buffer they are views of, passed so that it lives until the loop ends)."""
     rate = settings.rate
@@ -220,11 +285,15 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
     stride = settings.stride
     n_samples = settings.n_samples
     sensed = noise.shape[0] > 0  # else zc is z: the controller reads the true state
-    k1, k2, k3, k4, tmp = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
+    k1, k2, k3, k4, tmp, zt = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5]
     depth = hist.shape[0]
     first = system.n_plant()  # the estimates are z[first:]
     n = z.shape[0]
     n_plant = system.n_plant()
+    if flight is not None:
+        start_flight(system, params, flight, z)
+        for c in range(n):
+            zc[c] = z[c]
     for k in range(n_samples + 1):
         t = k / rate
         if k % STOP_CHECK_INTERVAL == 0:  # the call's stop flag (.stop), every few thousand samples
@@ -232,6 +301,8 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
             if code != STOP_NONE:
                 events[EV_INTERRUPTED if code == STOP_INTERRUPTED else EV_WALL_TIME] = t
                 return
+        if flight is not None:
+            supervise_at(system, params, tables, flight, t, 1e-9 * dt_s, z)
         if sensed:
             for c in range(N_PLANT):
                 hist[k % depth, c] = z[c]
@@ -239,19 +310,31 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
                 zc[c] = read(hist[max(k - delay[c], 0) % depth, c], noise[k, c], step[c])
             for c in range(N_PLANT, z.shape[0]):
                 zc[c] = z[c]
-        cmd, f_model = control(system, t, zc, system.estimates_of(z), params, interval_at(tables, t))
+        if flight is None:
+            cmd, f_model = control(system, t, zc, system.estimates_of(z), params, interval_at(tables, t))
+        else:
+            cmd, f_model, x_d, y_d, theta_ref = flight_sample_command(system, params, tables, flight, t, zc,
+                                                                      system.estimates_of(z))
         stats.rhs_evaluations += 1
         if k % stride == 0:
             z_out[k // stride, :] = z
             if sensed:
                 m_out[k // stride, :] = zc[:N_PLANT]
         u1, _, _ = system.actuate(z, cmd.u1, cmd.u2, params)
-        if (record_nonfinite(t, command_part(zc, cmd, f_model, u1, params), events)
-                or record_events(t, z, u1, cmd.divisor, events) or k == n_samples):
-            return
+        if flight is None:
+            if (record_nonfinite(t, command_part(zc, cmd, f_model, u1, params), events)
+                    or record_events(t, z, u1, cmd.divisor, events) or k == n_samples):
+                return
+        else:
+            if k % stride == 0:
+                write_channels(flight, k // stride, z, cmd.u1, cmd.u2, x_d, y_d, theta_ref, u1)
+            if (record_nonfinite(t, command_part(zc, cmd, f_model, u1, params), events)
+                    or flight_check(t, z, u1, cmd.divisor, flight, events) or k == n_samples):
+                return
         for c in range(before.shape[0]):
             before[c] = z[first + c]
-        system.estimate_step(z, cmd.estimate_rates, dt_s, params.projection)
+        if flight is None or is_wall_phase(flight.sv):
+            system.estimate_step(z, cmd.estimate_rates, dt_s, params.projection)
         if not state_is_finite(z, n_plant, n):  # finite estimates and a finite command, then a non-finite rate
             record_nonfinite(t, PART_CONTROLLER, events)
             return
@@ -261,8 +344,13 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
         for c in range(before.shape[0]):
             d = (z[first + c] - before[c]) * rate
             sums[row, 2 + c] += d * d
-        n_sub, part = hold_plant(system, params, tables, z, cmd.u1, cmd.u2, t, (k + 1) / rate,
-                                 settings.plant_substep, k1, k2, k3, k4, tmp)
+        if flight is None:
+            n_sub, part = hold_plant(system, params, tables, z, cmd.u1, cmd.u2, t, (k + 1) / rate,
+                                     settings.plant_substep, k1, k2, k3, k4, tmp)
+        else:
+            detach_if_pulled(system, params, flight, t, z, cmd.u1, cmd.u2)
+            n_sub, part = hybrid_hold(system, params, tables, flight, z, cmd.u1, cmd.u2, t, (k + 1) / rate,
+                                      settings.plant_substep, k1, k2, k3, k4, tmp, zt)
         stats.rhs_evaluations += 4 * n_sub
         stats.accepted_steps += n_sub
         if record_nonfinite(t, part, events):

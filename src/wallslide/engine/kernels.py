@@ -40,7 +40,7 @@ from .._jit import (HAVE_NUMBA, NUMBA_IMPORT_ERROR, as_jitable, compile_kernel, 
 from ..actuators import BUILTIN_ACTUATORS, Actuator, Ideal
 from ..controllers import Controller, controller_spec
 from .closed_loop import System
-from ..layout import N_PLANT
+from ..layout import FREE_STATES, N_PLANT
 from ..friction import BUILTIN_LAWS, FrictionLaw
 from ..plugins import resolve, spec_of
 from .stop import new_flag, run_supervised
@@ -64,11 +64,19 @@ class Parts:
     model_law: type[FrictionLaw]
     tilt_guard: bool = False
     actuator: type[Actuator] = Ideal
+    #: a flight's kernels: the state vector carries x and v_x after the actuator's states (:mod:`.hybrid`)
+    flight: bool = False
 
     @classmethod
     def of(cls, scenario: Any) -> "Parts":
         return cls(type(scenario.controller), type(scenario.plant.law), type(scenario.controller.model.law),
-                   scenario.controller.tilt_guard is not None, type(scenario.plant.actuator))
+                   scenario.controller.tilt_guard is not None, type(scenario.plant.actuator),
+                   getattr(scenario, "flight", None) is not None)
+
+    @property
+    def n_free(self) -> int:
+        """States a flight adds to the plant's (x, v_x), 0 for a slide."""
+        return len(FREE_STATES) if self.flight else 0
 
     def actuator_code(self) -> str:
         """``actuate``, ``actuator_flow`` and ``rotor_forces`` for the actuator, written out state by state.
@@ -99,14 +107,16 @@ class Parts:
         n_act = len(self.actuator.states)
         rate, update = ("projected_rate", "projected_update") if self.controller.projected else (
             "plain_rate", "plain_update")
-        idx = [N_PLANT + n_fric + n_act + k for k in range(n)]
+        n_plant = N_PLANT + n_fric + n_act + self.n_free
+        idx = [n_plant + k for k in range(n)]
         lines = ["@jitable", "def estimates_of(z):", "    return (" + "".join(f"z[{i}], " for i in idx) + ")", "",
+                 "", "@jitable", "def resting_rates():", "    return (" + "0.0, " * n + ")", "",
                  "", "@jitable", "def estimate_flow(rates, estimates, projection, dz):"]
         lines += [f"    dz[{i}] = _cl.{rate}(rates[{k}], estimates[{k}], projection)" for k, i in enumerate(idx)]
         lines += ["    return None", "", "", "@jitable", "def estimate_step(z, rates, dt, projection):"]
         lines += [f"    z[{i}] = _cl.{update}(z[{i}], rates[{k}], dt, projection)" for k, i in enumerate(idx)]
-        lines += ["    return None", "", "", "@jitable", "def n_plant():", f"    return {N_PLANT + n_fric + n_act}", "", "",
-                  "@jitable", "def n_states():", f"    return {N_PLANT + n_fric + n_act + n}", "", "",
+        lines += ["    return None", "", "", "@jitable", "def n_plant():", f"    return {n_plant}", "", "",
+                  "@jitable", "def n_states():", f"    return {n_plant + n}", "", "",
                   "@jitable", "def n_friction():", f"    return {n_fric}", "", "",
                   f"tilt = _cl.{'tilt_guarded' if self.tilt_guard else 'unguarded'}", ""]
         v_rel = "_cl.relative_velocity(z[1], z[3], params.vehicle.r)"
@@ -133,7 +143,8 @@ class Parts:
 
     def describe(self) -> str:
         c, p, m, a = self.specs()
-        return f"controller {c}{' with tilt saturation' if self.tilt_guard else ''}, wall {p}, model {m}, actuator {a}"
+        return (f"{'flight: ' if self.flight else ''}controller {c}{' with tilt saturation' if self.tilt_guard else ''}, "
+                f"wall {p}, model {m}, actuator {a}")
 
 
 @dataclass(frozen=True)
@@ -163,11 +174,12 @@ class Kernels:
     compiled: bool
     parts: Parts
     control_sample: Callable[..., None]
-    #: ``run_flight(batch, start, stop, plan, phases, w0, settings, out, log, info)``: flights
-    #: (:func:`wallslide.supervisor.fly_run`) of runs ``start`` to ``stop - 1``
+    #: ``run_flight(batch, start, stop, plan, phases, sv, settings, sensors, z_out, m_out, events, stats, sums, log,
+    #: info, channels)``: flights of runs ``start`` to ``stop - 1`` in digital mode (:func:`.digital.sample_run`
+    #: with a :class:`.hybrid.Flight`; kernels of ``Parts(..., flight=True)``)
     run_flight: Callable[..., None] | None = None
-    #: ``run_flight_continuous(batch, start, stop, plan, phases, w0, t_out, t_final, settings, out, log, info)``:
-    #: flights in continuous mode (:func:`wallslide.supervisor.fly_run_continuous`)
+    #: ``run_flight_continuous(batch, start, stop, plan, phases, sv, t_out, t_final, settings, z_out, events, stats,
+    #: log, info, channels)``: flights in continuous mode (:func:`.continuous.integrate_run`)
     run_flight_continuous: Callable[..., None] | None = None
 
 
@@ -195,7 +207,7 @@ import numpy as _np
 from wallslide.engine import closed_loop as _cl
 from wallslide.engine import continuous as _continuous
 from wallslide.engine import digital as _digital
-from wallslide import supervisor as _supervisor
+from wallslide.engine import hybrid as _hybrid
 
 law = as_jitable(_controller.law)
 plant_shape = as_jitable(_plant.shape)
@@ -213,7 +225,7 @@ def run_continuous(batch, start, stop, t_out, t_final, settings, z_out, events, 
     for i in range(start, stop):
         system = {system}
         _cl.with_run(_continuous.integrate_run, system, batch, i, batch.z0[i], t_out, t_final, settings, z_out[i],
-                     events[i], stats[i])
+                     events[i], stats[i], None)
 
 
 @compile_kernel(cache=CACHE)
@@ -221,7 +233,7 @@ def run_digital(batch, start, stop, settings, sensors, z_out, m_out, events, sta
     for i in range(start, stop):
         system = {system}
         _cl.with_run(_digital.sample_run, system, batch, i, batch.z0[i], settings, sensors.noise[i], sensors.delay[i],
-                     sensors.step[i], z_out[i], m_out[i], events[i], stats[i], sums[i])
+                     sensors.step[i], z_out[i], m_out[i], events[i], stats[i], sums[i], None)
 
 
 @compile_kernel(cache=CACHE)
@@ -238,19 +250,23 @@ def rhs(batch, i, t, z, row, mu0p, mu0c):
 
 
 @compile_kernel(cache=CACHE)
-def run_flight(batch, start, stop, plan, phases, w0, settings, out, log, info):
+def run_flight(batch, start, stop, plan, phases, sv, settings, sensors, z_out, m_out, events, stats, sums, log, info,
+               channels):
     for i in range(start, stop):
         system = {system}
-        _cl.with_run(_supervisor.fly_run, system, batch, i, plan[i], phases[i], batch.z0[i], w0[i], settings, out[i],
-                     log[i], info[i])
+        flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], sv[i], log[i], info[i], channels[i])
+        _cl.with_run(_digital.sample_run, system, batch, i, batch.z0[i], settings, sensors.noise[i], sensors.delay[i],
+                     sensors.step[i], z_out[i], m_out[i], events[i], stats[i], sums[i], flight)
 
 
 @compile_kernel(cache=CACHE)
-def run_flight_continuous(batch, start, stop, plan, phases, w0, t_out, t_final, settings, out, log, info):
+def run_flight_continuous(batch, start, stop, plan, phases, sv, t_out, t_final, settings, z_out, events, stats, log,
+                          info, channels):
     for i in range(start, stop):
         system = {system}
-        _cl.with_run(_supervisor.fly_run_continuous, system, batch, i, plan[i], phases[i], batch.z0[i], w0[i], t_out,
-                     t_final, settings, out[i], log[i], info[i])
+        flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], sv[i], log[i], info[i], channels[i])
+        _cl.with_run(_continuous.integrate_run, system, batch, i, batch.z0[i], t_out, t_final, settings, z_out[i],
+                     events[i], stats[i], flight)
 
 
 @compile_kernel(cache=CACHE)

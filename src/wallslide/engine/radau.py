@@ -178,7 +178,7 @@ def lu_solve(a, piv, b):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def refresh_jacobian(system, t, z, f0, params, iv, jac, zs, fs, aux_s, stats):  # type: ignore[no-untyped-def]
+def refresh_jacobian(system, t, z, f0, params, iv, jac, zs, fs, aux_s, stats, flight):  # type: ignore[no-untyped-def]
     """Forward-difference Jacobian of the closed loop at (t, z) into ``jac``; ``f0`` is the derivative
     there. The one place the Jacobian is computed; counts n right-hand sides and one Jacobian."""
     n = z.shape[0]
@@ -186,7 +186,7 @@ def refresh_jacobian(system, t, z, f0, params, iv, jac, zs, fs, aux_s, stats):  
         dzj = FD_REL * max(abs(z[j]), FD_FLOOR)
         zs[:] = z
         zs[j] += dzj
-        closed_loop_derivative(system, t, zs, params, iv, fs, aux_s)
+        closed_loop_derivative(system, t, zs, params, iv, fs, aux_s, flight)
         for i in range(n):
             jac[i, j] = (fs[i] - f0[i]) / dzj
     stats.rhs_evaluations += n
@@ -218,7 +218,7 @@ def rms(x, scale):  # type: ignore[no-untyped-def]
 
 @jitable
 def newton(system, t, z, h, Z, W, F, dW, scale, tol, max_iterations, lu_r, piv_r, lu_c, piv_c, params, iv,  # type: ignore[no-untyped-def]
-           zs, aux_s, f_r, f_c):
+           zs, aux_s, f_r, f_c, flight):
     """Simplified Newton iterations for the collocation system of the step [t, t + h].
 
     Returns ``(converged, iterations, rate, singular, part)`` (rate < 0 when undefined); ``singular``
@@ -244,7 +244,7 @@ def newton(system, t, z, h, Z, W, F, dW, scale, tol, max_iterations, lu_r, piv_r
             c = C1 if s_ == 0 else (C2 if s_ == 1 else C3)
             for i in range(n):
                 zs[i] = z[i] + Z[s_, i]
-            closed_loop_derivative(system, t + c * h, zs, params, iv, F[s_], aux_s)
+            closed_loop_derivative(system, t + c * h, zs, params, iv, F[s_], aux_s, flight)
             if not (aux_s[1] > 0.0):
                 singular = True
             if aux_s[2] > 0.0 and part == 0.0:
