@@ -360,18 +360,6 @@ def test_a_flight_that_only_slides_is_the_papers_run(name):
             np.testing.assert_allclose(flown.rows[0, :, 2:2 + n], paper.states, rtol=0, atol=atol)
 
 
-@pytest.mark.parametrize("extra, key", [
-    ('\n[actuator]\npreset = "realistic"\n', "actuator.type"),
-    ('\n[sensors]\n', "sensors.enabled"),
-])
-def test_what_flights_do_not_model_is_refused(extra: str, key: str) -> None:
-    """Flights fly the ideal vehicle on true states: rotor models and sensors are refused by name."""
-    from wallslide import config
-
-    with pytest.raises(config.ConfigError, match=key.replace(".", r"\.")):
-        config.loads(config.builtin_text("approach") + extra)
-
-
 def test_compare_and_animate_refuse_a_flight_output_by_name(tmp_path: Path) -> None:
     from wallslide.config import ConfigError
     from wallslide.rundir import read_run_dir

@@ -33,13 +33,13 @@ def draw_flight_state(scenario: Scenario, rng: np.random.Generator) -> tuple[NDA
     In contact (``flight.start = "contact"``) z0 is the usual draw around the trajectory's desired
     initial state (:meth:`InitialConditions.draw`) and x is on the wall. In free flight y, v_y, theta,
     omega are drawn around hover at the first phase's height (or y_d(0)): ``y`` + y_offset, v_y_offset,
-    theta_offset and omega_offset around 0; then x = x0 + x_offset, v_x = vx_offset (draws in that order).
+    theta_offset and omega_offset around 0; then x = x0 + x_offset, v_x = vx_offset (draws in that order); the wall
+    law's states at their start, the actuator's trimmed for hover (thrust m g, no torque).
     """
     plan = scenario.flight
     ini = scenario.initial
     if plan.start == "contact":
-        z0 = ini.draw(scenario.reference0(), rng, scenario.controller,
-                      friction_states=scenario.plant.law.initial_states())
+        z0 = scenario.initial_state_from(rng)
         return z0, np.array([plan.x_wall + scenario.plant.vehicle.r, 0.0])
     first = plan.phases[0]
     y_base = first.y if first.y is not None else float(scenario.reference0().y_d)
@@ -48,7 +48,11 @@ def draw_flight_state(scenario: Scenario, rng: np.random.Generator) -> tuple[NDA
             (ini.y, ini.vy, ini.theta, ini.omega),
             (ini.y_offset, ini.vy_offset, ini.theta_offset, ini.omega_offset), (y_base, 0.0, 0.0, 0.0))):
         z0[j] = fixed if fixed is not None else base + rng.uniform(rng_range[0], rng_range[1])
-    z0[N_PLANT:] = tuple(scenario.plant.law.initial_states()) + ini.estimates_for(scenario.controller)
+    veh = scenario.plant.vehicle
+    act = scenario.plant.actuator  # the actuator's states trimmed for hover (e.g. each rotor at m g / 2)
+    actuator_states = tuple(act.initial_states(veh.m * veh.g, 0.0)) if type(act).states else ()
+    z0[N_PLANT:] = (tuple(scenario.plant.law.initial_states()) + actuator_states
+                    + ini.estimates_for(scenario.controller))
     x0 = plan.initial_x + rng.uniform(*plan.x_offset)
     vx0 = rng.uniform(*plan.vx_offset)
     return z0, np.array([x0, vx0])

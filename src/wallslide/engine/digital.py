@@ -301,8 +301,6 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
             if code != STOP_NONE:
                 events[EV_INTERRUPTED if code == STOP_INTERRUPTED else EV_WALL_TIME] = t
                 return
-        if flight is not None:
-            supervise_at(system, params, tables, flight, t, 1e-9 * dt_s, z)
         if sensed:
             for c in range(N_PLANT):
                 hist[k % depth, c] = z[c]
@@ -312,7 +310,8 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
                 zc[c] = z[c]
         if flight is None:
             cmd, f_model = control(system, t, zc, system.estimates_of(z), params, interval_at(tables, t))
-        else:
+        else:  # the supervisor acts on what is measured (and on the contact mode, as an ideal contact switch)
+            supervise_at(system, params, tables, flight, t, 1e-9 * dt_s, zc)
             cmd, f_model, x_d, y_d, theta_ref = flight_sample_command(system, params, tables, flight, t, zc,
                                                                       system.estimates_of(z))
         stats.rhs_evaluations += 1

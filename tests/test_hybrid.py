@@ -1,0 +1,130 @@
+"""The one hybrid engine (wallslide.engine.hybrid): every part in every mode of a flight, checked against its law.
+
+The study a contact-drone engineer asks first: the realistic vehicle (rotor limits, 20-ms motor lag) with the
+datasheet sensors and the tilt guard flies into a Stribeck wall in digital mode, and the same vehicle into a LuGre
+wall in continuous mode. Both must complete with their impacts, and every physical check holds: no penetration,
+restitution, the Coulomb cone, kinetic energy never gained at an impact, LuGre's bristles within 1/sigma0.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from wallslide import config
+from wallslide.flight import draw_flight_state, fly, fly_runs
+from wallslide.impact import kinetic_energy
+from wallslide.layout import MODE_CONTACT
+
+
+def realistic(mode: str, law: str, sensors: bool) -> str:
+    """``approach`` with the realistic vehicle, the tilt guard, a wall of ``law`` and (digital) the sensors."""
+    text = config.builtin_text("approach")
+    text = re.sub(r"\[friction\][^\[]*", f'[friction]\nlaw = "{law}"\nmu0 = 0.3\n\n', text, count=1)
+    text = text.replace("[controller]", "[controller]\ntilt_limits = [0.05, 0.7]", 1)
+    text = text.replace('mode = "continuous"', f'mode = "{mode}"', 1)
+    return text + '\n[actuator]\npreset = "realistic"\n' + ("\n[sensors]\n" if sensors else "")
+
+
+@pytest.fixture(scope="module")
+def stribeck_digital():  # type: ignore[no-untyped-def]
+    scenario = config.loads(realistic("digital", "stribeck", sensors=True))
+    assert scenario.sensors.enabled and scenario.controller.tilt_guard is not None
+    assert type(scenario.plant.actuator).__name__ == "LaggedRotors" and scenario.plant.actuator.tau_m == 0.02
+    return fly(scenario)
+
+
+@pytest.fixture(scope="module")
+def lugre_continuous():  # type: ignore[no-untyped-def]
+    return fly(config.loads(realistic("continuous", "lugre", sensors=False)))
+
+
+BOTH = ["stribeck_digital", "lugre_continuous"]
+
+
+@pytest.mark.parametrize("which", BOTH)
+def test_the_realistic_vehicle_flies_the_whole_manoeuvre(which, request):
+    """Approach, rebounds, plastic contact, settle, slide, leave and detachment, in that order; completed."""
+    res = request.getfixturevalue(which)
+    assert res.stop_reason == ["completed"]
+    kinds = [d["kind"] if d["kind"] != "phase" else d["phase_kind"] for d in res.transitions[0]]
+    assert kinds[0] == "approach" and "impact_rebound" in kinds
+    assert kinds.index("impact_contact") < kinds.index("settle") < kinds.index("slide") < kinds.index("leave")
+    assert kinds[-1] == "detach"
+    assert np.all(np.isfinite(res.rows[0]))
+
+
+@pytest.mark.parametrize("which", BOTH)
+def test_no_penetration_and_on_the_wall_exactly_in_contact(which, request):
+    res = request.getfixturevalue(which)
+    gap = res.gap()
+    contact = res.column("mode") == MODE_CONTACT
+    assert gap.min() >= -1e-9
+    assert contact.sum() > 100 and np.all(np.abs(gap[contact]) <= 1e-12)
+    assert np.all(res.column("vx")[contact] == 0.0)
+    assert np.all(res.column("normal_force")[contact] >= -1e-9)
+
+
+@pytest.mark.parametrize("which", BOTH)
+def test_every_impact_obeys_restitution_the_cone_and_never_gains_energy(which, request):
+    res = request.getfixturevalue(which)
+    s = res.scenarios[0]
+    veh, e, vp, mu0 = s.plant.vehicle, s.flight.restitution, s.flight.plastic_speed, s.plant.mu0.values[0]
+    impacts = [d for d in res.transitions[0] if d["kind"].startswith("impact")]
+    assert len(impacts) >= 2
+    for d in impacts:
+        speed = -d["vx_before"]
+        assert speed >= 0.0
+        assert d["vx_after"] == pytest.approx(0.0 if speed < vp else e * speed, rel=1e-14, abs=0.0)
+        assert d["p_n"] == pytest.approx((1.0 + (0.0 if speed < vp else e)) * veh.m * speed, rel=1e-14)
+        assert abs(d["p_t"]) <= mu0 * d["p_n"] * (1 + 1e-12) + 1e-15
+        before = kinetic_energy(d["vx_before"], d["vy_before"], d["omega_before"], veh.m, veh.J)
+        after = kinetic_energy(d["vx_after"], d["vy_after"], d["omega_after"], veh.m, veh.J)
+        assert after <= before * (1 + 1e-12)
+        if d["stick"]:
+            assert abs(d["vy_after"] - veh.r * d["omega_after"]) < 1e-12
+
+
+def test_lugre_bristles_stay_within_their_bound_in_a_flight(lugre_continuous):
+    """|z| <= 1/sigma0 (the steady bristle deflection at sliding, m), also across impacts and free flight."""
+    law = lugre_continuous.scenarios[0].plant.law
+    z = lugre_continuous.column("z")
+    assert np.nanmax(np.abs(z)) <= 1.0 / law.sigma0 * (1 + 1e-9)
+    assert np.nanmax(np.abs(z)) > 0.1 / law.sigma0  # the wall's states did move in contact
+
+
+def test_the_tilt_guard_holds_the_tilt_on_the_wall(stribeck_digital):
+    """In the slide phase the tilt stays inside the guard's interval [0.05, 0.7] rad (with the sensors' noise)."""
+    res = stribeck_digital
+    slide = (res.column("phase") == 3) & (res.column("mode") == MODE_CONTACT)
+    theta = res.column("theta")[slide]
+    assert slide.sum() > 1000
+    assert theta.min() >= 0.05 - 0.01 and theta.max() <= 0.7
+
+
+def test_sensors_reach_a_flight_reproducibly():
+    """Sensor noise is drawn from the run's seed: the same seed flies the same numbers, another seed others."""
+    scenario = config.loads(realistic("digital", "magic_formula", sensors=True).replace("duration = 25.0",
+                                                                                          "duration = 9.0", 1))
+    a, b = fly(scenario), fly(scenario)
+    np.testing.assert_array_equal(a.rows, b.rows)
+    quiet = fly(replace(scenario, sensors=replace(scenario.sensors, enabled=False)))
+    assert 0 < np.nanmax(np.abs(a.column("theta") - quiet.column("theta"))) < 0.05
+
+
+def test_fly_runs_names_bad_starts():
+    """A start of the wrong shape, a non-finite one or one inside the wall: ValueErrors naming the argument."""
+    s = config.load("approach")
+    z0, w0 = draw_flight_state(s, np.random.default_rng(1))
+    with pytest.raises(ValueError, match=r"z0 must have shape \(1, 6\)"):
+        fly_runs([s], z0[None, :3], w0[None, :])
+    with pytest.raises(ValueError, match=r"w0 must have shape \(1, 2\)"):
+        fly_runs([s], z0[None, :], w0[None, :1])
+    with pytest.raises(ValueError, match="z0 must be finite"):
+        fly_runs([s], np.full((1, z0.size), math.nan), w0[None, :])
+    with pytest.raises(ValueError, match="starts inside the wall"):
+        fly_runs([s], z0[None, :], np.array([[0.1, 0.0]]))
