@@ -128,3 +128,72 @@ def test_fly_runs_names_bad_starts():
         fly_runs([s], np.full((1, z0.size), math.nan), w0[None, :])
     with pytest.raises(ValueError, match="starts inside the wall"):
         fly_runs([s], z0[None, :], np.array([[0.1, 0.0]]))
+
+
+PD_FLIGHT = '''
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import wallslide
+from wallslide.controllers.free_flight import FlightCommand, FreeFlightController
+
+
+@dataclass(frozen=True)
+class PDGains:
+    kp: float = 2.0
+    kd: float = 3.0
+    k_theta: float = 300.0
+    k_omega: float = 40.0
+
+
+@wallslide.jitable
+def pd_law(t, state, ref, model, gains):
+    x, vx, y, vy, theta, omega = state
+    fx = model.m * (ref.ax_d + gains.kp * (ref.x_d - x) + gains.kd * (ref.vx_d - vx))
+    fy = model.m * (ref.ay_d + gains.kp * (ref.y_d - y) + gains.kd * (ref.vy_d - vy) + model.g)
+    theta_ref = math.atan2(-fx, fy)
+    u1 = -fx * math.sin(theta) + fy * math.cos(theta)
+    u2 = model.J * (-gains.k_theta * (theta - theta_ref) - gains.k_omega * omega)
+    return FlightCommand(u1, u2, theta_ref)
+
+
+@dataclass(frozen=True)
+class PDFlight(FreeFlightController):
+    name: ClassVar[str] = "pd"
+    Gains: ClassVar[type] = PDGains
+    law: ClassVar[Any] = staticmethod(pd_law)
+    gains: Any = field(default_factory=PDGains)
+'''
+
+
+def _with_flight_controller(spec: str, gains: str) -> str:
+    text = config.builtin_text("approach").replace('mode = "continuous"', 'mode = "digital"', 1)
+    text = text.replace("duration = 25.0", "duration = 9.0", 1)
+    return re.sub(r"\[flight\.gains\][^\[]*", f'[flight.gains]\n{gains}\n\n', text, count=1).replace(
+        "[flight]\n", f'[flight]\ncontroller = "{spec}"\n', 1)
+
+
+def test_a_plugin_flies_the_free_flight_phases(tmp_path):
+    """A free-flight controller from a file, through the same protocol and kernels as the built-in one: it flies
+    the approach to the wall (an impact, then contact) with its own gains, and other numbers than the built-in's."""
+    (tmp_path / "pd.py").write_text(PD_FLIGHT)
+    path = tmp_path / "pd_approach.toml"
+    path.write_text(_with_flight_controller("pd.py:PDFlight", "kp = 2.0\nkd = 3.0"))
+    scenario = config.load(path)
+    assert type(scenario.flight.controller).__name__ == "PDFlight" and scenario.flight.gains.kd == 3.0
+    res = fly(scenario)
+    builtin = fly(config.loads(_with_flight_controller("position", "")))
+    assert res.stop_reason == ["completed"]
+    kinds = [d["kind"] for d in res.transitions[0]]
+    assert "impact_contact" in kinds and res.gap().min() >= -1e-9
+    first = next(d["t"] for d in res.transitions[0] if d["kind"].startswith("impact"))
+    first_builtin = next(d["t"] for d in builtin.transitions[0] if d["kind"].startswith("impact"))
+    assert abs(first - first_builtin) > 1e-3  # its own law flew it
+
+
+def test_a_free_flight_gain_of_another_controller_is_refused():
+    with pytest.raises(config.ConfigError, match=r"flight\.gains\.kp = 2(\.0)?: is not a gain of PositionController"):
+        config.loads(_with_flight_controller("position", "kp = 2.0"))
+    with pytest.raises(config.ConfigError, match=r"flight\.controller = .nosuch.: unknown flight controller"):
+        config.loads(_with_flight_controller("nosuch", ""))

@@ -605,7 +605,7 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "", base_dir: Path 
         from .flightplan import plan_from_table
 
         try:
-            plan = plan_from_table(flight)
+            plan = plan_from_table(flight, base_dir)
         except ParameterError as err:
             raise ConfigError(str(err)) from None
     return _build("", Scenario, name=name, description=scen.get("description", ""),

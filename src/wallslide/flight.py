@@ -170,6 +170,7 @@ def fly_runs(scenarios: Sequence[Scenario], z0: ArrayLike, w0: ArrayLike) -> Fli
         batch = pack(scenarios, state, ks.compiled)
         plan = records([s.flight.record() for s in scenarios], ks.compiled)
         phases = np.ascontiguousarray(np.stack([s.flight.phase_table() for s in scenarios]))
+        gains = records([s.flight.controller.parameters() for s in scenarios], ks.compiled)
         sv = np.zeros(n, dtype=SUPERVISOR_DTYPE)
         sv = sv if ks.compiled else sv.view(np.recarray)
         z_out = np.full((n, n_out, state.shape[1]), np.nan)
@@ -182,13 +183,13 @@ def fly_runs(scenarios: Sequence[Scenario], z0: ArrayLike, w0: ArrayLike) -> Fli
             limits = {"stop": settings.stop, "max_wall_seconds": first.engine.max_wall_seconds,
                       "label": ks.parts.describe()}
             if continuous:
-                run_in_threads(ks.run_flight_continuous, n, batch, plan, phases, sv, t, float(first.duration),
+                run_in_threads(ks.run_flight_continuous, n, batch, plan, phases, gains, sv, t, float(first.duration),
                                settings, z_out, events, stats, log, info, channels, **limits)
             else:
                 sensors = pack_sensors(scenarios, settings.n_samples)
                 m_out = np.full((n, n_out if first.sensors.enabled else 0, N_PLANT), np.nan)
                 sums = np.zeros((n, n_out, 2 + len(layout.controller)))
-                run_in_threads(ks.run_flight, n, batch, plan, phases, sv, settings, sensors, z_out, m_out, events,
+                run_in_threads(ks.run_flight, n, batch, plan, phases, gains, sv, settings, sensors, z_out, m_out, events,
                                stats, sums, log, info, channels, **limits)
         return z_out, events, log, info, channels
 

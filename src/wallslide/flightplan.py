@@ -9,14 +9,16 @@ and the phases. Every error names the key and the value (``flight.restitution = 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .plugins import PluginError
 from ._validate import MAGNITUDE, ParameterError, require_nonnegative, require_positive, require_range
-from .freeflight import FlightGains
+from .controllers.free_flight import (BUILTIN_FLIGHT_CONTROLLERS, FreeFlightController, PositionController,
+                                      resolve_flight_controller)
 from .impact import PLASTIC_SPEED, check_restitution
 from .layout import (PH_DISTANCE, PH_DURATION, PH_KIND, PH_SPEED, PH_X, PH_Y, PHASE_APPROACH, PHASE_COLUMNS,
                      PHASE_HOVER, PHASE_LEAVE, PHASE_NAMES, PHASE_SETTLE, PHASE_SLIDE)
@@ -24,8 +26,7 @@ from .layout import (PH_DISTANCE, PH_DURATION, PH_KIND, PH_SPEED, PH_X, PH_Y, PH
 PHASE_KEYS = {"kind": "string", "duration": "number", "x": "number", "y": "number", "speed": "number",
               "distance": "number"}
 FLIGHT_KEYS = ("start", "x_wall", "restitution", "plastic_speed", "drag", "drag_model", "press_depth", "blend_time",
-               "reapproach_speed", "x0", "x_offset", "vx_offset", "gains", "phase")
-GAIN_KEYS = tuple(FlightGains.__dataclass_fields__)
+               "reapproach_speed", "x0", "x_offset", "vx_offset", "controller", "gains", "phase")
 
 
 @dataclass(frozen=True)
@@ -105,8 +106,9 @@ class FlightPlan:
         ``free`` start: the cage centre's initial x, m (None: the first phase's ``x``).
     x_offset, vx_offset : (float, float)
         Ranges of the uniform draws added to x0 (m) and to v_x(0) = 0 (m/s).
-    gains : FlightGains
-        The free-flight position controller's gains.
+    controller : FreeFlightController
+        The controller of the free-flight phases (:mod:`wallslide.controllers.free_flight`), with its gains
+        (``[flight.gains]``); default the position controller (Mellinger and Kumar 2011, planar).
     """
 
     phases: tuple[Phase, ...]
@@ -122,7 +124,7 @@ class FlightPlan:
     x0: float | None = None
     x_offset: tuple[float, float] = (0.0, 0.0)
     vx_offset: tuple[float, float] = (0.0, 0.0)
-    gains: FlightGains = field(default_factory=FlightGains)
+    controller: FreeFlightController = field(default_factory=PositionController)
 
     def __post_init__(self) -> None:
         if self.start not in ("free", "contact"):
@@ -184,16 +186,19 @@ class FlightPlan:
     def phase_table(self) -> NDArray[np.float64]:
         return np.stack([p.row() for p in self.phases])
 
+    @property
+    def gains(self) -> object:
+        """The free-flight controller's gains."""
+        return self.controller.gains
+
     def record(self) -> dict[str, float]:
-        """The numbers the flight kernel reads (one record per run)."""
-        g = self.gains
+        """The numbers the flight kernel reads (one record per run; the controller's gains are their own record)."""
         return {"x_wall": float(self.x_wall), "restitution": float(self.restitution),
                 "plastic_speed": float(self.plastic_speed), "drag": float(self.drag),
                 "drag_model": float(self.drag if self.drag_model is None else self.drag_model),
                 "press_depth": float(self.press_depth), "blend_time": float(self.blend_time),
                 "reapproach_speed": float(self.reapproach_speed),
-                "start_contact": 1.0 if self.start == "contact" else 0.0, "n_phases": float(len(self.phases)),
-                **{k: float(getattr(g, k)) for k in GAIN_KEYS}}
+                "start_contact": 1.0 if self.start == "contact" else 0.0, "n_phases": float(len(self.phases))}
 
 
 def plan_to_table(plan: FlightPlan) -> dict[str, Any]:
@@ -204,7 +209,8 @@ def plan_to_table(plan: FlightPlan) -> dict[str, Any]:
         if getattr(plan, key) is not None:
             table[key] = float(getattr(plan, key))
     table["x_offset"], table["vx_offset"] = list(plan.x_offset), list(plan.vx_offset)
-    table["gains"] = {k: float(getattr(plan.gains, k)) for k in GAIN_KEYS}
+    table["controller"] = _controller_spec(type(plan.controller))
+    table["gains"] = plan.controller.parameters()
     table["phase"] = [{"kind": p.kind, "duration": float(p.duration),
                        **{k: float(getattr(p, k)) for k in ("x", "y") if getattr(p, k) is not None},
                        "speed": float(p.speed), "distance": float(p.distance)} for p in plan.phases]
@@ -217,7 +223,13 @@ def _number(dotted: str, value: Any) -> float:
     return float(value)
 
 
-def plan_from_table(table: Any) -> FlightPlan:
+def _controller_spec(cls: type) -> str:
+    from .plugins import spec_of
+
+    return spec_of(cls, BUILTIN_FLIGHT_CONTROLLERS)
+
+
+def plan_from_table(table: Any, base_dir: Any = None) -> FlightPlan:
     """A :class:`FlightPlan` from a parsed ``[flight]`` table; :class:`ParameterError` with ``flight.KEY``."""
     if not isinstance(table, dict):
         raise ParameterError("flight", table, "must be a table ([flight])")
@@ -226,7 +238,7 @@ def plan_from_table(table: Any) -> FlightPlan:
             raise ParameterError(f"flight.{key}", table[key], f"is not a key of [flight] (keys: {', '.join(FLIGHT_KEYS)})")
     args: dict[str, Any] = {}
     for key, value in table.items():
-        if key in ("gains", "phase"):
+        if key in ("gains", "phase", "controller"):
             continue
         if key == "start":
             if not isinstance(value, str):
@@ -238,15 +250,25 @@ def plan_from_table(table: Any) -> FlightPlan:
             args[key] = tuple(_number(f"flight.{key}", v) for v in value)
         else:
             args[key] = _number(f"flight.{key}", value)
+    spec = table.get("controller", "position")
+    if not isinstance(spec, str):
+        raise ParameterError("flight.controller", spec, "must be a string: a built-in name "
+                             f"({', '.join(BUILTIN_FLIGHT_CONTROLLERS)}), \"module:Class\" or \"file.py:Class\"")
+    try:
+        cls = resolve_flight_controller(spec, base_dir)
+    except PluginError as err:
+        raise ParameterError("flight.controller", spec, str(err).removeprefix(f"flight.controller = {spec!r}: ")) from None
     gains = table.get("gains", {})
     if not isinstance(gains, dict):
         raise ParameterError("flight.gains", gains, "must be a table ([flight.gains])")
+    gain_keys = tuple(f.name for f in fields(cls.Gains))
     for key in gains:
-        if key not in GAIN_KEYS:
-            raise ParameterError(f"flight.gains.{key}", gains[key], f"is not a gain (gains: {', '.join(GAIN_KEYS)})")
+        if key not in gain_keys:
+            raise ParameterError(f"flight.gains.{key}", gains[key], f"is not a gain of {cls.__name__} (gains: "
+                                 f"{', '.join(gain_keys)})")
     numbers = {k: _number(f"flight.gains.{k}", v) for k, v in gains.items()}
     try:
-        args["gains"] = FlightGains(**numbers)
+        args["controller"] = cls(gains=cls.Gains(**numbers))
     except ParameterError as err:
         raise err.with_prefix("flight.gains") from None
     phases = table.get("phase")

@@ -42,8 +42,9 @@ import numpy as np
 
 from ._jit import jitable, jitable_inline
 from .controllers import Command
+from .controllers.free_flight import FlightModel, FlightReference
 from .engine.closed_loop import command_at, schedule_value, segment_index
-from .freeflight import blend, min_jerk, position_control
+from .freeflight import blend, min_jerk
 from .impact import impact_map
 from .layout import (INFO_COUNT, MAX_TRANSITIONS, MODE_CONTACT, MODE_FREE, OMEGA, PH_DISTANCE, PH_DURATION, PH_KIND,
                      PH_SPEED, PH_X, PH_Y, PHASE_APPROACH, PHASE_HOVER, PHASE_LEAVE, PHASE_SETTLE, PHASE_SLIDE, THETA,
@@ -272,8 +273,9 @@ def is_wall_phase(sv):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def flight_command(sv, t, x, vx, z, plan, phases, mv, wall):  # type: ignore[no-untyped-def]
-    """The position controller in a free-flight phase: ``(u1, u2, x_d, y_d, theta_ref)``."""
+def flight_command(system, sv, t, x, vx, z, plan, phases, gains, mv, wall):  # type: ignore[no-untyped-def]
+    """The free-flight controller (:mod:`wallslide.controllers.free_flight`, ``system.flight_law``) in a
+    free-flight phase, on the phase's reference: ``(u1, u2, x_d, y_d, theta_ref)``."""
     p = int(sv.phase)
     kind = int(sv.kind)
     tau = t - sv.t0
@@ -288,11 +290,10 @@ def flight_command(sv, t, x, vx, z, plan, phases, mv, wall):  # type: ignore[no-
         target_y = ya
     x_d, vx_d, ax_d, y_d, vy_d, ay_d = flight_reference(kind, tau, sv.duration, xa, ya, target_x, target_y, speed,
                                                         plan.blend_time, sv.pressed > 0.5, wall - plan.press_depth)
-    u1, u2, _, theta_ref = position_control(x, vx, z[Y], z[VY], z[THETA], z[OMEGA], x_d, vx_d, ax_d, y_d, vy_d, ay_d,
-                                            sv.tha, tau, plan.blend_time, mv.m, mv.J, mv.g, plan.drag_model,
-                                            plan.kp_x, plan.kd_x, plan.kp_y, plan.kd_y, plan.k_theta, plan.k_omega,
-                                            plan.tilt_max)
-    return u1, u2, x_d, y_d, theta_ref
+    cmd = system.flight_law(t, (x, vx, z[Y], z[VY], z[THETA], z[OMEGA]),
+                            FlightReference(x_d, vx_d, ax_d, y_d, vy_d, ay_d, sv.tha, tau, plan.blend_time),
+                            FlightModel(mv.m, mv.J, mv.g, plan.drag_model), gains)
+    return float(cmd.u1), float(cmd.u2), x_d, y_d, float(cmd.theta_ref)
 
 
 @jitable_inline
@@ -313,8 +314,8 @@ def phase_command(system, params, flight, t, zc, estimates, row, mu0_model):  # 
         cmd, f_model = command_at(system, t, zc, estimates, Reference(y_d, v_d, a_d, theta_d), params, mu0_model)
         return (Command(float(cmd.u1), float(cmd.u2), float(cmd.divisor), cmd.estimate_rates), float(f_model), wall,
                 y_d, theta_d)
-    u1, u2, x_d, y_d, theta_ref = flight_command(sv, t, zc[x_index], zc[x_index + 1], zc, plan, flight.phases,
-                                                 params.model_vehicle, wall)
+    u1, u2, x_d, y_d, theta_ref = flight_command(system, sv, t, zc[x_index], zc[x_index + 1], zc, plan, flight.phases,
+                                                 flight.gains, params.model_vehicle, wall)
     return Command(u1, u2, 1.0, system.resting_rates()), 0.0, x_d, y_d, theta_ref
 
 

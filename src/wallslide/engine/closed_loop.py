@@ -46,6 +46,7 @@ class System(NamedTuple):
     n_states: Any  #: () -> the number of states: the plant's and the controller's estimates
     n_friction: Any  #: () -> how many states the wall's law has (stored after the plant's four)
     resting_rates: Any  #: () -> the estimates' rates off the wall (all zero): they rest in a flight's free phases
+    flight_law: Any  #: a flight's free-flight controller's law (wallslide.controllers.free_flight), None for a slide
     # (n_plant and n_states are functions returning constants, so that loops over the states unroll)
 
 

@@ -42,12 +42,14 @@ EVENTS_PER_SUBSTEP = 8  #: more events than this in one sub-step: the cage is ke
 
 class Flight(NamedTuple):
     """What a flight adds to a run (``None`` for a slide): its plan's record (:meth:`FlightPlan.record`),
-    phase table, the run's trajectory table (the slide's), the supervisor's record (a view of one row of a :data:`~wallslide.layout.SUPERVISOR_DTYPE`
-    array), the transition log and its count, and the output channels written beside the states."""
+    phase table, the run's trajectory table (the slide's), its free-flight controller's gains, the supervisor's
+    record (a view of one row of a :data:`~wallslide.layout.SUPERVISOR_DTYPE` array), the transition log and its
+    count, and the output channels written beside the states."""
 
     plan: Any
     phases: Any
     traj: Any
+    gains: Any  #: the free-flight controller's gains (its record)
     sv: Any
     log: Any
     info: Any

@@ -64,14 +64,21 @@ class Parts:
     model_law: type[FrictionLaw]
     tilt_guard: bool = False
     actuator: type[Actuator] = Ideal
-    #: a flight's kernels: the state vector carries x and v_x after the actuator's states (:mod:`.hybrid`)
-    flight: bool = False
+    #: a flight's free-flight controller class (None: a slide); a flight's state vector carries x and v_x after
+    #: the actuator's states (:mod:`.hybrid`)
+    flight_controller: type | None = None
 
     @classmethod
     def of(cls, scenario: Any) -> "Parts":
+        plan = getattr(scenario, "flight", None)
         return cls(type(scenario.controller), type(scenario.plant.law), type(scenario.controller.model.law),
                    scenario.controller.tilt_guard is not None, type(scenario.plant.actuator),
-                   getattr(scenario, "flight", None) is not None)
+                   None if plan is None else type(plan.controller))
+
+    @property
+    def flight(self) -> bool:
+        """Whether these are a flight's kernels."""
+        return self.flight_controller is not None
 
     @property
     def n_free(self) -> int:
@@ -141,9 +148,16 @@ class Parts:
         return (controller_spec(self.controller), spec_of(self.plant_law, BUILTIN_LAWS),
                 spec_of(self.model_law, BUILTIN_LAWS), spec_of(self.actuator, BUILTIN_ACTUATORS))
 
+    def flight_spec(self) -> str:
+        """The name that finds the free-flight controller's class again ("" for a slide)."""
+        from ..controllers.free_flight import BUILTIN_FLIGHT_CONTROLLERS
+
+        return "" if self.flight_controller is None else spec_of(self.flight_controller, BUILTIN_FLIGHT_CONTROLLERS)
+
     def describe(self) -> str:
         c, p, m, a = self.specs()
-        return (f"{'flight: ' if self.flight else ''}controller {c}{' with tilt saturation' if self.tilt_guard else ''}, "
+        flight = f"flight (free flight {self.flight_spec()}): " if self.flight else ""
+        return (f"{flight}controller {c}{' with tilt saturation' if self.tilt_guard else ''}, "
                 f"wall {p}, model {m}, actuator {a}")
 
 
@@ -174,12 +188,12 @@ class Kernels:
     compiled: bool
     parts: Parts
     control_sample: Callable[..., None]
-    #: ``run_flight(batch, start, stop, plan, phases, sv, settings, sensors, z_out, m_out, events, stats, sums, log,
-    #: info, channels)``: flights of runs ``start`` to ``stop - 1`` in digital mode (:func:`.digital.sample_run`
+    #: ``run_flight(batch, start, stop, plan, phases, flight_gains, sv, settings, sensors, z_out, m_out, events, stats,
+    #: sums, log, info, channels)``: flights of runs ``start`` to ``stop - 1`` in digital mode (:func:`.digital.sample_run`
     #: with a :class:`.hybrid.Flight`; kernels of ``Parts(..., flight=True)``)
     run_flight: Callable[..., None] | None = None
-    #: ``run_flight_continuous(batch, start, stop, plan, phases, sv, t_out, t_final, settings, z_out, events, stats,
-    #: log, info, channels)``: flights in continuous mode (:func:`.continuous.integrate_run`)
+    #: ``run_flight_continuous(batch, start, stop, plan, phases, flight_gains, sv, t_out, t_final, settings, z_out,
+    #: events, stats, log, info, channels)``: flights in continuous mode (:func:`.continuous.integrate_run`)
     run_flight_continuous: Callable[..., None] | None = None
 
 
@@ -196,6 +210,7 @@ _controller = load_part({controller!r}, "controller")
 _plant = load_part({plant!r}, "friction law")
 _model = load_part({model!r}, "friction law")
 _actuator = load_part({actuator!r}, "actuator")
+_flight = load_part({flight!r}, "flight controller") if {flight!r} else None
 CACHE = True
 '''
 
@@ -215,6 +230,7 @@ plant_dynamic = as_jitable(_plant.friction) if _plant.states else None
 model_shape = as_jitable(_model.shape)
 actuator_apply = as_jitable(_actuator.actuate)
 actuator_forces = as_jitable(_actuator.rotor_forces)
+flight_law = as_jitable(_flight.law) if _flight is not None else None
 
 
 {estimate_code}
@@ -250,21 +266,21 @@ def rhs(batch, i, t, z, row, mu0p, mu0c):
 
 
 @compile_kernel(cache=CACHE)
-def run_flight(batch, start, stop, plan, phases, sv, settings, sensors, z_out, m_out, events, stats, sums, log, info,
+def run_flight(batch, start, stop, plan, phases, flight_gains, sv, settings, sensors, z_out, m_out, events, stats, sums, log, info,
                channels):
     for i in range(start, stop):
         system = {system}
-        flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], sv[i], log[i], info[i], channels[i])
+        flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], flight_gains[i], sv[i], log[i], info[i], channels[i])
         _cl.with_run(_digital.sample_run, system, batch, i, batch.z0[i], settings, sensors.noise[i], sensors.delay[i],
                      sensors.step[i], z_out[i], m_out[i], events[i], stats[i], sums[i], flight)
 
 
 @compile_kernel(cache=CACHE)
-def run_flight_continuous(batch, start, stop, plan, phases, sv, t_out, t_final, settings, z_out, events, stats, log,
+def run_flight_continuous(batch, start, stop, plan, phases, flight_gains, sv, t_out, t_final, settings, z_out, events, stats, log,
                           info, channels):
     for i in range(start, stop):
         system = {system}
-        flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], sv[i], log[i], info[i], channels[i])
+        flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], flight_gains[i], sv[i], log[i], info[i], channels[i])
         _cl.with_run(_continuous.integrate_run, system, batch, i, batch.z0[i], t_out, t_final, settings, z_out[i],
                      events[i], stats[i], flight)
 
@@ -294,7 +310,7 @@ def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
     identity = lambda f=None, **_: f if f is not None else (lambda g: g)  # noqa: E731
     namespace: dict[str, Any] = {
         "_controller": parts.controller, "_plant": parts.plant_law, "_model": parts.model_law,
-        "_actuator": parts.actuator, "CACHE": False,
+        "_actuator": parts.actuator, "_flight": parts.flight_controller, "CACHE": False,
         "as_jitable": as_jitable if compiled else (lambda f: f), "jitable": jitable if compiled else (lambda f: f),
         "compile_kernel": compile_kernel if compiled else identity,
     }
@@ -318,6 +334,10 @@ def load_part(spec: str, kind: str) -> type:
         return resolve(spec, kind, BUILTIN_CONTROLLERS, CONTROLLERS).cls
     if kind == "actuator":
         return resolve(spec, kind, BUILTIN_ACTUATORS, ACTUATORS).cls
+    if kind == "flight controller":
+        from ..controllers.free_flight import resolve_flight_controller
+
+        return resolve_flight_controller(spec)
     return resolve(spec, kind, BUILTIN_LAWS, LAWS).cls
 
 
@@ -351,11 +371,13 @@ def _module_source(parts: Parts) -> tuple[str, str]:
     c, p, m, a = parts.specs()
     estimate_code = parts.estimate_code()
     src = MODULE_HEADER.format(version=__version__, describe=parts.describe(), controller=c, plant=p,
-                               model=m, actuator=a) + KERNELS.format(estimate_code=estimate_code, system=SYSTEM)
-    classes = (parts.controller, parts.plant_law, parts.model_law, parts.actuator)
+                               model=m, actuator=a, flight=parts.flight_spec()) + KERNELS.format(
+        estimate_code=estimate_code, system=SYSTEM)
+    classes = (parts.controller, parts.plant_law, parts.model_law, parts.actuator) + (
+        (parts.flight_controller,) if parts.flight_controller is not None else ())
     reached = reached_sources_digest(src, (__name__, *(k.__module__ for k in classes
                                                        if k.__module__.split(".")[0] == "wallslide")))
-    key = "\n".join([__version__, reached, c, p, m, a, estimate_code, sys.version,
+    key = "\n".join([__version__, reached, c, p, m, a, parts.flight_spec(), estimate_code, sys.version,
                      *(_source_digest(k) for k in classes)])
     name = "wallslide_kernels_" + hashlib.sha256(key.encode()).hexdigest()[:20]
     return name, src
@@ -384,8 +406,9 @@ def _import_generated(path: Path, name: str) -> Any:
 
 
 def compiled_kernels(parts: Parts) -> Kernels:
-    specs = parts.specs()
-    classes = (parts.controller, parts.plant_law, parts.model_law, parts.actuator)
+    specs = parts.specs() + ((parts.flight_spec(),) if parts.flight else ())
+    classes = (parts.controller, parts.plant_law, parts.model_law, parts.actuator) + (
+        (parts.flight_controller,) if parts.flight_controller is not None else ())
     if not all(_importable(k, s) for k, s in zip(classes, specs)):
         return _exec_kernels(parts, compiled=True)
     name, src = _module_source(parts)
