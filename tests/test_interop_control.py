@@ -57,7 +57,7 @@ def test_systems_have_named_signals_in_the_engines_order() -> None:
 @pytest.mark.parametrize("name", list(_scenarios()))
 def test_closed_loop_right_hand_side_and_inputs_are_the_engines(name: str) -> None:
     """At 20 states near the trajectory, at random times: the interconnection's derivative equals the
-    engine's closed_loop.rhs, and its u1, u2 outputs the engine's derived channels, to 1e-12."""
+    engine's hybrid.rhs, and its u1, u2 outputs the engine's derived channels, to 1e-12."""
     s = _scenarios()[name]
     loop = closed_loop_system(s)
     ks = python_kernels(Parts.of(s))

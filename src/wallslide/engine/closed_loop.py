@@ -289,7 +289,7 @@ def state_is_finite(z, start, stop):  # type: ignore[no-untyped-def]
 @jitable
 def nonfinite_part(system, z, f_model, cmd, u1, u2, f_plant, dz, params):  # type: ignore[no-untyped-def]
     """Which part turned the finite state ``z`` into the non-finite derivative ``dz`` (the rare path
-    of :func:`closed_loop_derivative`): a PART_* code of :mod:`wallslide.layout`, PART_NONE when the
+    of :func:`.hybrid.closed_loop_derivative`): a PART_* code of :mod:`wallslide.layout`, PART_NONE when the
     state itself is not finite (divergence, not a part's doing) or nothing is. Parts are asked in
     the order values flow: the model's friction, the controller (its command; its estimate rates are
     the last entries of ``dz``), the actuator, the wall's law. A wall law that is also the model's
@@ -313,39 +313,6 @@ def nonfinite_part(system, z, f_model, cmd, u1, u2, f_plant, dz, params):  # typ
                 return PART_ACTUATOR
             return PART_CONTROLLER
     return PART_NONE
-
-
-@jitable
-def closed_loop_derivative(system, t, z, params, iv, dz, aux, flight):  # type: ignore[no-untyped-def]
-    """Right-hand side of the continuous closed loop; ``aux`` receives ``(u1, divisor, part)``, u1 the
-    applied thrust (the commanded one for the ideal actuator), part the PART_* code of the part that
-    made the derivative non-finite (:func:`nonfinite_part`; 0 while it is finite: one sum checked).
-
-    A flight (``flight`` not None, :mod:`.hybrid`) takes the command of the phase in force and the rigid
-    body's rates of the mode in force; a slide (None) is compiled without either."""
-    estimates = system.estimates_of(z)
-    if flight is None:
-        cmd, f_model = control(system, t, z, estimates, params, iv)
-    else:
-        cmd, f_model, _, _, _ = phase_command(system, params, flight, t, z, estimates, iv.row, iv.mu0_model)
-    u1, u2, actuator_rates = system.actuate(z, cmd.u1, cmd.u2, params)
-    if flight is None:
-        f_plant, friction_rates = system.loop_friction(z, f_model, params)
-        plant_derivative(z, u1, u2, iv.mu0_plant, f_plant, params.vehicle, dz)
-    else:  # the wall's own law: in an approach pressed on the wall no model of it is evaluated
-        f_plant, friction_rates = system.plant_friction(z, params)
-    system.friction_flow(friction_rates, dz)
-    system.actuator_flow(actuator_rates, dz)
-    if flight is not None:
-        body_flow(system, z, u1, u2, iv.mu0_plant, f_plant, params, flight, dz)
-    system.estimate_flow(cmd.estimate_rates, estimates, params.projection, dz)
-    aux[0] = u1
-    aux[1] = cmd.divisor
-    total = u1 + cmd.divisor
-    for k in range(system.n_states()):
-        total += dz[k]
-    aux[2] = PART_NONE if abs(total) < math.inf else nonfinite_part(system, z, f_model, cmd, u1, u2, f_plant, dz,
-                                                                      params)
 
 
 @jitable
@@ -449,15 +416,6 @@ def run_channels(system, params, tables, t, states, measured, out):  # type: ign
 
 
 @jitable
-def rhs(system, params, tables, t, z, row, mu0_plant, mu0_model):  # type: ignore[no-untyped-def]
-    """The closed loop's derivative at (t, z) with the pieces of one interval (for scipy)."""
-    dz = np.empty(z.shape[0])
-    aux = np.empty(3)
-    closed_loop_derivative(system, t, z, params, Interval(row, mu0_plant, mu0_model), dz, aux, None)
-    return dz
-
-
-@jitable
 def output_channels(system, params, tables, t, z, zc, sensed, out):  # type: ignore[no-untyped-def]
     """The derived channels at one output sample: u1, u2 (commanded), divisor, v_rel, N, friction
     force, mu, f1, f2 (the applied rotor forces) and rotor_saturated (1 when the command was cut).
@@ -487,8 +445,3 @@ def output_channels(system, params, tables, t, z, zc, sensed, out):  # type: ign
     out[8] = f2
     out[9] = saturated
 
-
-# the flight's pieces (the supervisor's command, the rigid body's modes): imported last, since they build on the
-# functions above (a flight's command is a slide's, command_at, on the phase's reference)
-from ..supervisor import phase_command  # noqa: E402
-from .hybrid import body_flow  # noqa: E402

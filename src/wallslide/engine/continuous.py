@@ -31,10 +31,10 @@ from .._jit import jitable, read_flag
 from ..layout import (EV_DIVISOR, EV_INTERRUPTED, EV_MAX_STEPS, EV_NEWTON_FAILED, EV_STEP_COLLAPSED, EV_TILT,
                       EV_WALL_TIME, LOCATED, STOP_CHECK_INTERVAL, STOP_INTERRUPTED, STOP_NONE)
 from ..layout import DIVISOR_SINGULAR, MODE_CONTACT, MODE_FREE, TERMINATING, THETA
-from .hybrid import (EVENTS_PER_SUBSTEP, detach, flight_check, flight_interval, flight_outputs, guard_value, impact, polynomial_guard,
-                     start_flight, supervise_at)
+from .hybrid import (EVENTS_PER_SUBSTEP, closed_loop_derivative, detach, flight_check, flight_interval, flight_outputs,
+                     guard_value, impact, start_flight, supervise_at)
 from ..supervisor import next_supervisor_time
-from .closed_loop import (borrowed_tables, breakpoint_tolerance, closed_loop_derivative, interval_at, next_breakpoint,
+from .closed_loop import (borrowed_tables, breakpoint_tolerance, interval_at, next_breakpoint,
                           record_events, record_nonfinite, tables_size)
 from .radau import (E1, E2, E3, EPS, MAX_FACTOR, MIN_FACTOR, collocation_polynomial, factor, first_tilt_excursion,
                     initial_guess, locate_crossing, lu_solve, make_workspace, newton, predict_factor, refresh_jacobian,
@@ -52,6 +52,29 @@ def locate_events(system, t, t_prev, h_prev, params, iv, z_old, Q, zs, events): 
     for k in LOCATED:
         if events[k] == t:  # first seen at this step end: locate the crossing inside the step
             events[k] = locate_crossing(system, k, t_prev, h_prev, z_old, Q, 1.0, params, iv, zs)
+
+
+@jitable
+def polynomial_guard(system, params, flight, iv, t0, h, z0, Q, zs, aux_s, fs):  # type: ignore[no-untyped-def]
+    """Continuous mode, after an accepted step [t0, t0 + h] whose end crossed the guard: the fraction ``s`` of the
+    step (on its collocation polynomial ``Q``) where the guard reaches 0, by bisection to 1e-12 of the step, taken on
+    the side where the guard still holds (the state there is left in ``zs``)."""
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        for i in range(z0.shape[0]):
+            zs[i] = z0[i] + mid * (Q[i, 0] + mid * (Q[i, 1] + mid * Q[i, 2]))
+        closed_loop_derivative(system, t0 + mid * h, zs, params, iv, fs, aux_s, flight)
+        if guard_value(system, params, flight, zs, aux_s[0]) >= 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-12:
+            break
+    for i in range(z0.shape[0]):
+        zs[i] = z0[i] + lo * (Q[i, 0] + lo * (Q[i, 1] + lo * Q[i, 2]))
+    closed_loop_derivative(system, t0 + lo * h, zs, params, iv, fs, aux_s, flight)  # aux_s: the thrust there
+    return lo
 
 
 @jitable

@@ -1,4 +1,5 @@
-"""The hybrid system: free flight and contact as the modes of one run, with their guards and reset maps.
+"""The hybrid system: free flight and contact as the modes of one run, with their guards and reset maps, and the
+closed loop's right-hand side in every mode (:func:`closed_loop_derivative`, for slides and flights alike).
 
 A flight's state vector is the scenario's (:class:`wallslide.layout.StateLayout`) with the cage centre's
 ``x`` and ``v_x`` stored after the actuator's states (:data:`wallslide.layout.FREE_STATES`), so that the
@@ -25,16 +26,17 @@ polynomial (to 1e-12 of the step). A step never ends inside the wall.
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from .._jit import jitable
 from ..freeflight import flight_dynamics
-from ..layout import (DIVERGENCE_LIMIT, EV_DIVERGED, EV_DIVISOR, MODE_CONTACT, MODE_FREE, N_PLANT, OMEGA, THETA,
-                      TR_DETACH, VY, Y)
+from ..layout import (DIVERGENCE_LIMIT, EV_DIVERGED, EV_DIVISOR, MODE_CONTACT, MODE_FREE, N_PLANT, OMEGA, PART_NONE,
+                      THETA, TR_DETACH, VY, Y)
 from ..supervisor import hit_wall, is_wall_phase, log_row, phase_command, slide_row, supervise, supervisor_start
-from .closed_loop import Interval, closed_loop_derivative, plant_derivative, schedule_value
+from .closed_loop import (Interval, control, nonfinite_part, plant_derivative, schedule_value)
 
 GAP_TOLERANCE = 1e-13  #: m (and N for the normal force): an event is located when |gap| is below this
 EVENTS_PER_SUBSTEP = 8  #: more events than this in one sub-step: the cage is kept in contact (no Zeno loop)
@@ -244,24 +246,46 @@ def flight_outputs(system, params, flight, iv, t_out, z_out, k_from, k_to):  # t
                        applied_thrust(system, params, row, cmd.u1, cmd.u2))
 
 
+# --- the right-hand side of the hybrid system (continuous mode), for slides and flights alike ----------------
 @jitable
-def polynomial_guard(system, params, flight, iv, t0, h, z0, Q, zs, aux_s, fs):  # type: ignore[no-untyped-def]
-    """Continuous mode, after an accepted step [t0, t0 + h] whose end crossed the guard: the fraction ``s`` of the
-    step (on its collocation polynomial ``Q``) where the guard reaches 0, by bisection to 1e-12 of the step, taken on
-    the side where the guard still holds (the state there is left in ``zs``)."""
-    lo, hi = 0.0, 1.0
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        for i in range(z0.shape[0]):
-            zs[i] = z0[i] + mid * (Q[i, 0] + mid * (Q[i, 1] + mid * Q[i, 2]))
-        closed_loop_derivative(system, t0 + mid * h, zs, params, iv, fs, aux_s, flight)
-        if guard_value(system, params, flight, zs, aux_s[0]) >= 0.0:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-12:
-            break
-    for i in range(z0.shape[0]):
-        zs[i] = z0[i] + lo * (Q[i, 0] + lo * (Q[i, 1] + lo * Q[i, 2]))
-    closed_loop_derivative(system, t0 + lo * h, zs, params, iv, fs, aux_s, flight)  # aux_s: the thrust there
-    return lo
+def closed_loop_derivative(system, t, z, params, iv, dz, aux, flight):  # type: ignore[no-untyped-def]
+    """Right-hand side of the continuous closed loop; ``aux`` receives ``(u1, divisor, part)``, u1 the
+    applied thrust (the commanded one for the ideal actuator), part the PART_* code of the part that
+    made the derivative non-finite (:func:`nonfinite_part`; 0 while it is finite: one sum checked).
+
+    A flight (``flight`` not None, :mod:`.hybrid`) takes the command of the phase in force and the rigid
+    body's rates of the mode in force; a slide (None) is compiled without either."""
+    estimates = system.estimates_of(z)
+    if flight is None:
+        cmd, f_model = control(system, t, z, estimates, params, iv)
+    else:
+        cmd, f_model, _, _, _ = phase_command(system, params, flight, t, z, estimates, iv.row, iv.mu0_model)
+    u1, u2, actuator_rates = system.actuate(z, cmd.u1, cmd.u2, params)
+    if flight is None:
+        f_plant, friction_rates = system.loop_friction(z, f_model, params)
+        plant_derivative(z, u1, u2, iv.mu0_plant, f_plant, params.vehicle, dz)
+    else:  # the wall's own law: in an approach pressed on the wall no model of it is evaluated
+        f_plant, friction_rates = system.plant_friction(z, params)
+    system.friction_flow(friction_rates, dz)
+    system.actuator_flow(actuator_rates, dz)
+    if flight is not None:
+        body_flow(system, z, u1, u2, iv.mu0_plant, f_plant, params, flight, dz)
+    system.estimate_flow(cmd.estimate_rates, estimates, params.projection, dz)
+    aux[0] = u1
+    aux[1] = cmd.divisor
+    total = u1 + cmd.divisor
+    for k in range(system.n_states()):
+        total += dz[k]
+    aux[2] = PART_NONE if abs(total) < math.inf else nonfinite_part(system, z, f_model, cmd, u1, u2, f_plant, dz,
+                                                                      params)
+
+
+@jitable
+def rhs(system, params, tables, t, z, row, mu0_plant, mu0_model):  # type: ignore[no-untyped-def]
+    """The closed loop's derivative at (t, z) with the pieces of one interval (for scipy)."""
+    dz = np.empty(z.shape[0])
+    aux = np.empty(3)
+    closed_loop_derivative(system, t, z, params, Interval(row, mu0_plant, mu0_model), dz, aux, None)
+    return dz
+
+

@@ -262,7 +262,7 @@ def channels(batch, start, stop, t, states, measured, out):
 @compile_kernel(cache=CACHE)
 def rhs(batch, i, t, z, row, mu0p, mu0c):
     system = {system}
-    return _cl.with_run(_cl.rhs, system, batch, i, t, z, row, mu0p, mu0c)
+    return _cl.with_run(_hybrid.rhs, system, batch, i, t, z, row, mu0p, mu0c)
 
 
 @compile_kernel(cache=CACHE)

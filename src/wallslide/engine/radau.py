@@ -24,7 +24,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .._jit import borrowed, jitable
-from .closed_loop import TILT_MAX, closed_loop_derivative, event_margin
+from .closed_loop import TILT_MAX, event_margin
+from .hybrid import closed_loop_derivative
 
 S6 = math.sqrt(6.0)
 # nodes, error weights, the eigenvalues of the inverse coefficient matrix, and the transformation

@@ -2,7 +2,7 @@
 
 Used by the tests (the engine must stay within 1e-4 m of a tight reference) and by the benchmarks
 (scipy RK45 and LSODA on the same problem). The right-hand side is the engine's own
-:func:`~wallslide.engine.closed_loop.closed_loop_derivative` for the scenario's parts; by default
+:func:`~wallslide.engine.hybrid.closed_loop_derivative` for the scenario's parts; by default
 its compiled form is called (fast); ``compiled=False`` calls the plain-Python form of the very
 same code, the way a user of scipy with a Python right-hand side would.
 """
