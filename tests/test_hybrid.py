@@ -197,3 +197,32 @@ def test_a_free_flight_gain_of_another_controller_is_refused():
         config.loads(_with_flight_controller("position", "kp = 2.0"))
     with pytest.raises(config.ConfigError, match=r"flight\.controller = .nosuch.: unknown flight controller"):
         config.loads(_with_flight_controller("nosuch", ""))
+
+
+def test_a_flight_driven_sample_by_sample_from_outside_is_the_engines_run():
+    """The per-sample kernels other tools drive a flight with (the Gym environment, the MuJoCo cross-check):
+    flight_control_sample then flight_hold_sample, sample after sample, give the engine's digital flight exactly."""
+    from wallslide.engine.inputs import solver_settings
+    from wallslide.engine.kernels import Parts, kernels_for
+    from wallslide.flight import engine_state, pack_flights
+
+    s = config.loads(_with_flight_controller("position", ""))
+    res = fly(s)
+    z0, w0 = draw_flight_state(s, np.random.default_rng(s.initial.seed))
+    state = engine_state(s.layout, z0[None, :], w0[None, :])
+    ks = kernels_for(Parts.of(s))
+    batch, plan, phases, gains, sv, log, info = pack_flights([s], state, ks.compiled)
+    settings = solver_settings(s)
+    z, out = state[0].copy(), np.zeros(6)
+    k_plant = s.layout.n_plant_states
+    for k in range(settings.n_samples + 1):
+        before = z.copy()  # the state the sample reads, as the engine writes it
+        ks.flight_control_sample(batch, 0, plan, phases, gains, sv, log, info, z, k, settings, out)
+        if k % settings.stride == 0:
+            row = res.rows[0, k // settings.stride]
+            flown = np.concatenate([before[k_plant:k_plant + 2], before[:k_plant], before[k_plant + 2:]])
+            np.testing.assert_array_equal(flown, row[:flown.size], err_msg=f"sample {k}")
+            assert out[0] == row[res.columns.index("u1")] and out[4] == row[res.columns.index("y_d")]
+        if k < settings.n_samples:
+            ks.flight_hold_sample(batch, 0, plan, phases, gains, sv, log, info, z, out[0], out[1], k, settings)
+    assert int(info[0, 0]) == len(res.transitions[0]) and log[0, 1, 1] == 1.0  # the same log: an impact second

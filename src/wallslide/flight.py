@@ -152,7 +152,7 @@ def fly_runs(scenarios: Sequence[Scenario], z0: ArrayLike, w0: ArrayLike) -> Fli
     z0, w0 = _check_starts(scenarios, z0, w0)
     layout = first.layout
     n_plant = layout.n_plant_states
-    state = np.ascontiguousarray(np.concatenate([z0[:, :n_plant], w0, z0[:, n_plant:]], axis=1))
+    state = engine_state(layout, z0, w0)
     settings = solver_settings(first)
     continuous = first.engine.mode is Mode.CONTINUOUS
     if continuous:
@@ -167,17 +167,10 @@ def fly_runs(scenarios: Sequence[Scenario], z0: ArrayLike, w0: ArrayLike) -> Fli
     ks = kernels_for(parts)
 
     def run(ks: Any) -> tuple[NDArray[np.float64], ...]:
-        batch = pack(scenarios, state, ks.compiled)
-        plan = records([s.flight.record() for s in scenarios], ks.compiled)
-        phases = np.ascontiguousarray(np.stack([s.flight.phase_table() for s in scenarios]))
-        gains = records([s.flight.controller.parameters() for s in scenarios], ks.compiled)
-        sv = np.zeros(n, dtype=SUPERVISOR_DTYPE)
-        sv = sv if ks.compiled else sv.view(np.recarray)
+        batch, plan, phases, gains, sv, log, info = pack_flights(scenarios, state, ks.compiled)
         z_out = np.full((n, n_out, state.shape[1]), np.nan)
         events = np.full((n, N_EVENTS), np.nan)
         stats = new_stats(n, ks.compiled)
-        log = np.zeros((n, MAX_TRANSITIONS, N_LOG_COLUMNS))
-        info = np.zeros((n, N_INFO))
         channels = np.full((n, n_out, N_FLIGHT_CHANNELS), np.nan)
         with np.errstate(all="ignore"):
             limits = {"stop": settings.stop, "max_wall_seconds": first.engine.max_wall_seconds,
@@ -212,6 +205,27 @@ def fly_runs(scenarios: Sequence[Scenario], z0: ArrayLike, w0: ArrayLike) -> Fli
                         transitions_dropped=np.maximum(0, counts - MAX_TRANSITIONS),
                         stop_reason=[r for r, _ in stopped], t_stop=np.array([ts for _, ts in stopped]),
                         scenarios=scenarios, compute_seconds=elapsed)
+
+
+def engine_state(layout: Any, z0: NDArray[np.float64], w0: NDArray[np.float64]) -> NDArray[np.float64]:
+    """A flight's engine state vectors (N, n + 2): the scenario's states ``z0`` (N, n) with ``w0 = (x, v_x)``
+    (N, 2) stored after the actuator's states (:data:`wallslide.layout.FREE_STATES`)."""
+    k = layout.n_plant_states
+    return np.ascontiguousarray(np.concatenate([z0[:, :k], w0, z0[:, k:]], axis=1))
+
+
+def pack_flights(scenarios: Sequence[Scenario], state: NDArray[np.float64], compiled: bool) -> tuple[Any, ...]:
+    """What the flight kernels take beside their outputs: ``(batch, plan, phases, gains, sv, log, info)``: the
+    engine's batch of ``state`` (:func:`engine_state`), the plans' records and phase tables, the free-flight
+    controllers' gains, the supervisors' records, the transition logs and their counts (one per run)."""
+    n = len(scenarios)
+    batch = pack(scenarios, state, compiled)
+    plan = records([s.flight.record() for s in scenarios], compiled)
+    phases = np.ascontiguousarray(np.stack([s.flight.phase_table() for s in scenarios]))
+    gains = records([s.flight.controller.parameters() for s in scenarios], compiled)
+    sv = np.zeros(n, dtype=SUPERVISOR_DTYPE)
+    sv = sv if compiled else sv.view(np.recarray)
+    return batch, plan, phases, gains, sv, np.zeros((n, MAX_TRANSITIONS, N_LOG_COLUMNS)), np.zeros((n, N_INFO))
 
 
 def _stop_of(events: NDArray[np.float64]) -> tuple[str, float]:

@@ -189,27 +189,54 @@ def rk4_scratch(z, n):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def hold_sample(system, params, tables, z, u1, u2, k, settings):  # type: ignore[no-untyped-def]
+def hold_sample(system, params, tables, z, u1, u2, k, settings, flight):  # type: ignore[no-untyped-def]
     """One sample period of digital mode from outside the engine (the Gym environment): the plant's
     states in ``z`` from ``t_k = k / rate`` to ``t_(k+1)`` with ``u1``, ``u2`` held, exactly as
-    :func:`sample_run` holds a command. Returns the number of RK4 sub-steps."""
-    k1, k2, k3, k4, tmp = rk4_scratch(z, system.n_plant())
+    :func:`sample_run` holds a command (a flight's, ``flight`` not None, by :func:`hybrid_hold`, its
+    impacts and detachments located and logged). Returns the number of RK4 sub-steps."""
+    n = system.n_plant()
+    k1, k2, k3, k4, tmp = rk4_scratch(z, n)
     rate = settings.rate
-    n_sub, _ = hold_plant(system, params, tables, z, u1, u2, k / rate, (k + 1) / rate, settings.plant_substep,
-                          k1, k2, k3, k4, tmp)
+    if flight is None:
+        n_sub, _ = hold_plant(system, params, tables, z, u1, u2, k / rate, (k + 1) / rate, settings.plant_substep,
+                              k1, k2, k3, k4, tmp)
+        return n_sub
+    zt = tmp.copy()
+    detach_if_pulled(system, params, flight, k / rate, z, u1, u2)
+    n_sub, _ = hybrid_hold(system, params, tables, flight, z, u1, u2, k / rate, (k + 1) / rate, settings.plant_substep,
+                           k1, k2, k3, k4, tmp, zt)
     return n_sub
 
 
 @jitable
-def control_sample(system, params, tables, z, k, settings, out):  # type: ignore[no-untyped-def]
+def control_sample(system, params, tables, z, k, settings, out, flight):  # type: ignore[no-untyped-def]
     """One controller sample of digital mode from outside the engine (the MuJoCo cross-check): at
     ``t_k = k / rate`` the command for the plant and estimate states in ``z``, written into ``out``
     as ``(u1, u2, divisor)`` (N, N m, -), then the estimates in ``z`` updated over the sample period,
-    exactly as :func:`sample_run` does before it holds the command."""
+    exactly as :func:`sample_run` does before it holds the command.
+
+    A flight's (``flight`` not None; ``z`` its state vector, ``flight.sv.mode`` the contact mode as the caller
+    knows it): at k = 0 the flight starts (:func:`.hybrid.start_flight`); the supervisor acts, the controller of
+    its phase commands, ``out[3:6] = (x_d, y_d, theta_ref)`` (m, m, rad), and the estimates adapt in wall
+    phases only."""
     t = k / settings.rate
-    iv = interval_at(tables, t)
-    y_d, v_d, a_d, theta_d = segment_reference(t, iv.row)
-    sample_step(system, params, t, z, Reference(y_d, v_d, a_d, theta_d), iv.mu0_model, 1.0 / settings.rate, out)
+    if flight is None:
+        iv = interval_at(tables, t)
+        y_d, v_d, a_d, theta_d = segment_reference(t, iv.row)
+        sample_step(system, params, t, z, Reference(y_d, v_d, a_d, theta_d), iv.mu0_model, 1.0 / settings.rate, out)
+        return
+    if k == 0:
+        start_flight(system, params, flight, z)
+    supervise_at(system, params, tables, flight, t, 1e-9 / settings.rate, z)
+    cmd, _, x_d, y_d, theta_ref = flight_sample_command(system, params, tables, flight, t, z, system.estimates_of(z))
+    out[0] = cmd.u1
+    out[1] = cmd.u2
+    out[2] = cmd.divisor
+    out[3] = x_d
+    out[4] = y_d
+    out[5] = theta_ref
+    if is_wall_phase(flight.sv):
+        system.estimate_step(z, cmd.estimate_rates, 1.0 / settings.rate, params.projection)
 
 
 @jitable

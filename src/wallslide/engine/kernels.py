@@ -195,6 +195,13 @@ class Kernels:
     #: ``run_flight_continuous(batch, start, stop, plan, phases, flight_gains, sv, t_out, t_final, settings, z_out,
     #: events, stats, log, info, channels)``: flights in continuous mode (:func:`.continuous.integrate_run`)
     run_flight_continuous: Callable[..., None] | None = None
+    #: ``flight_hold_sample(batch, i, plan, phases, flight_gains, sv, log, info, z, u1, u2, k, settings)`` and
+    #: ``flight_control_sample(batch, i, plan, phases, flight_gains, sv, log, info, z, k, settings, out)``: one sample
+    #: period of a flight's plant, one sample of its supervisor and controller, from outside the engine
+    #: (:func:`.digital.hold_sample`, :func:`.digital.control_sample`; ``out[:6]`` = u1, u2, divisor, x_d, y_d,
+    #: theta_ref)
+    flight_hold_sample: Callable[..., Any] | None = None
+    flight_control_sample: Callable[..., None] | None = None
 
 
 # --- the kernels, written once: a generated module, an exec'd namespace, or plain Python ----------------
@@ -223,6 +230,7 @@ from wallslide.engine import closed_loop as _cl
 from wallslide.engine import continuous as _continuous
 from wallslide.engine import digital as _digital
 from wallslide.engine import hybrid as _hybrid
+from wallslide.layout import N_FLIGHT_CHANNELS as _N_CHANNELS
 
 law = as_jitable(_controller.law)
 plant_shape = as_jitable(_plant.shape)
@@ -288,20 +296,37 @@ def run_flight_continuous(batch, start, stop, plan, phases, flight_gains, sv, t_
 @compile_kernel(cache=CACHE)
 def hold_sample(batch, i, z, u1, u2, k, settings):
     system = {system}
-    return _cl.with_run(_digital.hold_sample, system, batch, i, z, u1, u2, k, settings)
+    return _cl.with_run(_digital.hold_sample, system, batch, i, z, u1, u2, k, settings, None)
 
 
 @compile_kernel(cache=CACHE)
 def control_sample(batch, i, z, k, settings, out):
     system = {system}
-    _cl.with_run(_digital.control_sample, system, batch, i, z, k, settings, out)
+    _cl.with_run(_digital.control_sample, system, batch, i, z, k, settings, out, None)
+
+
+@compile_kernel(cache=CACHE)
+def flight_hold_sample(batch, i, plan, phases, flight_gains, sv, log, info, z, u1, u2, k, settings):
+    system = {system}
+    flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], flight_gains[i], sv[i], log[i], info[i],
+                            _np.empty((1, _N_CHANNELS)))
+    return _cl.with_run(_digital.hold_sample, system, batch, i, z, u1, u2, k, settings, flight)
+
+
+@compile_kernel(cache=CACHE)
+def flight_control_sample(batch, i, plan, phases, flight_gains, sv, log, info, z, k, settings, out):
+    system = {system}
+    flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], flight_gains[i], sv[i], log[i], info[i],
+                            _np.empty((1, _N_CHANNELS)))
+    _cl.with_run(_digital.control_sample, system, batch, i, z, k, settings, out, flight)
 '''
 
 
 def _kernels_from(namespace: dict[str, Any], parts: Parts, compiled: bool) -> Kernels:
     return Kernels(namespace["run_continuous"], namespace["run_digital"], namespace["channels"], namespace["rhs"],
                    namespace["hold_sample"], compiled, parts, namespace["control_sample"], namespace["run_flight"],
-                   namespace["run_flight_continuous"])
+                   namespace["run_flight_continuous"], namespace["flight_hold_sample"],
+                   namespace["flight_control_sample"])
 
 
 def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
