@@ -170,8 +170,8 @@ class PDFlight(FreeFlightController):
 def _with_flight_controller(spec: str, gains: str) -> str:
     text = config.builtin_text("approach").replace('mode = "continuous"', 'mode = "digital"', 1)
     text = text.replace("duration = 25.0", "duration = 9.0", 1)
-    return re.sub(r"\[flight\.gains\][^\[]*", f'[flight.gains]\n{gains}\n\n', text, count=1).replace(
-        "[flight]\n", f'[flight]\ncontroller = "{spec}"\n', 1)
+    text = re.sub(r'controller = "position" .*\n', f'controller = "{spec}"\n', text, count=1)
+    return re.sub(r"\[flight\.gains\][^\[]*", f'[flight.gains]\n{gains}\n\n', text, count=1)
 
 
 def test_a_plugin_flies_the_free_flight_phases(tmp_path):
