@@ -9,6 +9,7 @@ error of the work: it is reported in one line and the exit status is the command
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import os
 import re
@@ -627,8 +628,47 @@ def _notice(message: Any, category: Any, filename: str, lineno: int, file: Any =
     """Library warnings (e.g. a plug-in running as plain Python) as one line on stderr."""
     from .engine import PythonFallbackWarning
 
-    kind = "notice" if issubclass(category, PythonFallbackWarning) else "warning"
-    sys.stderr.write(f"wallslide: {kind}: {one_line(str(message))}\n")
+    if issubclass(category, PythonFallbackWarning):  # its first line, then numba's text if asked for (verbose)
+        first, _, rest = str(message).partition("\n")
+        sys.stderr.write(f"wallslide: notice: {one_line(first)}\n" + (rest.rstrip() + "\n" if rest.strip() else ""))
+        return
+    sys.stderr.write(f"wallslide: warning: {one_line(str(message))}\n")
+
+
+#: ``WALLSLIDE_COMPILE_NOTICE``: 1 always shows "compiling kernels for ..." on stderr, 0 never; unset: on a terminal
+COMPILE_NOTICE_ENV = "WALLSLIDE_COMPILE_NOTICE"
+
+
+@contextlib.contextmanager
+def _compile_notices() -> Any:
+    """For one command: the engine's "compiling kernels for ... (first time, about N s)" (the logger
+    ``wallslide.kernels``) as a line on stderr, when stderr is a terminal (or ``WALLSLIDE_COMPILE_NOTICE=1``),
+    so that a first run does not look hung; not in pipes and logs, whose lines scripts read."""
+    import logging
+
+    wanted = os.environ.get(COMPILE_NOTICE_ENV, "").strip()
+    show = wanted not in ("", "0") or (wanted == "" and _isatty(sys.stderr))
+    if not show:
+        yield
+        return
+    logger = logging.getLogger("wallslide.kernels")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("wallslide: %(message)s"))
+    level = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+
+
+def _isatty(stream: Any) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
 
 
 class Terminated(KeyboardInterrupt):
@@ -757,7 +797,8 @@ def _main(argv: Sequence[str] | None, guard: _GuardedStdout) -> int:
 
             warnings.showwarning = _notice
             warnings.simplefilter("default", PythonFallbackWarning)  # shown even under PYTHONWARNINGS=ignore
-            return COMMANDS[args.command](args)
+            with _compile_notices():
+                return COMMANDS[args.command](args)
     except ConfigError as err:
         _fail(str(err))
     except PluginError as err:

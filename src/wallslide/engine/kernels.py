@@ -43,6 +43,7 @@ from .closed_loop import System
 from ..layout import N_PLANT
 from ..friction import BUILTIN_LAWS, FrictionLaw
 from ..plugins import resolve, spec_of
+from . import notices
 from .stop import new_flag, run_supervised
 
 #: u1, u2, divisor, v_rel, normal force, friction force, mu, f1, f2, rotor_saturated (closed_loop.output_channels)
@@ -380,17 +381,54 @@ def compiled_kernels(parts: Parts) -> Kernels:
     return _kernels_from(vars(_import_generated(path, name)), parts, True)
 
 
-_FAILED: dict[Parts, str] = {}
+_FAILED: dict[Parts, str] = {}  #: parts numba rejected in this process -> the notice's first line
 
 
 @functools.lru_cache(maxsize=None)
 def kernels_for(parts: Parts) -> Kernels:
     """The kernels of a combination of parts: compiled when numba is available and the laws compile
-    (see :func:`fall_back`), else plain Python."""
+    (see :func:`fall_back`; a rejection kept in the kernel directory by an earlier process counts until
+    a plug-in's file changes), else plain Python. A compile of them is announced (:func:`.notices.watch`)."""
     if not HAVE_NUMBA or parts in _FAILED:
         _numba_missing_notice()
         return python_kernels(parts)
-    return compiled_kernels(parts)
+    kept = _kept_rejection(parts)
+    if kept is not None:
+        _FAILED[parts] = kept.first_line(parts.describe())
+        warnings.warn(kept.notice(parts.describe(), remembered=True), PythonFallbackWarning, stacklevel=3)
+        return python_kernels(parts)
+    ks = compiled_kernels(parts)
+    notices.watch(ks, kernel_dir())
+    return ks
+
+
+def _kept_name(parts: Parts) -> str | None:
+    """The name under which a rejection of ``parts`` is kept across processes (the generated module's:
+    it changes with any of the parts' files), or None for parts a generated module cannot import."""
+    classes = (parts.controller, parts.plant_law, parts.model_law, parts.actuator)
+    if not all(_importable(k, s) for k, s in zip(classes, parts.specs())):
+        return None
+    from numba import __version__ as numba_version
+
+    return f"{_module_source(parts)[0]}-numba-{numba_version}"
+
+
+def _kept_rejection(parts: Parts) -> notices.Rejection | None:
+    name = _kept_name(parts)
+    return None if name is None else notices.remembered(kernel_dir(), name)
+
+
+def _part_files(parts: Parts) -> dict[str, str]:
+    """Each plug-in's source file (absolute) -> what it is, e.g. ``controller /x/pd.py:PD``."""
+    c, p, m, a = parts.specs()
+    out: dict[str, str] = {}
+    for cls, kind, spec in ((parts.actuator, "actuator", a), (parts.model_law, "model's friction law", m),
+                            (parts.plant_law, "friction law", p), (parts.controller, "controller", c)):
+        module = sys.modules.get(cls.__module__)
+        file = getattr(module, "__file__", None)
+        if file is not None and cls.__module__.split(".")[0] != "wallslide":
+            out[str(Path(file).resolve())] = f"{kind} {spec}"
+    return out
 
 
 _WARM: set[Any] = set()  # kernels that have run in this process (compiled or loaded from the cache)
@@ -452,22 +490,25 @@ def run_guarded(parts: Parts, run: Callable[[], Any]) -> Any:
         raise PluginError(f"{parts.describe()}: a part raised {type(err).__name__}: {one_line(err)} at {where}") from None
 
 
-def compile_error() -> type[Exception]:
-    """The exception class numba raises when it cannot compile a kernel."""
-    from numba.core.errors import NumbaError
+def compile_error() -> tuple[type[Exception], ...]:
+    """The exception classes numba raises when it cannot compile a kernel (for ``except`` and
+    ``isinstance``): its errors, and its refusal of a construct of the bytecode (e.g. a format spec in
+    an f-string), which is not one of them."""
+    from numba.core.errors import NumbaError, UnsupportedBytecodeError
 
-    return NumbaError  # type: ignore[no-any-return]
+    return (NumbaError, UnsupportedBytecodeError)
 
 
 def fall_back(parts: Parts, err: Exception) -> Kernels:
-    """Record that numba cannot compile ``parts`` and return their plain-Python kernels, with one
-    :class:`PythonFallbackWarning` naming the reason."""
-    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
-    first = next((line for line in lines if not line.startswith(("Failed in", "During", "No implementation",
-                                                                    "- Resolution", "File "))), lines[0] if lines
-                 else type(err).__name__)
-    _FAILED[parts] = first
+    """Record that numba cannot compile ``parts`` (in this process and, in the kernel directory, for the
+    next ones until a plug-in's file changes) and return their plain-Python kernels, with one
+    :class:`PythonFallbackWarning` whose first line names the plug-in's file, line and numba's reason
+    (numba's full text after it with ``WALLSLIDE_NUMBA_VERBOSE=1``)."""
+    rejection = notices.rejection(err, _part_files(parts))
+    _FAILED[parts] = rejection.first_line(parts.describe())
+    name = _kept_name(parts)
+    if name is not None:
+        notices.remember(kernel_dir(), name, rejection)
     kernels_for.cache_clear()
-    warnings.warn(f"{parts.describe()}: numba cannot compile it, so it runs as plain Python (much slower; see "
-                  f"docs/controllers.md): {first[:300]}", PythonFallbackWarning, stacklevel=3)
+    warnings.warn(rejection.notice(parts.describe()), PythonFallbackWarning, stacklevel=3)
     return kernels_for(parts)
