@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCUMENTS = ["README.md"] + sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md"))
 SHELL = ("sh", "bash", "console")
 #: guides whose python blocks run here (between their shell blocks, which make the files they read)
-PYTHON_GUIDES = ("docs/animate.md", "docs/compare.md")
+PYTHON_GUIDES = ("docs/animate.md", "docs/compare.md", "docs/controllers.md")
 MARKER = re.compile(r"<!--\s*docs-test:\s*parse-only\s*\((?P<reason>[^()]*(?:\([^()]*\)[^()]*)*)\)\s*-->")
 FENCE = re.compile(r"^(?P<indent> *)```(?P<lang>[^\n`]*)\n(?P<body>.*?)^(?P=indent)```[ \t]*$", flags=re.M | re.S)
 REPOSITORY_PATH = re.compile(r"^(examples|benchmarks|docs|tests)/")

@@ -220,8 +220,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_codegen(sub, _add_common, ", ".join(ALL_BUILTIN))
     sub.add_parser("scenarios", help="list the built-in scenarios")
-    p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
-    p.add_argument("name", metavar="NAME", help=", ".join(ALL_BUILTIN))
+    p = sub.add_parser("show", help="print a built-in scenario's TOML file, or with --plugin a plug-in's Python file "
+                       "(copy it to start your own)")
+    p.add_argument("name", metavar="NAME", nargs="?", help=", ".join(ALL_BUILTIN))
+    p.add_argument("--plugin", choices=PLUGIN_TEMPLATES, help="instead of a scenario: a plug-in that runs as it is "
+                   "(controller: a PD law with its own gains; docs/controllers.md)")
+    p = sub.add_parser("check", help="compile one plug-in with the built-in other parts and run it for 1 s: what it "
+                       "is, whether numba compiles it, how the run ends")
+    p.add_argument("spec", metavar="PLUGIN_SPEC", help="file.py:Class or module:Class (a controller, friction law or "
+                   "actuator), or a built-in part's name")
     return parser
 
 
@@ -604,15 +611,36 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
+#: what ``wallslide show --plugin KIND`` prints (:mod:`wallslide.templates`)
+PLUGIN_TEMPLATES = ("controller",)
+
+
 def cmd_show(args: argparse.Namespace) -> int:
     from .config import builtin_text
 
+    if (args.name is None) == (args.plugin is None):
+        _fail("show needs a scenario NAME or --plugin KIND, not both" if args.name else
+              f"show needs a scenario NAME ({', '.join(ALL_BUILTIN)}) or --plugin {{{','.join(PLUGIN_TEMPLATES)}}}")
+    if args.plugin is not None:
+        from .templates import plugin_template
+
+        sys.stdout.write(plugin_template(args.plugin))
+        return 0
     sys.stdout.write(builtin_text(args.name))
     return 0
 
 
+def cmd_check(args: argparse.Namespace) -> int:
+    from .plugin_check import report
+
+    status, lines = report(args.spec)  # a spec that names no plug-in: PluginError, one line, exit 2
+    print("\n".join(lines))
+    return status
+
+
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "certify": cmd_certify, "reproduce": cmd_reproduce, "montecarlo": cmd_montecarlo, "scenarios": cmd_scenarios, "show": cmd_show,
+    "check": cmd_check,
     "animate": cmd_animate, "compare": cmd_compare,
     "crosscheck": cmd_crosscheck, "codegen": lambda args: _codegen(args),
 }
