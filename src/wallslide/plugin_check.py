@@ -105,7 +105,8 @@ def report(spec: str) -> tuple[int, list[str]]:
 
     kind, cls, canonical, source = identify(spec)
     doc = (cls.__doc__ or "").strip().splitlines()
-    lines = [f"plug-in      {canonical}", f"kind         {kind.name} ({cls.__module__}.{cls.__qualname__})"]
+    where = f"{cls.__qualname__} in {source}" if source else f"{cls.__module__}.{cls.__qualname__}"
+    lines = [f"plug-in      {canonical}", f"kind         {kind.name} ({where})"]
     if doc:
         lines.append(f"what         {doc[0][:100]}")
     if kind.name == "controller":

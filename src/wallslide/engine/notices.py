@@ -35,10 +35,12 @@ LOG = logging.getLogger("wallslide.kernels")
 #: ``WALLSLIDE_NUMBA_VERBOSE=1``: a fallback notice carries numba's full text after its first line
 VERBOSE_ENV = "WALLSLIDE_NUMBA_VERBOSE"
 
-#: seconds a first compile took (``wallslide run`` of a new combination of parts, 2-core machine shared by
-#: five sessions, numba 0.68): what the compile notice says before one was measured on this machine
-MEASURED_SECONDS = {"run_continuous": 40.0, "run_digital": 25.0, "run_flight": 60.0, "run_flight_continuous": 60.0,
-                    "channels": 10.0, "rhs": 15.0, "hold_sample": 10.0, "control_sample": 10.0}
+#: seconds the first compile of each kernel took, measured by :func:`watch` itself (``WALLSLIDE_COMPILE_NOTICE=1
+#: wallslide run examples/pd_sine.toml --mode continuous``, then ``--mode digital``, then ``wallslide run approach``,
+#: each in a fresh combination of parts, on the project's 2-core machine shared by five sessions, numba 0.68.1): what
+#: the notice says before a compile was measured in the kernel directory in use. A kernel not measured here (the
+#: Gymnasium and cross-check kernels) is announced with the longest of these.
+MEASURED_SECONDS = {"run_continuous": 87.0, "run_digital": 35.0, "channels": 5.0, "run_flight_continuous": 38.0}
 
 # --- why numba rejected a plug-in ------------------------------------------------------------------------
 #: a location in numba's text: ``File "x.py", line 13:`` (relative to the working directory), or
@@ -106,7 +108,7 @@ def rejection(err: BaseException, parts: dict[str, str], cwd: str | None = None)
         if found is not None:
             break
     hit = found or fallback
-    reason = _reason(lines, hit[0] if hit else len(lines), type(err).__name__)
+    reason = _reason(lines, hit[0] + 1 if hit else len(lines), type(err).__name__)  # the location's line may be it
     if hit is None:
         return Rejection(None, None, None, reason, "", text)
     _, path, line = hit
@@ -129,7 +131,8 @@ def _internal(path: str) -> bool:
 
 
 def _reason(lines: list[str], stop: int, fallback: str) -> str:
-    """numba's reason: the last line before ``stop`` that is not its scaffolding nor a source line."""
+    """numba's reason: the last line before ``stop`` that is not its scaffolding (e.g. ``Cannot unify ...
+    defined at x.py (12)``, or the line above ``File "x.py", line 12:``)."""
     for raw in reversed(lines[:stop]):
         line = raw.strip()
         if not line or _BOILERPLATE.match(line):
@@ -195,7 +198,7 @@ def expected_seconds(directory: Path, kernel: str) -> float:
             return value
     except (OSError, ValueError, KeyError, TypeError):
         pass
-    return MEASURED_SECONDS.get(kernel, 30.0)
+    return MEASURED_SECONDS.get(kernel, max(MEASURED_SECONDS.values()))
 
 
 def _measured(directory: Path, kernel: str, seconds: float) -> None:
@@ -247,6 +250,18 @@ def _new_listener() -> Any:
             self.started: dict[int, float] = {}
 
         def on_start(self, ev: Any) -> None:
+            try:  # never disturb numba's compile
+                self._start(ev)
+            except Exception:  # noqa: BLE001
+                pass
+
+        def on_end(self, ev: Any) -> None:
+            try:
+                self._end(ev)
+            except Exception:  # noqa: BLE001
+                pass
+
+        def _start(self, ev: Any) -> None:
             watched = _WATCHED.get(id(ev.data.get("dispatcher")))
             if watched is None:
                 return
@@ -258,7 +273,7 @@ def _new_listener() -> Any:
                 _ANNOUNCED.add(parts)
             LOG.info(announcement(parts.describe(), expected_seconds(directory, dispatcher.py_func.__name__)))
 
-        def on_end(self, ev: Any) -> None:
+        def _end(self, ev: Any) -> None:
             watched = _WATCHED.get(id(ev.data.get("dispatcher")))
             if watched is None:
                 return
