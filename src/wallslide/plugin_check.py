@@ -108,7 +108,7 @@ def report(spec: str) -> tuple[int, list[str]]:
     where = f"{cls.__qualname__} in {source}" if source else f"{cls.__module__}.{cls.__qualname__}"
     lines = [f"plug-in      {canonical}", f"kind         {kind.name} ({where})"]
     if doc:
-        lines.append(f"what         {doc[0][:100]}")
+        lines.append(f"what         {doc[0][:120]}")
     if kind.name == "controller":
         lines.append(f"estimates    {_names(tuple(cls.estimates), tuple(getattr(cls, 'estimate_units', ())))}"
                      + (" (through the projection (10)-(11))" if getattr(cls, "projected", False) else ""))
