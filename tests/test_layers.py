@@ -25,13 +25,14 @@ LAYER_OF = {
     "trajectories": "model", "sensors": "model", "gains": "model", "friction": "model", "controllers": "model",
     "actuators": "model", "spatial": "model",
     "scenario": "scenario", "scenarios": "scenario", "config": "scenario", "flightplan": "scenario",
+    "templates": "scenario",
     "engine": "engine", "supervisor": "engine", "flight": "engine", "result": "engine",
     "metrics": "analysis", "certify": "analysis", "sampling": "analysis", "claims": "analysis",
     "_outdir": "io", "outputs": "io", "rundir": "io", "plotting": "io", "animate": "io", "compare": "io",
     "reproduce": "studies", "report": "studies", "robustness": "studies", "montecarlo": "studies",
     "cluster": "studies", "_resources": "studies", "flight_report": "studies",
     "interop": "interop", "crosscheck": "interop", "codegen": "interop",
-    "cli": "cli", "__main__": "cli",
+    "cli": "cli", "__main__": "cli", "plugin_check": "cli",
     "": "api",  # wallslide/__init__.py: the public API re-exports from every layer below the command line
 }
 

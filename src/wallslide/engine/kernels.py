@@ -43,7 +43,7 @@ from .closed_loop import System
 from ..layout import N_PLANT
 from ..friction import BUILTIN_LAWS, FrictionLaw
 from ..plugins import resolve, spec_of
-from . import notices
+from .notices import Rejection, rejection as read_rejection, remember, remembered, watch
 from .stop import new_flag, run_supervised
 
 #: u1, u2, divisor, v_rel, normal force, friction force, mu, f1, f2, rotor_saturated (closed_loop.output_channels)
@@ -398,7 +398,7 @@ def kernels_for(parts: Parts) -> Kernels:
         warnings.warn(kept.notice(parts.describe(), remembered=True), PythonFallbackWarning, stacklevel=3)
         return python_kernels(parts)
     ks = compiled_kernels(parts)
-    notices.watch(ks, kernel_dir())
+    watch(ks, kernel_dir())
     return ks
 
 
@@ -413,9 +413,9 @@ def _kept_name(parts: Parts) -> str | None:
     return f"{_module_source(parts)[0]}-numba-{numba_version}"
 
 
-def _kept_rejection(parts: Parts) -> notices.Rejection | None:
+def _kept_rejection(parts: Parts) -> Rejection | None:
     name = _kept_name(parts)
-    return None if name is None else notices.remembered(kernel_dir(), name)
+    return None if name is None else remembered(kernel_dir(), name)
 
 
 def _part_files(parts: Parts) -> dict[str, str]:
@@ -504,11 +504,11 @@ def fall_back(parts: Parts, err: Exception) -> Kernels:
     next ones until a plug-in's file changes) and return their plain-Python kernels, with one
     :class:`PythonFallbackWarning` whose first line names the plug-in's file, line and numba's reason
     (numba's full text after it with ``WALLSLIDE_NUMBA_VERBOSE=1``)."""
-    rejection = notices.rejection(err, _part_files(parts))
+    rejection = read_rejection(err, _part_files(parts))
     _FAILED[parts] = rejection.first_line(parts.describe())
     name = _kept_name(parts)
     if name is not None:
-        notices.remember(kernel_dir(), name, rejection)
+        remember(kernel_dir(), name, rejection)
     kernels_for.cache_clear()
     warnings.warn(rejection.notice(parts.describe()), PythonFallbackWarning, stacklevel=3)
     return kernels_for(parts)
