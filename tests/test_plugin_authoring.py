@@ -199,7 +199,7 @@ def test_a_rejected_plugin_names_file_line_and_reason_and_the_next_process_does_
     assert proc.returncode == 1, proc.stderr
     numba_line = next(x for x in proc.stdout.splitlines() if x.startswith("numba "))
     assert f"REJECTED: {path.resolve()}:{line}: " in numba_line and "Untyped global name 'clip'" in numba_line
-    assert proc.stdout.splitlines()[-1].startswith("result       FAILED")
+    assert proc.stdout.splitlines()[-1] == "result       FAILED (numba rejects it)"
 
 
 def test_an_edit_of_the_plugin_gives_a_new_attempt(tmp_path: Path) -> None:
@@ -351,3 +351,14 @@ def test_check_identifies_each_kind_and_builds_its_smoke_scenario() -> None:
         assert s.duration == 1.0 and Parts.of(s).specs()[{"controller": 0, "friction law": 1, "actuator": 3}[kind]] \
             == spec
         assert Parts.of(s).specs()[2] == "magic_formula"  # the controller's model: eq. (2)
+
+
+def test_check_without_numba_says_nothing_was_compiled(tmp_path: Path) -> None:
+    (tmp_path / "my_controller.py").write_text(_run_cli("show", "--plugin", "controller").stdout)
+    proc = _run_cli("check", "my_controller.py:PDController", env={"NUMBA_DISABLE_JIT": "1"}, cwd=tmp_path)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    out = proc.stdout.splitlines()
+    assert any(x.startswith("numba        not in use (python") for x in out), out
+    smoke = next(x for x in out if x.startswith("smoke run"))
+    assert smoke.startswith("smoke run    completed 1 s") and float(smoke.split()[-2]) < 0.1
+    assert out[-1] == "result       FAILED (not compiled)"

@@ -100,6 +100,7 @@ def report(spec: str) -> tuple[int, list[str]]:
     """Check ``spec``: (exit status 0/1, the lines of the answer). :class:`PluginError` for a spec that
     names no plug-in (the caller's exit 2)."""
     from . import config
+    from ._jit import backend_name
     from .engine import PythonFallbackWarning, simulate
     from .engine.kernels import Parts, kernels_for
 
@@ -137,10 +138,13 @@ def report(spec: str) -> tuple[int, list[str]]:
     compiled = kernels_for(parts).compiled and not fallback
     if compiled:
         lines.append(f"numba        compiles (this check took {seconds:.1f} s, compile or cache load included)")
+    elif not fallback:  # numba missing, or NUMBA_DISABLE_JIT=1: nothing to check
+        lines.append(f"numba        not in use ({backend_name()}): the plug-in ran as plain Python, its compile is "
+                     "not checked")
     else:
-        first, _, rest = (fallback[0] if fallback else "numba is not available").partition("\n")
+        first, _, rest = fallback[0].partition("\n")
         lines.append(f"numba        REJECTED: {first}")
-        if rest.strip():
+        if rest.strip():  # WALLSLIDE_NUMBA_VERBOSE=1: numba's full text
             lines.extend(rest.rstrip().splitlines())
     status = result.status
     err = abs(float(result.states[-1, 0]) - float(scenario.trajectory.reference(float(result.t[-1])).y_d))
@@ -148,6 +152,7 @@ def report(spec: str) -> tuple[int, list[str]]:
                  if not status.ok else
                  f"smoke run    completed {SMOKE_SECONDS:g} s; |y - y_d| at the end {err:.4f} m")
     ok = compiled and status.ok
-    lines.append("result       OK" if ok else "result       FAILED" + ("" if compiled else " (numba rejects it)")
-                 + ("" if status.ok else f" (the run stopped: {status.status.value})"))
+    why = [] if compiled else ["numba rejects it" if fallback else "not compiled"]
+    why += [] if status.ok else [f"the run stopped: {status.status.value}"]
+    lines.append("result       OK" if ok else f"result       FAILED ({'; '.join(why)})")
     return (0 if ok else 1), lines

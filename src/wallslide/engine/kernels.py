@@ -15,8 +15,9 @@ it. An edit to a module the kernels import, or to a plug-in's file, gives a new 
 kernels; an edit of the command line, the reports or the plots recompiles nothing.
 
 A law that numba cannot compile runs as plain Python through the same generic code (a
-:class:`PythonFallbackWarning` says so, once per law); with numba missing or disabled everything
-runs as plain Python.
+:class:`PythonFallbackWarning` says so, once per law, naming the plug-in's file, line and numba's
+reason; the decision is kept in the kernel directory until a plug-in's file changes: see
+:mod:`.notices`); with numba missing or disabled everything runs as plain Python.
 """
 
 from __future__ import annotations
