@@ -362,3 +362,31 @@ def test_check_without_numba_says_nothing_was_compiled(tmp_path: Path) -> None:
     smoke = next(x for x in out if x.startswith("smoke run"))
     assert smoke.startswith("smoke run    completed 1 s") and float(smoke.split()[-2]) < 0.1
     assert out[-1] == "result       FAILED (not compiled)"
+
+
+SURPRISES = {  # what the guide says compiles although one might expect otherwise
+    "getattr": 'k = getattr(gains, "kp")',
+    "index": 'k = gains["kp"]',
+    "dict": 'k = {"kp": gains.kp, "kv": gains.kv}["kp"]',
+    "array": "k = gains.kp + 0.0 * np.array(state)[0]",
+}
+
+
+@pytest.mark.parametrize("name", sorted(SURPRISES))
+def test_what_the_guide_says_compiles_does(tmp_path: Path, name: str) -> None:
+    path = tmp_path / f"{name}.py"
+    path.write_text(textwrap.dedent(f'''
+        import numpy as np
+        import wallslide as ws
+
+
+        @ws.jitable
+        def law(t, state, estimates, ref, model, gains):
+            {SURPRISES[name]}
+            if state[2] > 1.0:
+                raise ValueError("tilt above 1 rad")
+            return ws.Command(u1=model.m * model.g, u2=k, divisor=1.0, estimate_rates=())
+        ''') + WRAPPER)
+    cmd = compile_law(path)
+    assert (cmd.u1, cmd.u2) == (9.81, 5.0)  # m g, and kp read from the record (5.0)
+    assert "dict literal with constant string keys" in GUIDE.read_text() and 'getattr(gains, "kp")' in GUIDE.read_text()

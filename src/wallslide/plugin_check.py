@@ -108,7 +108,7 @@ def report(spec: str) -> tuple[int, list[str]]:
     doc = (cls.__doc__ or "").strip().splitlines()
     where = f"{cls.__qualname__} in {source}" if source else f"{cls.__module__}.{cls.__qualname__}"
     lines = [f"plug-in      {canonical}", f"kind         {kind.name} ({where})"]
-    if doc:
+    if doc and not doc[0].startswith(f"{cls.__name__}("):  # not the signature a dataclass writes for itself
         lines.append(f"what         {doc[0][:120]}")
     if kind.name == "controller":
         lines.append(f"estimates    {_names(tuple(cls.estimates), tuple(getattr(cls, 'estimate_units', ())))}"
