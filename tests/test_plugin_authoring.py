@@ -390,3 +390,20 @@ def test_what_the_guide_says_compiles_does(tmp_path: Path, name: str) -> None:
     cmd = compile_law(path)
     assert (cmd.u1, cmd.u2) == (9.81, 5.0)  # m g, and kp read from the record (5.0)
     assert "dict literal with constant string keys" in GUIDE.read_text() and 'getattr(gains, "kp")' in GUIDE.read_text()
+
+
+def test_check_reports_a_plugin_that_breaks_its_protocol_with_exit_1(tmp_path: Path,
+                                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "shape.py").write_text(textwrap.dedent('''
+        from dataclasses import dataclass
+        import wallslide as ws
+        def law(t, state, estimates, ref, model, gains):
+            return ws.Command(1.0, 0.0, 1.0, (0.0, 0.0))
+        @dataclass(frozen=True)
+        class Thing(ws.Controller):
+            law = staticmethod(law)
+        '''))
+    code = main(["check", f"{tmp_path / 'shape.py'}:Thing"])
+    out = capsys.readouterr().out.splitlines()
+    assert code == 1 and out[0] == f"plug-in      {tmp_path.resolve() / 'shape.py'}:Thing"
+    assert out[-1].startswith("protocol     FAILED: ") and "estimate_rates has 2 entries; the controller has 0" in out[-1]

@@ -120,7 +120,7 @@ def report(spec: str) -> tuple[int, list[str]]:
     try:
         scenario = config.loads(_scenario_text(kind, canonical), source="wallslide check",
                                 base_dir=source.parent if source else None)
-    except (PluginError, ValueError, TypeError) as err:
+    except (PluginError, config.ConfigError, ValueError, TypeError) as err:
         lines.append(f"protocol     FAILED: {one_line(err, 600)}")
         return 1, lines
     parts = Parts.of(scenario)
