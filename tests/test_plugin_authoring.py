@@ -199,7 +199,8 @@ def test_a_rejected_plugin_names_file_line_and_reason_and_the_next_process_does_
     assert proc.returncode == 1, proc.stderr
     numba_line = next(x for x in proc.stdout.splitlines() if x.startswith("numba "))
     assert f"REJECTED: {path.resolve()}:{line}: " in numba_line and "Untyped global name 'clip'" in numba_line
-    assert proc.stdout.splitlines()[-1] == "result       FAILED (numba rejects it)"
+    # (the guide's example has no tilt loop, u2 = 0: the smoke run leaves Assumption 1's range too)
+    assert proc.stdout.splitlines()[-1] == "result       FAILED (numba rejects it; the run stopped: tilt_out_of_range)"
 
 
 def test_an_edit_of_the_plugin_gives_a_new_attempt(tmp_path: Path) -> None:
