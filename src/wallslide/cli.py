@@ -9,6 +9,7 @@ error of the work: it is reported in one line and the exit status is the command
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import os
 import re
@@ -219,8 +220,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_codegen(sub, _add_common, ", ".join(ALL_BUILTIN))
     sub.add_parser("scenarios", help="list the built-in scenarios")
-    p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
-    p.add_argument("name", metavar="NAME", help=", ".join(ALL_BUILTIN))
+    p = sub.add_parser("show", help="print a built-in scenario's TOML file, or with --plugin a plug-in's Python file "
+                       "(copy it to start your own)")
+    p.add_argument("name", metavar="NAME", nargs="?", help=", ".join(ALL_BUILTIN))
+    p.add_argument("--plugin", choices=PLUGIN_TEMPLATES, help="instead of a scenario: a plug-in that runs as it is "
+                   "(controller: a PD law with its own gains; docs/controllers.md)")
+    p = sub.add_parser("check", help="compile one plug-in with the built-in other parts and run it for 1 s: what it "
+                       "is, whether numba compiles it, how the run ends")
+    p.add_argument("spec", metavar="PLUGIN_SPEC", help="file.py:Class or module:Class (a controller, friction law or "
+                   "actuator), or a built-in part's name")
     return parser
 
 
@@ -603,15 +611,36 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
+#: what ``wallslide show --plugin KIND`` prints (:mod:`wallslide.templates`)
+PLUGIN_TEMPLATES = ("controller",)
+
+
 def cmd_show(args: argparse.Namespace) -> int:
     from .config import builtin_text
 
+    if (args.name is None) == (args.plugin is None):
+        _fail("show needs a scenario NAME or --plugin KIND, not both" if args.name else
+              f"show needs a scenario NAME ({', '.join(ALL_BUILTIN)}) or --plugin {{{','.join(PLUGIN_TEMPLATES)}}}")
+    if args.plugin is not None:
+        from .templates import plugin_template
+
+        sys.stdout.write(plugin_template(args.plugin))
+        return 0
     sys.stdout.write(builtin_text(args.name))
     return 0
 
 
+def cmd_check(args: argparse.Namespace) -> int:
+    from .plugin_check import report
+
+    status, lines = report(args.spec)  # a spec that names no plug-in: PluginError, one line, exit 2
+    print("\n".join(lines))
+    return status
+
+
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "certify": cmd_certify, "reproduce": cmd_reproduce, "montecarlo": cmd_montecarlo, "scenarios": cmd_scenarios, "show": cmd_show,
+    "check": cmd_check,
     "animate": cmd_animate, "compare": cmd_compare,
     "crosscheck": cmd_crosscheck, "codegen": lambda args: _codegen(args),
 }
@@ -627,8 +656,47 @@ def _notice(message: Any, category: Any, filename: str, lineno: int, file: Any =
     """Library warnings (e.g. a plug-in running as plain Python) as one line on stderr."""
     from .engine import PythonFallbackWarning
 
-    kind = "notice" if issubclass(category, PythonFallbackWarning) else "warning"
-    sys.stderr.write(f"wallslide: {kind}: {one_line(str(message))}\n")
+    if issubclass(category, PythonFallbackWarning):  # its first line, then numba's text if asked for (verbose)
+        first, _, rest = str(message).partition("\n")
+        sys.stderr.write(f"wallslide: notice: {one_line(first)}\n" + (rest.rstrip() + "\n" if rest.strip() else ""))
+        return
+    sys.stderr.write(f"wallslide: warning: {one_line(str(message))}\n")
+
+
+#: ``WALLSLIDE_COMPILE_NOTICE``: 1 always shows "compiling kernels for ..." on stderr, 0 never; unset: on a terminal
+COMPILE_NOTICE_ENV = "WALLSLIDE_COMPILE_NOTICE"
+
+
+@contextlib.contextmanager
+def _compile_notices() -> Any:
+    """For one command: the engine's "compiling kernels for ... (first time, about N s)" (the logger
+    ``wallslide.kernels``) as a line on stderr, when stderr is a terminal (or ``WALLSLIDE_COMPILE_NOTICE=1``),
+    so that a first run does not look hung; not in pipes and logs, whose lines scripts read."""
+    import logging
+
+    wanted = os.environ.get(COMPILE_NOTICE_ENV, "").strip()
+    show = wanted not in ("", "0") or (wanted == "" and _isatty(sys.stderr))
+    if not show:
+        yield
+        return
+    logger = logging.getLogger("wallslide.kernels")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("wallslide: %(message)s"))
+    level = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+
+
+def _isatty(stream: Any) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
 
 
 class Terminated(KeyboardInterrupt):
@@ -757,7 +825,8 @@ def _main(argv: Sequence[str] | None, guard: _GuardedStdout) -> int:
 
             warnings.showwarning = _notice
             warnings.simplefilter("default", PythonFallbackWarning)  # shown even under PYTHONWARNINGS=ignore
-            return COMMANDS[args.command](args)
+            with _compile_notices():
+                return COMMANDS[args.command](args)
     except ConfigError as err:
         _fail(str(err))
     except PluginError as err:
