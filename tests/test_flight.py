@@ -340,24 +340,26 @@ def test_digital_flights_converge_to_continuous_ones():
 
 @pytest.mark.parametrize("name", ["sine", "piecewise", "texture"])
 def test_a_flight_that_only_slides_is_the_papers_run(name):
-    """A paper scenario flown as a flight that starts in contact and only slides: in digital mode the same numbers
-    as the engine's digital run (to 1e-11); in continuous mode (DOPRI5 against the engine's Radau IIA, both
-    restarting at the joins) within 2e-5 m of height (1.3e-6 m measured) and 1e-4 in v_y, theta, omega."""
+    """A paper scenario flown as a flight that starts in contact and only slides is the engine's run: in digital
+    mode the same numbers exactly (the same loop and RK4, the flight's x and v_x at rest); in continuous mode the
+    same Radau IIA, whose error control sees two more states, within 5e-7 m of height and 2e-6 in every state
+    (measured 1.4e-7 m and 4.7e-7 on sine, 1.6e-8 m and 4.0e-7 on piecewise, 9.3e-9 m and 1.6e-7 on texture)."""
     import wallslide as ws
 
     text = config.builtin_text(name)
     duration = config.loads(text).duration
     flight = f'\n[flight]\nstart = "contact"\n\n[[flight.phase]]\nkind = "slide"\nduration = {duration}\n'
-    for mode, atol in (("digital", 1e-11), ("continuous", 1e-4)):
+    for mode in ("digital", "continuous"):
         t = text.replace('mode = "continuous"', f'mode = "{mode}"')
         paper = ws.simulate(config.loads(t))
         flown = fly(config.loads(t + flight))
         n = paper.states.shape[-1]
         assert flown.transitions[0] == [] and np.all(flown.column("mode") == MODE_CONTACT)
-        np.testing.assert_allclose(flown.rows[0, :, 2:2 + 4], paper.states[:, :4], rtol=0, atol=atol)
-        np.testing.assert_allclose(flown.column("y"), paper.states[:, 0], rtol=0, atol=min(atol, 2e-5))
         if mode == "digital":
-            np.testing.assert_allclose(flown.rows[0, :, 2:2 + n], paper.states, rtol=0, atol=atol)
+            np.testing.assert_array_equal(flown.rows[0, :, 2:2 + n], paper.states)
+        else:
+            np.testing.assert_allclose(flown.rows[0, :, 2:2 + n], paper.states, rtol=0, atol=2e-6)
+            np.testing.assert_allclose(flown.column("y"), paper.states[:, 0], rtol=0, atol=5e-7)
 
 
 def test_compare_and_animate_refuse_a_flight_output_by_name(tmp_path: Path) -> None:
