@@ -127,56 +127,61 @@ def hold_plant(system, params, tables, z, u1, u2, t, t_next, plant_substep, k1, 
 
 @jitable
 def hybrid_hold(system, params, tables, flight, z, u1, u2, t, t_next, plant_substep, k1, k2, k3, k4, tmp, zt):  # type: ignore[no-untyped-def]
-    """Digital mode's plant of a flight (:mod:`.hybrid`) from ``t`` to ``t_next`` (s) with ``u1``, ``u2`` held: RK4 on equal
-    sub-steps of at most ``plant_substep`` (s), as :func:`.digital.hold_plant`, each cut where a guard is crossed
-    (Illinois on the step length), the reset applied and the rest of the sub-step flown in the new mode. Returns
-    the number of RK4 steps and the PART_* code of a part that returned a non-finite value (0: none)."""
+    """Digital mode's plant of a flight (:mod:`.hybrid`) from ``t`` to ``t_next`` (s) with ``u1``, ``u2`` held:
+    RK4 on equal sub-steps of at most ``plant_substep`` (s), restarting at switches of the wall's mu0, as
+    :func:`hold_plant`, each cut where a guard is crossed (Illinois on the step length), the reset applied and the
+    rest of the sub-step flown in the new mode. Returns the number of RK4 steps and the PART_* code of a part that
+    returned a non-finite value (0: none)."""
     n = system.n_plant()
-    n_sub = max(1, int(math.ceil((t_next - t) / plant_substep - 1e-9)))
-    h_sub = (t_next - t) / n_sub
     n_steps = 0
-    for j in range(n_sub):
-        ts = t + j * h_sub
-        rem = h_sub
-        events = 0
-        while rem > 0.0:
-            t_here = ts + (h_sub - rem)
-            mu0p = schedule_value(tables.mu0p_times, tables.mu0p_values, t_here)
-            for i in range(n):
-                zt[i] = z[i]
-            part = rk4_hold(system, zt, u1, u2, mu0p, params, rem, 1, k1, k2, k3, k4, tmp, flight)
-            n_steps += 1
-            if part != 0:
-                return n_steps, part
-            fb = guard_value(system, params, flight, zt, applied_thrust(system, params, zt, u1, u2))
-            if fb >= 0.0 or (events >= EVENTS_PER_SUBSTEP and int(flight.sv.mode) == MODE_CONTACT):
-                for i in range(n):
-                    z[i] = zt[i]
-                rem = 0.0
-                continue
-            # the guard crosses 0 inside: locate it (g(a) >= 0 > g(b))
-            a, b = 0.0, rem
-            fa = max(0.0, guard_value(system, params, flight, z, applied_thrust(system, params, z, u1, u2)))
-            side = 0
-            for _ in range(100):
-                c = illinois(fa, fb, a, b)
+    a_seg = t
+    while a_seg < t_next:  # restarting at switches of the wall's mu0, as hold_plant does
+        b_seg = _next_switch(tables.mu0p_times, a_seg, t_next)
+        mu0p = schedule_value(tables.mu0p_times, tables.mu0p_values, a_seg)
+        n_sub = max(1, int(math.ceil((b_seg - a_seg) / plant_substep - 1e-9)))
+        h_sub = (b_seg - a_seg) / n_sub
+        for j in range(n_sub):
+            ts = a_seg + j * h_sub
+            rem = h_sub
+            events = 0
+            while rem > 0.0:
+                t_here = ts + (h_sub - rem)
                 for i in range(n):
                     zt[i] = z[i]
-                rk4_hold(system, zt, u1, u2, mu0p, params, c, 1, k1, k2, k3, k4, tmp, flight)
-                fc = guard_value(system, params, flight, zt, applied_thrust(system, params, zt, u1, u2))
-                a, fa, b, fb, side = narrow(a, fa, b, fb, c, fc, side)
-                if fa < GAP_TOLERANCE or b - a < 1e-15:
-                    break
-            if a > 0.0:
-                rk4_hold(system, z, u1, u2, mu0p, params, a, 1, k1, k2, k3, k4, tmp, flight)
+                part = rk4_hold(system, zt, u1, u2, mu0p, params, rem, 1, k1, k2, k3, k4, tmp, flight)
                 n_steps += 1
-            rem -= a
-            events += 1
-            if int(flight.sv.mode) == MODE_FREE:
-                impact(system, params, tables, flight, t_here + a, z, applied_thrust(system, params, z, u1, u2),
-                       events >= EVENTS_PER_SUBSTEP, True)
-            else:
-                detach(system, params, flight, t_here + a, z)
+                if part != 0:
+                    return n_steps, part
+                fb = guard_value(system, params, flight, zt, applied_thrust(system, params, zt, u1, u2))
+                if fb >= 0.0 or (events >= EVENTS_PER_SUBSTEP and int(flight.sv.mode) == MODE_CONTACT):
+                    for i in range(n):
+                        z[i] = zt[i]
+                    rem = 0.0
+                    continue
+                # the guard crosses 0 inside: locate it (g(a) >= 0 > g(b))
+                a, b = 0.0, rem
+                fa = max(0.0, guard_value(system, params, flight, z, applied_thrust(system, params, z, u1, u2)))
+                side = 0
+                for _ in range(100):
+                    c = illinois(fa, fb, a, b)
+                    for i in range(n):
+                        zt[i] = z[i]
+                    rk4_hold(system, zt, u1, u2, mu0p, params, c, 1, k1, k2, k3, k4, tmp, flight)
+                    fc = guard_value(system, params, flight, zt, applied_thrust(system, params, zt, u1, u2))
+                    a, fa, b, fb, side = narrow(a, fa, b, fb, c, fc, side)
+                    if fa < GAP_TOLERANCE or b - a < 1e-15:
+                        break
+                if a > 0.0:
+                    rk4_hold(system, z, u1, u2, mu0p, params, a, 1, k1, k2, k3, k4, tmp, flight)
+                    n_steps += 1
+                rem -= a
+                events += 1
+                if int(flight.sv.mode) == MODE_FREE:
+                    impact(system, params, tables, flight, t_here + a, z, applied_thrust(system, params, z, u1, u2),
+                           events >= EVENTS_PER_SUBSTEP, True)
+                else:
+                    detach(system, params, flight, t_here + a, z)
+        a_seg = b_seg
     return n_steps, 0
 
 
