@@ -107,11 +107,13 @@ def test_the_tilt_guard_holds_the_tilt_on_the_wall(stribeck_digital):
 
 
 def test_sensors_reach_a_flight_reproducibly():
-    """Sensor noise is drawn from the run's seed: the same seed flies the same numbers, another seed others."""
-    scenario = config.loads(realistic("digital", "magic_formula", sensors=True).replace("duration = 25.0",
-                                                                                          "duration = 9.0", 1))
-    a, b = fly(scenario), fly(scenario)
+    """Sensor noise is drawn from the run's seed: the same seed flies the same numbers, another seed or no sensors
+    others (the same parts as the Stribeck flight above, so no new kernels)."""
+    scenario = config.loads(realistic("digital", "stribeck", sensors=True).replace("duration = 25.0", "duration = 9.0",
+                                                                                    1))
+    a, b, other = fly(scenario), fly(scenario), fly(scenario, seed=2)
     np.testing.assert_array_equal(a.rows, b.rows)
+    assert not np.array_equal(a.rows, other.rows)
     quiet = fly(replace(scenario, sensors=replace(scenario.sensors, enabled=False)))
     assert 0 < np.nanmax(np.abs(a.column("theta") - quiet.column("theta"))) < 0.05
 
