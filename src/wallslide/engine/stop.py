@@ -29,6 +29,8 @@ clean-up is done), and an expired budget raises :class:`KernelStuck`.
 from __future__ import annotations
 
 import contextvars
+import os
+import queue
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -72,17 +74,61 @@ def stuck_kernels() -> tuple[str, ...]:
         return tuple(_STUCK)
 
 
+class _Pool:
+    """Worker threads kept from call to call (daemon threads, started when none is idle): handing a kernel
+    call to a thread that already waits costs one wake-up, where a new thread per call costs its start-up
+    and two more (a single warm run of ``piecewise`` is about 10 ms, and the hand-off was a good part of its
+    spread on a loaded machine). A worker whose call never returns (a part that loops) is simply never idle
+    again; the next call starts another."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._tasks: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
+        self._idle = 0
+
+    def submit(self, task: Callable[[], None]) -> None:
+        """Run ``task`` (which must not raise) on an idle worker, or on a new one."""
+        with self._lock:
+            if self._idle:
+                self._idle -= 1
+                start = False
+            else:
+                start = True
+        self._tasks.put(task)
+        if start:
+            threading.Thread(target=self._work, daemon=True, name="wallslide-kernel").start()
+
+    def _work(self) -> None:
+        while True:
+            task = self._tasks.get()
+            task()
+            with self._lock:
+                self._idle += 1
+
+
+_POOL = _Pool()
+
+
+def _new_pool() -> None:  # a forked child has none of its parent's threads (multiprocessing, Dask's fork)
+    global _POOL
+    _POOL = _Pool()
+
+
+os.register_at_fork(after_in_child=_new_pool)
+
+
 def _run_tasks(tasks: Sequence[Callable[[], None]], workers: int, failures: list[BaseException],
                context: contextvars.Context) -> None:
-    """``tasks`` on up to ``workers`` daemon threads (inline for one), until they are done or one failed, each
-    in a copy of the caller's ``context`` (numpy's error state lives there: plain-Python kernels keep it)."""
+    """``tasks`` on up to ``workers`` threads (this one and pooled workers; inline for one), until they are
+    done or one failed, each in a copy of the caller's ``context`` (numpy's error state lives there:
+    plain-Python kernels keep it)."""
     lock = threading.Lock()
-    queue = iter(tasks)
+    pending = iter(tasks)
 
     def work() -> None:
         while True:
             with lock:
-                task = None if failures else next(queue, None)
+                task = None if failures else next(pending, None)
             if task is None:
                 return
             try:
@@ -91,22 +137,31 @@ def _run_tasks(tasks: Sequence[Callable[[], None]], workers: int, failures: list
                 with lock:
                     failures.append(err)
 
-    if workers <= 1 or len(tasks) <= 1:
+    helpers = min(workers, len(tasks)) - 1
+    if helpers <= 0:
         work()
         return
-    threads = [threading.Thread(target=work, daemon=True, name="wallslide-kernel")
-               for _ in range(min(workers, len(tasks)))]
-    for th in threads:
-        th.start()
-    for th in threads:
-        th.join()
+    finished = threading.Semaphore(0)
+
+    def helper() -> None:
+        try:
+            work()
+        finally:
+            finished.release()
+
+    for _ in range(helpers):
+        _POOL.submit(helper)
+    work()
+    for _ in range(helpers):
+        finished.acquire()
 
 
 def run_supervised(stages: Sequence[Sequence[Callable[[], None]]], workers: int, flag: NDArray[np.int64],
                    max_wall_seconds: float, label: str, compiling: Callable[[], bool] = lambda: False) -> None:
     """Run ``stages`` (each a list of kernel calls, run on up to ``workers`` threads; a stage starts when
-    the one before has finished) on daemon threads while this thread waits, with the budget
-    ``max_wall_seconds`` (s) and the stop flag ``flag`` (see the module's docstring). ``label`` names the
+    the one before has finished) on daemon worker threads while this thread waits, with the budget
+    ``max_wall_seconds`` (s) and the stop flag ``flag`` (see the module's docstring); the threads are kept
+    from call to call (:class:`_Pool`). ``label`` names the
     kernels in messages. An exception of a kernel call is raised here. The budget counts from the
     moment ``compiling()`` turns False (numba compiling the kernel, or loading it from its cache: that
     cannot be stopped, and is no loop of a part)."""
@@ -127,7 +182,7 @@ def run_supervised(stages: Sequence[Sequence[Callable[[], None]]], workers: int,
     with _LOCK:
         _ACTIVE[key] = flag
     try:
-        threading.Thread(target=drive, daemon=True, name="wallslide-engine").start()
+        _POOL.submit(drive)
         try:
             while compiling() and not done.wait(0.05):
                 pass
