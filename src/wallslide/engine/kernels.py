@@ -28,11 +28,17 @@ import importlib.util
 import os
 import sys
 import tempfile
+import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not on POSIX: no lock, each process compiles
+    fcntl = None  # type: ignore[assignment]
 
 from .._version import __version__
 from .._jit import (HAVE_NUMBA, NUMBA_IMPORT_ERROR, as_jitable, compile_kernel, jitable, reached_sources_digest,
@@ -410,7 +416,8 @@ def run_in_threads(kernel: Callable[..., Any], n: int, *args: Any, stop: Any = N
     stages: list[list[Callable[[], None]]] = []
     if workers <= 1 or kernel not in _WARM:
         first = n if workers <= 1 else max(1, min(n, 4))
-        stages.append([functools.partial(kernel, batch, 0, first, *rest)])
+        call = functools.partial(kernel, batch, 0, first, *rest)
+        stages.append([call if kernel in _WARM else functools.partial(_first_call, kernel, call)])
     if first < n:
         size = max(1, min(16, (n - first) // (4 * workers) or 1))  # several chunks per thread: balance the load
         stages.append([functools.partial(kernel, batch, a, min(n, a + size), *rest) for a in range(first, n, size)])
@@ -418,6 +425,45 @@ def run_in_threads(kernel: Callable[..., Any], n: int, *args: Any, stop: Any = N
     run_supervised(stages, workers, new_flag() if stop is None else stop, max_wall_seconds, label,
                    (lambda: not overloads) if overloads is not None else (lambda: False))
     _WARM.add(kernel)
+
+
+#: how long a process waits for another one compiling the same kernel before it compiles it too (s)
+COMPILE_WAIT_SECONDS = 900.0
+
+
+def _first_call(kernel: Any, call: "functools.partial[Any]") -> None:
+    """``call`` (the first call of ``kernel`` in this process), the kernel compiled first under a lock
+    file beside its generated module: processes that need the same new kernel at once (the workers of
+    pytest-xdist or of a Dask cluster, two commands) compile it once, the others wait and load it from
+    numba's cache, instead of each compiling it on the same cores. Only numba's compile is locked,
+    never the run: a kernel stuck in a part's loop holds no lock."""
+    module = sys.modules.get(getattr(getattr(kernel, "py_func", None), "__module__", ""), None)
+    file = getattr(module, "__file__", None)
+    if getattr(kernel, "overloads", None) != {} or file is None or fcntl is None:
+        call()
+        return
+    sig = tuple(kernel.typeof_pyval(a) for a in (*call.args, *call.keywords.values()))
+    lock = Path(file).with_name(f".{Path(file).stem}.{kernel.py_func.__name__}.lock")
+    try:
+        fh = open(lock, "a+b")
+    except OSError:  # an unwritable directory: compile without the lock
+        call()
+        return
+    with fh:
+        deadline = time.monotonic() + COMPILE_WAIT_SECONDS
+        while True:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    break
+                time.sleep(0.05)
+        try:
+            kernel.compile(sig)  # compiled here, or loaded from the cache another process just wrote
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+    call()
 
 
 _NOTICED: list[bool] = []
