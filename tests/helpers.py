@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
+import os
+import tempfile
 from dataclasses import replace
+from pathlib import Path
 
 import wallslide as ws
 
@@ -17,3 +21,26 @@ def scenario(name: str, **engine: object) -> ws.Scenario:
 
 def shortened(s: ws.Scenario, duration: float) -> ws.Scenario:
     return replace(s, duration=duration)
+
+
+def shared_files(files: dict[str, str]) -> Path:
+    """A folder holding ``files`` (name -> text; ``a/b.py`` makes the subfolder), the same folder for the
+    same texts in every test of the session and in every pytest-xdist worker (it is named by a digest of
+    them, in the temporary directory).
+
+    A plug-in's kernels are keyed by its file's path and text, so a plug-in written by each test into
+    its own ``tmp_path`` is compiled again by each test (and by each parametrized case); written here,
+    it is compiled once and loaded from numba's cache after. Tests write their outputs to ``tmp_path``
+    as before."""
+    digest = hashlib.sha256(repr(sorted(files.items())).encode()).hexdigest()[:16]
+    folder = Path(tempfile.gettempdir()) / f"wallslide-tests-{getattr(os, 'getuid', lambda: 0)()}" / digest
+    for name, text in files.items():
+        path = folder / name
+        if path.is_file() and path.read_text() == text:
+            continue
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)  # atomic: another worker reads the whole file or none
+    return folder

@@ -24,6 +24,8 @@ from wallslide.actuators import (
     wrench,
 )
 
+from .helpers import shared_files
+
 F_MIN, F_MAX, L = 0.0, 9.81, 0.17
 DATA = Path(__file__).parent / "data"
 
@@ -194,8 +196,8 @@ def test_motor_lag_step_response_is_first_order(tmp_path: Path, mode: str) -> No
     """A step of the commanded thrust from 4 N (both rotors at 2 N) to 12 N: the applied thrust
     f1 + f2 follows 12 - 8 exp(-t / tau_m) within 2e-6 N (continuous: the integrator's tolerance;
     digital: RK4 on 0.5-ms sub-steps of the held command), and each rotor 6 - 4 exp(-t / tau_m)."""
-    (tmp_path / "step.py").write_text(STEP_LAW)
-    text = config.builtin_text("sine").replace('type = "adaptive"', 'type = "step.py:StepThrust"')
+    step = shared_files({"step.py": STEP_LAW}) / "step.py"  # one file for both modes: compiled once
+    text = config.builtin_text("sine").replace('type = "adaptive"', f'type = "{step}:StepThrust"')
     text = text.replace("[friction]", '[actuator]\ntype = "rotors"\ntau_m = 0.02\n\n[friction]', 1)
     text = text.replace('preset = "certified"', "u1 = 12.0").replace("duration = 20.0", "duration = 0.1")
     text = text.replace("output_interval = 0.01", "output_interval = 0.001").replace("mu1_hat = 0.0", "")

@@ -18,6 +18,7 @@ from wallslide import config
 from wallslide.cli import main
 from wallslide.engine.kernels import Parts, kernels_for
 
+from .helpers import shared_files
 from .test_cli import wallslide
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -34,23 +35,20 @@ def cli(*args: object, capsys: pytest.CaptureFixture[str]) -> tuple[int, str, st
     return code, out.out, out.err
 
 
-def short(path: Path, tmp_path: Path, duration: float = 4.0) -> Path:
-    """The example scenario, shorter, written next to a copy of the controllers (outside the package)."""
-    dst = tmp_path / "study"
-    (dst / "controllers").mkdir(parents=True, exist_ok=True)
-    for f in (EXAMPLES / "controllers").glob("*.py"):
-        (dst / "controllers" / f.name).write_text(f.read_text())
-    text = path.read_text().replace("duration = 20.0", f"duration = {duration}")
-    out = dst / path.name
-    out.write_text(text)
-    return out
+def short(path: Path, duration: float = 4.0) -> Path:
+    """The example scenario, shorter, written next to a copy of the controllers (outside the package),
+    in a folder shared by the tests that ask for the same (:func:`.helpers.shared_files`: the plug-in's
+    kernels compiled once, not once per test and mode)."""
+    files = {f"controllers/{f.name}": f.read_text() for f in sorted((EXAMPLES / "controllers").glob("*.py"))}
+    files[path.name] = path.read_text().replace("duration = 20.0", f"duration = {duration}")
+    return shared_files(files) / path.name
 
 
 # --- the two worked examples -------------------------------------------------------------------------
 @pytest.mark.parametrize("mode", ["continuous", "digital"])
 def test_sigma_modification_runs_from_a_file_outside_the_package(tmp_path: Path, mode: str,
                                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    src = short(SIGMA, tmp_path)
+    src = short(SIGMA)
     code, out, err = cli("run", src, "--mode", mode, "--out", tmp_path / "o", "--no-figures", capsys=capsys)
     assert code == 0, err
     assert "notice" not in err  # compiled: no plain-Python fallback
@@ -69,7 +67,7 @@ def test_sigma_modification_runs_from_a_file_outside_the_package(tmp_path: Path,
 
 @pytest.mark.parametrize("mode", ["continuous", "digital"])
 def test_pd_controller_in_montecarlo(tmp_path: Path, mode: str, capsys: pytest.CaptureFixture[str]) -> None:
-    src = short(PD, tmp_path, duration=2.0)
+    src = short(PD, duration=2.0)
     code, out, err = cli("montecarlo", src, "--runs", "4", "--mode", mode, "--vary", "gains.kp=uniform(4,6)",
                          "--out", tmp_path / "mc", capsys=capsys)
     assert code == 0, err

@@ -23,6 +23,8 @@ from wallslide import config
 from wallslide.engine.stop import GRACE_SECONDS
 from wallslide.scenario import Mode
 
+from .helpers import shared_files
+
 #: a friction-blind PD controller that, from ``gains.hang_after`` (s) on, never returns from its law
 HANG_PLUGIN = '''
 from dataclasses import dataclass
@@ -98,10 +100,10 @@ def _warm(tmp_path: Path, mode: str, plugin: bool) -> tuple[Path, float]:
     signalled process loads its kernel from the cache instead of compiling it), and the CPU time that
     short run took (the interpreter's start, the imports, loading the kernel: what the long run spends
     before its kernel computes)."""
-    if plugin:
-        (tmp_path / "hang.py").write_text(HANG_PLUGIN)
-        warm = sine_text(0.1, mode, controller="hang.py:HangPD")  # stops before hang_after
-        path = sine_text(2e4, mode, controller="hang.py:HangPD")  # digital mode's most samples: 2e7
+    if plugin:  # one file for every case: its kernels compiled once in the session (helpers.shared_files)
+        spec = f"{shared_files({'hang.py': HANG_PLUGIN}) / 'hang.py'}:HangPD"
+        warm = sine_text(0.1, mode, controller=spec)  # stops before hang_after
+        path = sine_text(2e4, mode, controller=spec)  # digital mode's most samples: 2e7
     else:
         warm = sine_text(0.1, mode)
         path = sine_text(1e6, mode)
