@@ -213,3 +213,66 @@ def test_a_plugin_that_loops_past_the_budget_is_reported_in_one_line(tmp_path: P
     assert elapsed < 30  # the interpreter's start and the kernel's load from the cache, then 1 + 0.5 s
     assert not (tmp_path / "o").exists() and _lock_files(tmp_path) == []
 
+
+
+def test_kernel_calls_reuse_the_pooled_worker_threads_and_a_stuck_one_is_replaced() -> None:
+    """run_supervised hands its calls to worker threads kept from call to call (not the caller's, not a
+    new one per call); a worker stuck in a call past the budget is never handed another call."""
+    from wallslide.engine.stop import KernelStuck, new_flag, run_supervised
+
+    def where(out: list[int]) -> None:
+        out.append(threading.get_ident())
+
+    seen: list[int] = []
+    for _ in range(3):
+        run_supervised([[lambda: where(seen)]], 1, new_flag(), 10.0, "probe")
+    assert len(set(seen)) == 1 and seen[0] != threading.get_ident()
+    release = threading.Event()
+    stuck: list[int] = []
+    with pytest.raises(KernelStuck, match="probe: the run did not stop"):
+        run_supervised([[lambda: (where(stuck), release.wait(30.0))]], 1, new_flag(), 0.05, "probe")
+    after: list[int] = []
+    run_supervised([[lambda: where(after)], [lambda: where(after), lambda: where(after)]], 2, new_flag(), 10.0,
+                   "probe")
+    release.set()
+    assert stuck and stuck[0] not in after and len(after) == 3
+
+
+LOCK_PROBE = '''
+import functools, sys, time
+import numpy as np
+from numba import njit
+from wallslide.engine.kernels import _first_call
+
+
+@njit(cache=True)
+def kernel(x, start, stop):
+    s = 0.0
+    for i in range(start, stop):
+        s += np.sin(x[i]) * np.cos(x[i]) ** 2 + np.exp(-x[i] * x[i]) / (1.0 + x[i] * x[i])
+    x[0] = s
+
+
+if __name__ == "__main__":
+    x = np.linspace(0.0, 1.0, 100)
+    time.sleep(max(0.0, float(sys.argv[1]) - time.time()))  # all processes at the same moment, imports done
+    call = functools.partial(kernel, x, 0, 100)
+    _first_call(kernel, call) if sys.argv[2] == "locked" else call()
+    print(sum(kernel.stats.cache_misses.values()), sum(kernel.stats.cache_hits.values()))
+'''
+
+
+@pytest.mark.skipif(not ws._jit.HAVE_NUMBA, reason="numba's cache")
+def test_processes_needing_the_same_new_kernel_compile_it_once(tmp_path: Path) -> None:
+    """Three processes start a kernel numba has never compiled at the same moment: one compiles it under
+    the lock file beside its module, the two others wait and load it from numba's cache."""
+    (tmp_path / "probe.py").write_text(LOCK_PROBE)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
+    start = str(time.time() + 8.0)  # after every process's imports, even on a loaded machine
+    procs = [subprocess.Popen([sys.executable, str(tmp_path / "probe.py"), start, "locked"], cwd=tmp_path, env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(3)]
+    outs = [p.communicate(timeout=600) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [err for _, err in outs]
+    counts = sorted(tuple(int(v) for v in out.split()) for out, _ in outs)
+    assert counts == [(0, 1), (0, 1), (1, 0)]  # (compiled, loaded from the cache) per process
+    assert (tmp_path / ".probe.kernel.lock").exists()
