@@ -182,8 +182,9 @@ def fly_runs(scenarios: Sequence[Scenario], z0: ArrayLike, w0: ArrayLike) -> Fli
                 sensors = pack_sensors(scenarios, settings.n_samples)
                 m_out = np.full((n, n_out if first.sensors.enabled else 0, N_PLANT), np.nan)
                 sums = np.zeros((n, n_out, 2 + len(layout.controller)))
+                modes = np.zeros((n, int(sensors.contact_delay.max(initial=0)) + 1))
                 run_in_threads(ks.run_flight, n, batch, plan, phases, gains, sv, settings, sensors, z_out, m_out, events,
-                               stats, sums, log, info, channels, **limits)
+                               stats, sums, log, info, channels, modes, **limits)
         return z_out, events, log, info, channels
 
     if ks.compiled:

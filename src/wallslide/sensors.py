@@ -112,6 +112,9 @@ class Sensors:
         Delay of each channel in whole samples, >= 0.
     quantisation : 4 floats or None
         Quantisation step per channel (> 0), or None for none.
+    contact_delay : int
+        A flight's contact switch: the supervisor learns the contact mode this many whole samples late
+        (>= 0; 0: an ideal switch). The controllers and the plant are not delayed by it.
     """
 
     enabled: bool = False
@@ -120,6 +123,7 @@ class Sensors:
     bias_rw: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     delay: tuple[int, int, int, int] = (0, 0, 0, 0)
     quantisation: tuple[float | None, float | None, float | None, float | None] = (None, None, None, None)
+    contact_delay: int = 0
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, (bool, np.bool_)):
@@ -144,6 +148,11 @@ class Sensors:
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
                                   or not (math.isfinite(v) and 1e-12 <= v <= 1e6)):
                 raise ParameterError(f"{c}_quantisation", v, "must be a step > 0 (at least 1e-12, at most 1e6)")
+        if (isinstance(self.contact_delay, bool) or not isinstance(self.contact_delay, (int, np.integer))
+                or not 0 <= self.contact_delay <= MAX_DELAY):
+            raise ParameterError("contact_delay", self.contact_delay,
+                                 f"must be a whole number of samples in [0, {MAX_DELAY}]")
+        object.__setattr__(self, "contact_delay", int(self.contact_delay))
         object.__setattr__(self, "noise_std", tuple(float(v) for v in noise))
         object.__setattr__(self, "bias_rw", tuple(float(v) for v in rw))
         object.__setattr__(self, "delay", tuple(int(v) for v in delay))
@@ -203,11 +212,12 @@ def measure(true: NDArray[np.float64], additive: NDArray[np.float64], delay: Any
 
 class SensorArrays(NamedTuple):
     """What the sensed kernels read of N runs: the additive noise (N, samples + 1, 4), the delays
-    (N, 4) int64 and the quantisation steps (N, 4), 0 for none."""
+    (N, 4) int64, the quantisation steps (N, 4), 0 for none, and a flight's contact-switch delay (N,) int64."""
 
     noise: NDArray[np.float64]
     delay: NDArray[np.int64]
     step: NDArray[np.float64]
+    contact_delay: NDArray[np.int64]
 
 
 def pack_sensors(scenarios: Any, n_samples: int) -> SensorArrays:
@@ -216,11 +226,12 @@ def pack_sensors(scenarios: Any, n_samples: int) -> SensorArrays:
     reads the true states."""
     if not scenarios[0].sensors.enabled:
         n = len(scenarios)
-        return SensorArrays(np.empty((n, 0, 4)), np.zeros((n, 4), dtype=np.int64), np.zeros((n, 4)))
+        return SensorArrays(np.empty((n, 0, 4)), np.zeros((n, 4), dtype=np.int64), np.zeros((n, 4)),
+                            np.zeros(n, dtype=np.int64))
     noise = np.empty((len(scenarios), n_samples + 1, 4))
     delay = np.empty((len(scenarios), 4), dtype=np.int64)
     step = np.empty((len(scenarios), 4))
     for i, s in enumerate(scenarios):
         noise[i] = s.sensors.draw(s.initial.seed, n_samples, s.engine.rate)
         delay[i], step[i] = s.sensors.kernel_arrays()
-    return SensorArrays(noise, delay, step)
+    return SensorArrays(noise, delay, step, np.array([s.sensors.contact_delay for s in scenarios], dtype=np.int64))

@@ -168,12 +168,13 @@ def supervisor_start(sv, phases, x, z, mode):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def supervise(sv, t, tol, x, vx, z, plan, phases, g, traj, log, info):  # type: ignore[no-untyped-def]
-    """The supervisor at time ``t`` (module docstring): phase switches on measured events (the contact mode
-    ``sv.mode``) and elapsed times (within ``tol`` s), logged; returns True if the phase changed."""
+def supervise(sv, t, tol, mode, x, vx, z, plan, phases, g, traj, log, info):  # type: ignore[no-untyped-def]
+    """The supervisor at time ``t`` (module docstring): phase switches on measured events (the contact mode as it
+    knows it, ``mode``: ``sv.mode``, or a delayed contact switch's) and elapsed times (within ``tol`` s), logged;
+    returns True if the phase changed."""
     p = int(sv.phase)
     kind = int(sv.kind)
-    mode = int(sv.mode)
+    mode = int(mode)
     n_phases = int(plan.n_phases)
     reapproach = sv.reapproach > 0.5
     resuming = sv.resuming > 0.5

@@ -146,7 +146,7 @@ def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, event
         iv = interval_at(tables, t)
     else:
         start_flight(system, params, flight, z)
-        supervise_at(system, params, tables, flight, t, 1e-12, z)
+        supervise_at(system, params, tables, flight, t, 1e-12, z, flight.sv.mode)
         iv = flight_interval(flight, tables, t)
     closed_loop_derivative(system, t, z, params, iv, f0, aux, flight)
     stats.rhs_evaluations += 1
@@ -172,7 +172,7 @@ def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, event
         if flight is None:
             iv = interval_at(tables, t + breakpoint_tolerance(t))
         else:  # the supervisor acts at t; the pieces of its phase; a command that pulls off the wall detaches
-            supervise_at(system, params, tables, flight, t, breakpoint_tolerance(t), z)
+            supervise_at(system, params, tables, flight, t, breakpoint_tolerance(t), z, flight.sv.mode)
             t_b = min(t_b, next_supervisor_time(flight.sv, t, flight.plan, flight.traj))
             iv = flight_interval(flight, tables, t + breakpoint_tolerance(t))
             closed_loop_derivative(system, t, z, params, iv, f0, aux, flight)

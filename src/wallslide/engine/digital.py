@@ -21,7 +21,8 @@ from ..layout import (EV_INTERRUPTED, EV_WALL_TIME, MODE_CONTACT, MODE_FREE, N_P
                       STOP_CHECK_INTERVAL, STOP_INTERRUPTED, STOP_NONE)
 from ..sensors import read
 from ..trajectories import Reference, segment_reference
-from .hybrid import (EVENTS_PER_SUBSTEP, GAP_TOLERANCE, applied_thrust, body_flow, detach, detach_if_pulled,
+from .hybrid import (EVENTS_PER_SUBSTEP, GAP_TOLERANCE, applied_thrust, body_flow, contact_switch, detach,
+                     detach_if_pulled,
                      flight_check, flight_sample_command, guard_value, impact, start_flight, supervise_at,
                      write_channels)
 from ..supervisor import illinois, is_wall_phase, narrow
@@ -232,7 +233,7 @@ def control_sample(system, params, tables, z, k, settings, out, flight):  # type
         return
     if k == 0:
         start_flight(system, params, flight, z)
-    supervise_at(system, params, tables, flight, t, 1e-9 / settings.rate, z)
+    supervise_at(system, params, tables, flight, t, 1e-9 / settings.rate, z, flight.sv.mode)
     cmd, _, x_d, y_d, theta_ref = flight_sample_command(system, params, tables, flight, t, z, system.estimates_of(z))
     out[0] = cmd.u1
     out[1] = cmd.u2
@@ -343,7 +344,7 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
         if flight is None:
             cmd, f_model = control(system, t, zc, system.estimates_of(z), params, interval_at(tables, t))
         else:  # the supervisor acts on what is measured (and on the contact mode, as an ideal contact switch)
-            supervise_at(system, params, tables, flight, t, 1e-9 * dt_s, zc)
+            supervise_at(system, params, tables, flight, t, 1e-9 * dt_s, zc, contact_switch(flight, k))
             cmd, f_model, x_d, y_d, theta_ref = flight_sample_command(system, params, tables, flight, t, zc,
                                                                       system.estimates_of(z))
         stats.rhs_evaluations += 1

@@ -46,7 +46,7 @@ class Flight(NamedTuple):
     """What a flight adds to a run (``None`` for a slide): its plan's record (:meth:`FlightPlan.record`),
     phase table, the run's trajectory table (the slide's), its free-flight controller's gains, the supervisor's
     record (a view of one row of a :data:`~wallslide.layout.SUPERVISOR_DTYPE` array), the transition log and its
-    count, and the output channels written beside the states."""
+    count, the output channels written beside the states, and the contact switch's delay with its history."""
 
     plan: Any
     phases: Any
@@ -56,6 +56,8 @@ class Flight(NamedTuple):
     log: Any
     info: Any
     channels: Any  #: (T, N_FLIGHT_CHANNELS): mode, phase, u1, u2, x_d, y_d, theta_ref, normal_force
+    contact_delay: Any  #: digital mode: samples the supervisor learns the contact mode late (a contact switch)
+    modes: Any  #: digital mode: the contact modes of the last samples (a ring of at least contact_delay + 1)
 
 
 @jitable
@@ -197,11 +199,21 @@ def start_flight(system, params, flight, z):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def supervise_at(system, params, tables, flight, t, tol, z):  # type: ignore[no-untyped-def]
-    """The supervisor at ``t`` (:func:`wallslide.supervisor.supervise`); True if the phase changed."""
+def supervise_at(system, params, tables, flight, t, tol, z, mode_seen):  # type: ignore[no-untyped-def]
+    """The supervisor at ``t`` (:func:`wallslide.supervisor.supervise`) on the state ``z`` and the contact mode
+    it knows, ``mode_seen``; True if the phase changed."""
     xi = x_index(system)
-    return supervise(flight.sv, t, tol, z[xi], z[xi + 1], z, flight.plan, flight.phases, params.vehicle.g,
-                     tables.traj, flight.log, flight.info)
+    return supervise(flight.sv, t, tol, mode_seen, z[xi], z[xi + 1], z, flight.plan, flight.phases,
+                     params.vehicle.g, tables.traj, flight.log, flight.info)
+
+
+@jitable
+def contact_switch(flight, k):  # type: ignore[no-untyped-def]
+    """Digital mode, at sample ``k``: the contact mode the supervisor reads, the true one ``contact_delay``
+    samples ago (the mode at sample 0 before then)."""
+    ring = flight.modes.shape[0]
+    flight.modes[k % ring] = flight.sv.mode
+    return int(flight.modes[max(k - flight.contact_delay, 0) % ring])
 
 
 @jitable

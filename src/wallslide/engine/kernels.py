@@ -197,7 +197,7 @@ class Kernels:
     parts: Parts
     control_sample: Callable[..., None]
     #: ``run_flight(batch, start, stop, plan, phases, flight_gains, sv, settings, sensors, z_out, m_out, events, stats,
-    #: sums, log, info, channels)``: flights of runs ``start`` to ``stop - 1`` in digital mode (:func:`.digital.sample_run`
+    #: sums, log, info, channels, modes)`` (``modes`` (N, >= contact_delay + 1): the contact switch's history): flights of runs ``start`` to ``stop - 1`` in digital mode (:func:`.digital.sample_run`
     #: with a :class:`.hybrid.Flight`; kernels of ``Parts(..., flight=True)``)
     run_flight: Callable[..., None] | None = None
     #: ``run_flight_continuous(batch, start, stop, plan, phases, flight_gains, sv, t_out, t_final, settings, z_out,
@@ -283,10 +283,11 @@ def rhs(batch, i, t, z, row, mu0p, mu0c):
 
 @compile_kernel(cache=CACHE)
 def run_flight(batch, start, stop, plan, phases, flight_gains, sv, settings, sensors, z_out, m_out, events, stats, sums, log, info,
-               channels):
+               channels, modes):
     for i in range(start, stop):
         system = {system}
-        flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], flight_gains[i], sv[i], log[i], info[i], channels[i])
+        flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], flight_gains[i], sv[i], log[i], info[i], channels[i],
+                                sensors.contact_delay[i], modes[i])
         _cl.with_run(_digital.sample_run, system, batch, i, batch.z0[i], settings, sensors.noise[i], sensors.delay[i],
                      sensors.step[i], z_out[i], m_out[i], events[i], stats[i], sums[i], flight)
 
@@ -296,7 +297,8 @@ def run_flight_continuous(batch, start, stop, plan, phases, flight_gains, sv, t_
                           info, channels):
     for i in range(start, stop):
         system = {system}
-        flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], flight_gains[i], sv[i], log[i], info[i], channels[i])
+        flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], flight_gains[i], sv[i], log[i], info[i], channels[i],
+                                0, _np.zeros(1))
         _cl.with_run(_continuous.integrate_run, system, batch, i, batch.z0[i], t_out, t_final, settings, z_out[i],
                      events[i], stats[i], flight)
 
@@ -317,7 +319,7 @@ def control_sample(batch, i, z, k, settings, out):
 def flight_hold_sample(batch, i, plan, phases, flight_gains, sv, log, info, z, u1, u2, k, settings):
     system = {system}
     flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], flight_gains[i], sv[i], log[i], info[i],
-                            _np.empty((1, _N_CHANNELS)))
+                            _np.empty((1, _N_CHANNELS)), 0, _np.zeros(1))
     return _cl.with_run(_digital.hold_sample, system, batch, i, z, u1, u2, k, settings, flight)
 
 
@@ -325,7 +327,7 @@ def flight_hold_sample(batch, i, plan, phases, flight_gains, sv, log, info, z, u
 def flight_control_sample(batch, i, plan, phases, flight_gains, sv, log, info, z, k, settings, out):
     system = {system}
     flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], flight_gains[i], sv[i], log[i], info[i],
-                            _np.empty((1, _N_CHANNELS)))
+                            _np.empty((1, _N_CHANNELS)), 0, _np.zeros(1))
     _cl.with_run(_digital.control_sample, system, batch, i, z, k, settings, out, flight)
 '''
 
