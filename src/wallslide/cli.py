@@ -340,55 +340,6 @@ def _run_flight(args: argparse.Namespace, scenario: Any) -> int:
     return 0
 
 
-def _montecarlo_flight(args: argparse.Namespace, scenario: Any) -> int:
-    """``wallslide montecarlo`` of a scenario with a [flight] table: initial states drawn per run."""
-    import time
-
-    for key in ("vary", "scheduler", "cluster"):
-        value = getattr(args, key, None)
-        if value is not None and value != []:
-            shown = value[0] if isinstance(value, list) else value
-            raise ConfigError(f"--{key} {shown}: not available for flights ([flight] scenarios) yet")
-    seed = scenario.initial.seed if args.seed is None else args.seed
-    if args.replay is None:  # refused from the counts, before flight_report's imports (matplotlib: seconds)
-        from .montecarlo import check_study
-
-        check_study(scenario, args.runs, args.out)
-    from .flight_report import run_flight_montecarlo, write_flight_montecarlo
-
-    if args.replay is not None:  # one run of the study, with all its files
-        from .flight import fly
-        from .flight_report import write_flight
-        from .montecarlo import run_seed
-
-        if args.replay >= args.runs:
-            raise ConfigError(f"--replay = {args.replay}: the study has runs 0 to {args.runs - 1}")
-        run = run_seed(seed, args.replay)
-        with _reserve_out(args, scenario.name, f"-run-{args.replay}") as res:
-            summary = write_flight(res.path, fly(scenario, seed=run), reservation=res)
-        print(f"run {args.replay} of the study (seed {run}, `wallslide run {args.scenario} --seed {run}`): "
-              f"{summary['message']}")
-        print(f"written to {res.path}")
-        return 0
-    with _reserve_out(args, scenario.name, "-montecarlo") as res:
-        start = time.perf_counter()
-        seeds, metrics, status = run_flight_montecarlo(scenario, args.runs, seed)
-        elapsed = time.perf_counter() - start
-        command = f"wallslide montecarlo {args.scenario} --runs {args.runs} --seed {seed}"
-        summary = write_flight_montecarlo(res.path, scenario, seeds, metrics, status, command, reservation=res)
-    q = summary["metrics"]
-    print(f"{args.runs} runs of {scenario.name} in {elapsed:.2f} s: "
-          + ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items()))
-    print(f"min gap: worst {q['min_gap']['min']:.3g} m; impacts: median {q['impacts']['median']:g}, "
-          f"max {q['impacts']['max']:g}; contact from: median {q['contact_time']['median']:.3g} s")
-    y = q["max_abs_y_error_slide_settled"]
-    if y.get("median") is not None:
-        print(f"max |y - y_d| sliding (settled): median {y['median']:.4g} m, 95 % {y['q95']:.4g} m, "
-              f"worst {y['max']:.4g} m")
-    print(f"written to {res.path}")
-    return 0
-
-
 def cmd_certify(args: argparse.Namespace) -> int:
     from .certify import certify, format_certificate
     from .config import load_gains
@@ -479,8 +430,6 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     cluster = cluster_options(args.scheduler, args.cluster, args.workers, args.scheduler_timeout, args.replay)
     scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, rate=args.rate,
                            sensors=args.sensors or None)
-    if scenario.flight is not None:
-        return _montecarlo_flight(args, scenario)
     seed = scenario.initial.seed if args.seed is None else args.seed
     base_doc = config.scenario_to_dict(scenario)
     varies = [parse_vary(text, base_doc) for text in args.vary]
@@ -493,10 +442,16 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         if args.replay >= args.runs:
             raise ConfigError(f"--replay = {args.replay}: the study has runs 0 to {args.runs - 1}")
         run, drawn = build_run(base_doc, varies, seed, args.replay)
-        from .engine import simulate
-
         with _reserve_out(args, scenario.name, f"-run-{args.replay}") as res:
-            summary = write_run(res.path, simulate(run), reservation=res)
+            if run.flight is not None:
+                from .flight import fly
+                from .flight_report import write_flight
+
+                summary = write_flight(res.path, fly(run), reservation=res)
+            else:
+                from .engine import simulate
+
+                summary = write_run(res.path, simulate(run), reservation=res)
         out = res.path
         print(f"run {args.replay} of the study (seed {run.initial.seed}"
               + "".join(f", {k} = {x!r}" for k, x in zip(keys, drawn)) + f"): {summary['message']}")
@@ -524,10 +479,14 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         elapsed = mc.seconds
     out = res.path
     counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items())
-    y = summary["metrics"]["max_abs_y_error_settled"]
+    y = summary["metrics"].get("max_abs_y_error_settled", {})
     print(f"{args.runs} runs of {scenario.name} in {elapsed:.2f} s: {counts}")
     if on_cluster is not None:
         print(f"on {on_cluster.describe()}")
+    if scenario.flight is not None:
+        _print_flight_study(summary)
+        print(f"written to {out}")
+        return 0
     if "median" in y:
         print(f"max |y - y_d| settled (outside {summary['transient']:g} s after the start and each join): "
               f"median {y['median']:.4g} m, 95 % {y['q95']:.4g} m, worst {y['max']:.4g} m")
@@ -538,6 +497,25 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         print(f"{name}: {settled}/{q['n']} runs settle; {text}")
     print(f"written to {out}")
     return 0
+
+
+def _print_flight_study(summary: dict[str, Any]) -> None:
+    """The console lines of a flight study (summary.json's quantiles: docs/flight.md)."""
+    q = summary["metrics"]
+
+    def quantiles(name: str, unit: str, digits: int = 3) -> str:
+        m = q[name]
+        if m.get("median") is None:
+            return f"- (none of {m['n']} runs)"
+        return (f"median {m['median']:.{digits}g} {unit}, 95 % {m['q95']:.{digits}g} {unit}, worst {m['max']:.{digits}g} "
+                f"{unit}" + (f" ({m['n'] - m['n_missing']} of {m['n']} runs)" if m["n_missing"] else ""))
+    print(f"reached the end: {summary['reached_end']} of {summary['runs']}; min gap: worst {q['min_gap']['min']:.3g} m; "
+          f"impacts: median {q['impacts']['median']:g}, max {q['impacts']['max']:g}")
+    for name, label, unit in (("first_impact_speed", "first impact speed", "m/s"),
+                              ("contact_time", "contact from", "s"), ("time_in_contact", "time in contact", "s"),
+                              ("peak_normal_force", "peak normal force", "N"),
+                              ("max_abs_y_error_slide_settled", "max |y - y_d| sliding (settled)", "m")):
+        print(f"{label}: {quantiles(name, unit)}")
 
 
 def cmd_animate(args: argparse.Namespace) -> int:

@@ -244,7 +244,8 @@ def kernel_cache_counts(scenario: Scenario) -> tuple[int, int]:
 
     ks = kernels_for(Parts.of(scenario))
     hits = misses = 0
-    for f in (ks.run_continuous, ks.run_digital, ks.channels):
+    for f in (ks.run_continuous, ks.run_digital, ks.channels, getattr(ks, "run_flight", None),
+              getattr(ks, "run_flight_continuous", None)):
         stats = getattr(f, "stats", None)
         if stats is not None:
             hits += sum(stats.cache_hits.values())

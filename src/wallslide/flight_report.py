@@ -21,77 +21,12 @@ from ._version import __version__
 from .config import dumps
 from .controllers import controller_spec
 from .flight import FlightResult
-from .layout import MODE_CONTACT, MODE_NAMES, PHASE_LEAVE, PHASE_NAMES, PHASE_SLIDE
+from .layout import MODE_CONTACT, MODE_NAMES, PHASE_NAMES
+from .metrics import SLIDE_TRANSIENT, flight_end_time, flight_metrics  # noqa: F401 (re-exported)
 
 CSV_FORMAT = "%.12g"
-SLIDE_TRANSIENT = 2.0  #: s after the start of a slide phase left out of the tracking-error metric
 MODE_COLORS = {"free": "#1f77b4", "contact": "#d62728"}
 CONTACT_SHADE = "#f6d5d5"
-
-
-def _nanmax(a: np.ndarray) -> float | None:
-    a = a[np.isfinite(a)]
-    return float(a.max()) if a.size else None
-
-
-def flight_metrics(result: FlightResult, run: int = 0) -> dict[str, Any]:
-    """Numbers of one flight: penetration, impacts, contact, tracking on the wall, the final hover."""
-    s = result.scenarios[run]
-    plan = s.flight
-    t = result.t
-    valid = np.isfinite(result.rows[run, :, 0])
-    gap = result.gap(run)[valid]
-    mode = result.column("mode", run)[valid]
-    phase = result.column("phase", run)[valid]
-    tr = result.transitions[run]
-    impacts = [d for d in tr if d["kind"].startswith("impact")]
-    contacts = [d for d in tr if d["kind"] == "impact_contact"]
-    detaches = [d for d in tr if d["kind"] == "detach"]
-    dt = s.engine.output_interval
-    y_err = np.abs(result.column("y", run) - result.column("y_d", run))[valid]
-    slide_err = None
-    starts = [d["t"] for d in tr if d["kind"] == "phase" and d["phase_kind"] == "slide"]
-    if s.flight.start == "contact" and plan.phases[0].kind == "slide":
-        starts = [0.0] + starts
-    if starts:
-        tv = t[valid]
-        settled = (phase == PHASE_SLIDE) & (tv >= starts[-1] + SLIDE_TRANSIENT)
-        slide_err = _nanmax(y_err[settled]) if settled.any() else None
-    final = {}
-    last = plan.phases[-1]
-    if valid[-1]:
-        if last.kind == PHASE_NAMES[PHASE_LEAVE]:
-            final["final_gap_error"] = float(abs(gap[-1] - last.distance))
-        if last.kind == "hover" and last.x is not None:
-            final["final_x_error"] = float(abs(result.column("x", run)[-1] - last.x))
-    theta_ref = result.column("theta_ref", run)[valid]
-    steps = np.abs(np.diff(theta_ref))
-    switch_steps = [float(steps[k - 1]) for d in tr if d["kind"] == "phase"
-                    for k in [int(np.searchsorted(t[valid], d["t"], side="right"))] if 0 < k < len(theta_ref)]
-    return {
-        "reached_end": bool(valid[-1]),
-        "min_gap": float(gap.min()),
-        "impacts": len(impacts),
-        "rebounds": sum(d["kind"] == "impact_rebound" for d in impacts),
-        "first_impact_time": impacts[0]["t"] if impacts else None,
-        "first_impact_speed": abs(impacts[0]["vx_before"]) if impacts else None,
-        "contact_time": contacts[0]["t"] if contacts else (0.0 if plan.start == "contact" else None),
-        "detach_time": detaches[-1]["t"] if detaches else None,
-        "time_in_contact": float(np.sum(mode == MODE_CONTACT) * dt),
-        "contact_lost_in_wall_phase": sum(d["kind"] == "contact_lost" for d in tr),
-        "max_abs_y_error_slide_settled": slide_err,
-        # the tilt reference's largest change over one output interval across a phase switch (Assumption 2)
-        "max_theta_ref_step_at_switch": max(switch_steps) if switch_steps else None,
-        **final,
-    }
-
-
-def flight_end_time(result: FlightResult, run: int = 0) -> float:
-    """When the flight ended, s: the scenario's duration for a completed flight (as for a slide, whatever
-    the output spacing: 5.308 s, not the last output sample 5.30 s), else the time it stopped."""
-    if result.stop_reason[run] == "completed":
-        return float(result.scenarios[run].duration)
-    return float(result.t_stop[run])
 
 
 def flight_summary(result: FlightResult, run: int = 0) -> dict[str, Any]:
@@ -288,58 +223,4 @@ def write_flight(out: Path, result: FlightResult, *, figures: bool = True,
             fig.savefig(tmp / "path.png", dpi=130)
             fig, _ = plot_flight_states(result)
             fig.savefig(tmp / "states.png", dpi=130)
-    return summary
-
-
-# --- many flights ------------------------------------------------------------------------------------
-MC_CHUNK = 128  #: flights per kernel call: their trajectories are reduced to metrics and dropped
-
-
-def run_flight_montecarlo(base: Any, n_runs: int, seed: int, progress: Any = None) -> tuple[list[int], list[dict[str, Any]], list[str]]:
-    """``n_runs`` flights of ``base``, run k's initial state drawn with seed ``run_seed(seed, k)`` (what
-    ``wallslide run --seed`` takes, so any run can be replayed alone). Returns seeds, metrics, statuses."""
-    from dataclasses import replace
-
-    from .flight import draw_flight_state, fly_runs
-    from .montecarlo import run_seed
-
-    seeds = [run_seed(seed, k) for k in range(n_runs)]
-    metrics: list[dict[str, Any]] = []
-    status: list[str] = []
-    for a in range(0, n_runs, MC_CHUNK):
-        chunk = seeds[a:a + MC_CHUNK]
-        scen = [replace(base, initial=replace(base.initial, seed=s)) for s in chunk]
-        states = [draw_flight_state(s, np.random.default_rng(s.initial.seed)) for s in scen]
-        res = fly_runs(scen, np.stack([z for z, _ in states]), np.stack([w for _, w in states]))
-        for i in range(len(chunk)):
-            metrics.append(flight_metrics(res, i))
-            status.append(res.stop_reason[i])
-        if progress is not None:
-            progress(min(n_runs, a + MC_CHUNK), n_runs)
-    return seeds, metrics, status
-
-
-def write_flight_montecarlo(out: Path, base: Any, seeds: list[int], metrics: list[dict[str, Any]], status: list[str],
-                            command: str, reservation: Reservation | None = None) -> dict[str, Any]:
-    """runs.csv (one row of metrics per flight) and summary.json (quantiles of each metric)."""
-    from .montecarlo import quantile_summary
-    from .outputs import _cell, dumps_json, jsonable
-
-    names = list(metrics[0])
-    counts: dict[str, int] = {}
-    for st in status:
-        counts[st] = counts.get(st, 0) + 1
-    numeric = [k for k in names if not isinstance(metrics[0][k], bool)]
-    summary = jsonable({
-        "scenario": base.name, "command": command, "runs": len(seeds), "status_counts": counts,
-        "reached_end": sum(m["reached_end"] for m in metrics),
-        "metrics": {k: quantile_summary([None if m[k] is None else float(m[k]) for m in metrics]) for k in numeric},
-        "wallslide_version": __version__,
-    })
-    with atomic_dir(out, reservation=reservation) as tmp:
-        lines = [",".join(["run", "seed", "status", *names])]
-        for k, (s, m, st) in enumerate(zip(seeds, metrics, status)):
-            lines.append(",".join([str(k), str(s), st, *[_cell(m[n]) for n in names]]))
-        (tmp / "runs.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
-        (tmp / "summary.json").write_text(dumps_json(summary), encoding="utf-8")
     return summary

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -223,3 +224,112 @@ def format_value(v: float | None, unit: str = "", digits: int = 4, missing: str 
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return missing
     return f"{v:.{digits}g}{(' ' + unit) if unit else ''}"
+
+
+# --- flights ------------------------------------------------------------------------------------------
+SLIDE_TRANSIENT = 2.0  #: s after the start of a slide phase left out of the tracking-error metric
+#: a flight's metrics (:func:`flight_metrics`), in the order of runs.csv's columns; the last two only
+#: where the last phase makes them (:func:`flight_metric_names`)
+FLIGHT_METRICS = ("reached_end", "min_gap", "impacts", "rebounds", "first_impact_time", "first_impact_speed",
+                  "max_impact_speed", "max_impact_impulse", "contact_time", "detach_time", "time_in_contact",
+                  "peak_normal_force", "contact_lost_in_wall_phase", "max_abs_y_error_slide_settled",
+                  "max_theta_ref_step_at_switch")
+FLIGHT_FINAL_METRICS = ("final_gap_error", "final_x_error")
+FLIGHT_FLAGS = ("reached_end",)  #: a flight's yes/no metrics (runs.csv: True/False; summary.json: a count)
+
+
+def _nanmax(a: NDArray[np.float64]) -> float | None:
+    a = a[np.isfinite(a)]
+    return float(a.max()) if a.size else None
+
+
+def flight_metric_names(scenario: Scenario) -> tuple[str, ...]:
+    """The metrics of every flight of ``scenario`` (:func:`flight_metrics`; those it cannot measure are
+    None): FLIGHT_METRICS, then ``final_gap_error`` if the last phase is a leave, ``final_x_error`` if
+    it is a hover at a given x. A study's runs.csv has these columns (the phases' kinds cannot vary)."""
+    last = scenario.flight.phases[-1]
+    final = (("final_gap_error",) if last.kind == "leave" else ()) + (
+        ("final_x_error",) if last.kind == "hover" and last.x is not None else ())
+    return FLIGHT_METRICS + final
+
+
+def flight_metrics(result: Any, run: int = 0) -> dict[str, Any]:
+    """Numbers of one flight of a :class:`~wallslide.flight.FlightResult`, by the names of
+    :func:`flight_metric_names` (None: not measurable on this flight, e.g. no impact).
+
+    ``reached_end``: the flight ran to its duration. ``min_gap``: the smallest x - r - x_wall on the
+    output samples, m (< 0: penetration). ``impacts``, ``rebounds``: impacts (reset maps of the impact
+    law, docs/flight.md) and those with a rebound. ``first_impact_time`` (s), ``first_impact_speed``
+    and ``max_impact_speed``: |v_x-| at the first and the fastest impact, m/s. ``max_impact_impulse``:
+    the largest normal impulse p_n of an impact, N s (the rigid impact's force is an impulse; divide by
+    a cage's contact time for a force). ``contact_time``: when the cage settled into contact (the first
+    plastic impact that keeps it on the wall; 0 for a start in contact), s. ``detach_time``: the last
+    detachment, s. ``time_in_contact``: output samples in contact mode times the output interval, s.
+    ``peak_normal_force``: the largest N = u1 sin(theta) (eq. (1)) on the samples in contact, N.
+    ``contact_lost_in_wall_phase``: contact lost while a wall phase flew. ``max_abs_y_error_slide_settled``:
+    max |y - y_d| in the last slide phase, SLIDE_TRANSIENT s after its start, m.
+    ``max_theta_ref_step_at_switch``: the tilt reference's largest change over one output interval
+    across a phase switch (Assumption 2), rad. ``final_gap_error`` (m): |gap - distance| at the end of
+    a leave phase; ``final_x_error`` (m): |x - x| at the end of a hover at a given x.
+    """
+    from .layout import MODE_CONTACT, PHASE_LEAVE, PHASE_NAMES, PHASE_SLIDE
+
+    s = result.scenarios[run]
+    plan = s.flight
+    t = result.t
+    valid = np.isfinite(result.rows[run, :, 0])
+    gap = result.gap(run)[valid]
+    mode = result.column("mode", run)[valid]
+    phase = result.column("phase", run)[valid]
+    tr = result.transitions[run]
+    impacts = [d for d in tr if d["kind"].startswith("impact")]
+    contacts = [d for d in tr if d["kind"] == "impact_contact"]
+    detaches = [d for d in tr if d["kind"] == "detach"]
+    dt = s.engine.output_interval
+    y_err = np.abs(result.column("y", run) - result.column("y_d", run))[valid]
+    slide_err = None
+    starts = [d["t"] for d in tr if d["kind"] == "phase" and d["phase_kind"] == "slide"]
+    if plan.start == "contact" and plan.phases[0].kind == "slide":
+        starts = [0.0] + starts
+    if starts:
+        tv = t[valid]
+        settled = (phase == PHASE_SLIDE) & (tv >= starts[-1] + SLIDE_TRANSIENT)
+        slide_err = _nanmax(y_err[settled]) if settled.any() else None
+    final: dict[str, Any] = {name: None for name in flight_metric_names(s)[len(FLIGHT_METRICS):]}
+    last = plan.phases[-1]
+    if valid[-1]:
+        if last.kind == PHASE_NAMES[PHASE_LEAVE]:
+            final["final_gap_error"] = float(abs(gap[-1] - last.distance))
+        if last.kind == "hover" and last.x is not None:
+            final["final_x_error"] = float(abs(result.column("x", run)[-1] - last.x))
+    theta_ref = result.column("theta_ref", run)[valid]
+    steps = np.abs(np.diff(theta_ref))
+    switch_steps = [float(steps[k - 1]) for d in tr if d["kind"] == "phase"
+                    for k in [int(np.searchsorted(t[valid], d["t"], side="right"))] if 0 < k < len(theta_ref)]
+    in_contact = mode == MODE_CONTACT
+    return {
+        "reached_end": bool(valid[-1]),
+        "min_gap": float(gap.min()),
+        "impacts": len(impacts),
+        "rebounds": sum(d["kind"] == "impact_rebound" for d in impacts),
+        "first_impact_time": impacts[0]["t"] if impacts else None,
+        "first_impact_speed": abs(impacts[0]["vx_before"]) if impacts else None,
+        "max_impact_speed": max(abs(d["vx_before"]) for d in impacts) if impacts else None,
+        "max_impact_impulse": max(d["p_n"] for d in impacts) if impacts else None,
+        "contact_time": contacts[0]["t"] if contacts else (0.0 if plan.start == "contact" else None),
+        "detach_time": detaches[-1]["t"] if detaches else None,
+        "time_in_contact": float(np.sum(in_contact) * dt),
+        "peak_normal_force": _nanmax(result.column("normal_force", run)[valid][in_contact]),
+        "contact_lost_in_wall_phase": sum(d["kind"] == "contact_lost" for d in tr),
+        "max_abs_y_error_slide_settled": slide_err,
+        "max_theta_ref_step_at_switch": max(switch_steps) if switch_steps else None,
+        **final,
+    }
+
+
+def flight_end_time(result: Any, run: int = 0) -> float:
+    """When the flight ended, s: the scenario's duration for a completed flight (as for a slide, whatever
+    the output spacing: 5.308 s, not the last output sample 5.30 s), else the time it stopped."""
+    if result.stop_reason[run] == "completed":
+        return float(result.scenarios[run].duration)
+    return float(result.t_stop[run])

@@ -15,6 +15,15 @@ values; the controller keeps its nominal model), ``controller.model.m`` is the c
 Distributions: ``uniform(low, high)``, ``normal(mean, std)``, ``loguniform(low, high)``,
 ``choice(v1, v2, ...)``.
 
+Flights (a scenario with a ``[flight]`` table, e.g. ``approach``) are studied the same way, by the
+same loop: their keys are those of ``[flight]`` (``flight.restitution``; bare ``restitution`` too),
+a phase's field is ``flight.phase[i].FIELD`` with ``i`` the phase's place in the file from 0
+(``flight.phase[1].speed``: the approach speed of ``approach``), the rotors' lag ``actuator.tau_m``
+where the scenario has lagged rotors. A run is flown by :func:`~wallslide.flight.fly_runs` from the
+state :func:`~wallslide.flight.draw_flight_state` draws with its seed, and its row of runs.csv holds
+the metrics of :func:`~wallslide.metrics.flight_metrics` (impacts, first impact and contact, time in
+contact, peak normal force, slide tracking error, ...); its envelope is that of y - y_d.
+
 Constant memory. The runs are drawn, validated and simulated batch by batch, and each batch is
 reduced as it comes back: its rows go to ``runs.csv`` in run order (``on_batch``), its error traces
 into an :class:`EnvelopeSketch`, its metrics into a float64 array (8 bytes a metric a run: what
@@ -40,7 +49,8 @@ from numpy.typing import NDArray
 
 from .config import ConfigError, all_keys, scenario_from_dict, scenario_to_dict
 from .engine import simulate_runs
-from .metrics import RunMetrics, metric_names, run_metrics
+from .metrics import SLIDE_TRANSIENT, RunMetrics, flight_metric_names, flight_metrics, metric_names, \
+    run_metrics
 from .result import Status
 from .scenario import Mode, Scenario
 
@@ -51,7 +61,7 @@ FIXED_KEYS = ("scenario.duration", "scenario.name", "scenario.description", "tra
               "gains.preset", "initial.seed")
 #: where a bare key is looked for, in order
 BARE_ORDER = ("vehicle", "friction", "trajectory", "gains", "projection", "initial", "controller.model", "engine",
-              "scenario", "sensors")
+              "scenario", "sensors", "flight", "actuator")
 DISTRIBUTIONS = {"uniform": 2, "normal": 2, "loguniform": 2, "choice": -1}
 ENVELOPE_QUANTILES = (0.05, 0.5, 0.95)
 CHUNK = 64
@@ -70,13 +80,10 @@ BYTES_PER_SAMPLE_KEPT = 24
 BYTES_PER_SAMPLE_CHUNK = 200
 BYTES_PER_SCENARIO = 4608
 BYTES_FIXED = 256 * 2**20
-#: per flight of a flight study (``wallslide montecarlo approach``): its metrics as a dictionary and
-#: its seed and status (measured with tracemalloc: 1.9 KiB); per flight and output sample of a batch
-#: of flights being simulated (FLIGHT_BATCH at a time; measured: a peak of 87.7 MB for 128 flights of
-#: 2501 samples, 274 bytes)
-BYTES_PER_FLIGHT = 2048
+#: per flight and output sample of a batch of flights being simulated (CHUNK at a time): its rows
+#: (the flight's columns, 8 bytes each, 18 for ``approach``) and the columns its metrics derive
+#: (measured: a peak of 87.7 MB for 128 flights of 2501 samples, 274 bytes)
 BYTES_PER_FLIGHT_SAMPLE = 320
-FLIGHT_BATCH = 128  #: flight_report.MC_CHUNK, not imported here (flight_report imports matplotlib: seconds)
 #: a cell of runs.csv, its comma included, at most (a float's repr: up to 24 characters)
 BYTES_PER_CELL = 25
 
@@ -203,8 +210,13 @@ def _resolve_key(key: str, base: dict[str, Any], text: str) -> tuple[str | int, 
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"--vary '{text}': {dotted} is not a number")
         return cand
+    if path[:2] == ("flight", "phase") and isinstance(base.get("flight"), dict):
+        n_phases = len(base["flight"].get("phase", ()))
+        if len(path) > 2 and isinstance(path[2], int) and path[2] >= n_phases:
+            raise ConfigError(f"--vary '{text}': this flight has phases flight.phase[0] to flight.phase[{n_phases - 1}] "
+                              "(in the order of the file's [[flight.phase]] tables)")
     leaf = str([p for p in path if isinstance(p, str)][-1])
-    keys = all_keys(base)
+    keys = all_keys(base) + (_doc_keys(base["flight"], "flight") if isinstance(base.get("flight"), dict) else [])
     leaves = sorted({k.rsplit(".", 1)[-1] for k in keys})
     if leaf in leaves:
         raise ConfigError(f"--vary '{text}': this scenario has no key '{key}'")
@@ -212,6 +224,15 @@ def _resolve_key(key: str, base: dict[str, Any], text: str) -> tuple[str | int, 
         leaf, leaves, n=1, cutoff=0.6)
     hint = f" (did you mean '{near[0]}'?)" if near else ""
     raise ConfigError(f"--vary '{text}': unknown key '{key}'{hint}")
+
+
+def _doc_keys(node: Any, prefix: str) -> list[str]:
+    """The dotted keys of a table's numbers (lists of tables by their first entry, ``[0]``), for hints."""
+    if isinstance(node, dict):
+        return [k for key, v in node.items() for k in _doc_keys(v, f"{prefix}.{key}")]
+    if isinstance(node, list) and node and isinstance(node[0], dict):
+        return _doc_keys(node[0], f"{prefix}[0]")
+    return [prefix] if isinstance(node, (int, float)) and not isinstance(node, bool) else []
 
 
 def run_seed(seed: int, k: int) -> int:
@@ -391,11 +412,30 @@ def _estimate_names(base: Scenario) -> tuple[str, ...]:
     return ctl.estimates if ctl.estimates_mu0 else ()
 
 
+def study_metric_names(base: Scenario) -> tuple[str, ...]:
+    """The metrics of every run of a study of ``base``, in runs.csv's order: a slide's
+    (:func:`~wallslide.metrics.metric_names`) or a flight's (:func:`~wallslide.metrics.flight_metric_names`)."""
+    return flight_metric_names(base) if base.flight is not None else metric_names(_estimate_names(base))
+
+
+@dataclass(frozen=True)
+class FlightMetrics:
+    """A flight's metrics (:func:`~wallslide.metrics.flight_metrics`) as a study reduces them: the same
+    ``as_dict``, ``transient`` and ``tolerance`` as :class:`~wallslide.metrics.RunMetrics`."""
+
+    values: dict[str, Any]
+    transient: float = SLIDE_TRANSIENT  #: s after a slide phase starts left out of its tracking error
+    tolerance: float | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        return self.values
+
+
 @dataclass
 class ChunkResult:
     """What a study keeps of a batch of runs: per run, its metrics, status and y - y_d."""
 
-    metrics: list[RunMetrics]
+    metrics: list[RunMetrics] | list[FlightMetrics]
     status: list[Status]
     status_time: list[float | None]
     y_error: NDArray[np.float32]  # (n, T), y - y_d on the output grid (NaN after a stop)
@@ -405,6 +445,8 @@ def simulate_chunk(scenarios: Sequence[Scenario]) -> ChunkResult:
     """Simulate one batch of a study and keep what the study keeps. Every number is per run: the
     same run gives the same numbers in any batch (``tests/test_cluster.py`` checks it), so the
     runs may be split into batches, threads or cluster tasks at will."""
+    if scenarios[0].flight is not None:
+        return _fly_chunk(scenarios)
     z0 = np.stack([s.draw_initial_state() for s in scenarios])
     batch = simulate_runs(scenarios, z0)
     out = ChunkResult([], [], [], np.full((len(scenarios), batch.t.size), np.nan, dtype=np.float32))
@@ -414,6 +456,23 @@ def simulate_chunk(scenarios: Sequence[Scenario]) -> ChunkResult:
         out.status.append(r.status.status)
         out.status_time.append(r.status.time)
         out.y_error[i] = np.where(r.valid, r.y - r.y_d, np.nan)
+    return out
+
+
+def _fly_chunk(scenarios: Sequence[Scenario]) -> ChunkResult:
+    """:func:`simulate_chunk` of flights: each drawn as ``wallslide run`` draws it
+    (:func:`~wallslide.flight.draw_flight_state` with ``initial.seed``), flown by
+    :func:`~wallslide.flight.fly_runs`, reduced to its metrics, its stop reason and its y - y_d."""
+    from .flight import draw_flight_state, fly_runs
+
+    states = [draw_flight_state(s, np.random.default_rng(s.initial.seed)) for s in scenarios]
+    res = fly_runs(scenarios, np.stack([z for z, _ in states]), np.stack([w for _, w in states]))
+    out = ChunkResult([], [], [], np.full((len(scenarios), res.t.size), np.nan, dtype=np.float32))
+    for i in range(len(scenarios)):
+        out.metrics.append(FlightMetrics(flight_metrics(res, i)))  # type: ignore[arg-type]
+        out.status.append(Status(res.stop_reason[i]))
+        out.status_time.append(None if res.stop_reason[i] == "completed" else float(res.t_stop[i]))
+        out.y_error[i] = res.column("y", i) - res.column("y_d", i)  # NaN after a stop
     return out
 
 
@@ -498,7 +557,7 @@ def run_montecarlo(base: Scenario, n_runs: int, seed: int, varies: Sequence[Vary
             if k < PREBUILT:
                 prebuilt.append(s)
     batches = StudyBatches(base, varies, seed, n_runs, chunk, prebuilt)
-    names = metric_names(_estimate_names(base))
+    names = study_metric_names(base)
     t = base.output_times()
     sketch = EnvelopeSketch(t.size)
     values = np.empty((n_runs, len(names)))  # each row written once, in run order: its pages as the runs come
@@ -520,7 +579,7 @@ def run_montecarlo(base: Scenario, n_runs: int, seed: int, varies: Sequence[Vary
             runs = batches.runs(written)
             for k, m, st in zip(runs, res.metrics, res.status):
                 flat = m.as_dict()
-                values[k] = [np.nan if flat[name] is None else flat[name] for name in names]
+                values[k] = [np.nan if flat[name] is None else float(flat[name]) for name in names]
                 status_counts[st.value] = status_counts.get(st.value, 0) + 1
                 if not limits:
                     limits = [m.transient, m.tolerance]
@@ -547,26 +606,20 @@ def estimate_memory(base: Scenario, n_runs: int) -> int:
     samples x 4 bytes each)."""
     samples = _samples(base)
     if base.flight is not None:
-        return n_runs * BYTES_PER_FLIGHT + min(n_runs, FLIGHT_BATCH) * samples * BYTES_PER_FLIGHT_SAMPLE + BYTES_FIXED
-    per_sample = BYTES_PER_SAMPLE_CHUNK + 4 + (48 + 64 if base.engine.mode is Mode.DIGITAL else 0)
-    metrics = len(metric_names(_estimate_names(base)))
+        per_sample = BYTES_PER_FLIGHT_SAMPLE + 4
+    else:
+        per_sample = BYTES_PER_SAMPLE_CHUNK + 4 + (48 + 64 if base.engine.mode is Mode.DIGITAL else 0)
+    metrics = len(study_metric_names(base))
     return (n_runs * metrics * BYTES_PER_METRIC + min(n_runs, CHUNK) * samples * per_sample
             + samples * (EnvelopeSketch.N_BINS * 4 + BYTES_PER_SAMPLE_KEPT)
             + EnvelopeSketch.BLOCK * EnvelopeSketch.N_BINS * 16
-            + (min(n_runs, PREBUILT) * BYTES_PER_SCENARIO if base.flight is None else 0) + BYTES_FIXED)
-
-
-#: columns of a flight study's runs.csv besides its metrics (run, seed, status), and its metrics, at most
-FLIGHT_CELLS = 3 + 16
+            + min(n_runs, PREBUILT) * BYTES_PER_SCENARIO + BYTES_FIXED)
 
 
 def estimate_disk(base: Scenario, n_runs: int, n_vary: int = 0) -> int:
     """Bytes of the study's runs.csv, at most about (BYTES_PER_CELL a cell); the other files are
     small and do not grow with the runs."""
-    if base.flight is not None:
-        cells = FLIGHT_CELLS
-    else:
-        cells = 4 + n_vary + len(metric_names(_estimate_names(base)))  # run, seed, status, status_time
+    cells = 4 + n_vary + len(study_metric_names(base))  # run, seed, status, status_time
     return n_runs * cells * BYTES_PER_CELL
 
 

@@ -154,13 +154,15 @@ def write_montecarlo(out: Path, base: Any, n_runs: int, seed: int, varies: Any, 
     quantiles are approximate within the bound of :class:`~wallslide.montecarlo.EnvelopeSketch`
     (recorded in summary.json), its minimum, maximum and runs_running exact.
     """
-    from .metrics import metric_names
-    from .montecarlo import EnvelopeSketch, _estimate_names, quantile_summary, run_montecarlo
+    from .metrics import FLIGHT_FLAGS
+    from .montecarlo import EnvelopeSketch, quantile_summary, run_montecarlo, study_metric_names
     from .plotting import plot_envelope, plot_histograms
 
+    flight = base.flight is not None
+    flags = FLIGHT_FLAGS if flight else ()  # yes/no metrics: counted, not quantiles
     with atomic_dir(out, reservation=reservation) as tmp:
         with open(tmp / "runs.csv", "w", encoding="utf-8", newline="") as fh:
-            rows = RunsCsv(fh, varies, metric_names(_estimate_names(base)))
+            rows = RunsCsv(fh, varies, study_metric_names(base))
             mc = run_montecarlo(base, n_runs, seed, varies, progress, map_chunks, on_batch=rows)
         env = mc.envelope()
         summary = jsonable({
@@ -168,7 +170,8 @@ def write_montecarlo(out: Path, base: Any, n_runs: int, seed: int, varies: Any, 
             "vary": [{"key": v.key, "distribution": v.dist, "parameters": list(v.args), "text": v.text}
                      for v in mc.varies],
             "status_counts": mc.status_counts,
-            "metrics": {name: quantile_summary(mc.metric(name)) for name in mc.metric_names},
+            **{name: int(np.sum(mc.metric(name) == 1.0)) for name in flags},
+            "metrics": {name: quantile_summary(mc.metric(name)) for name in mc.metric_names if name not in flags},
             "transient": mc.transient, "estimate_tolerance": mc.tolerance,
             "envelope": {"quantiles": "approximate", "relative_accuracy": EnvelopeSketch.ACCURACY,
                          "absolute_accuracy": EnvelopeSketch.SMALLEST, "values_beyond_range": mc.sketch.beyond,
@@ -185,9 +188,15 @@ def write_montecarlo(out: Path, base: Any, n_runs: int, seed: int, varies: Any, 
         title = f"{mc.base.name}: {mc.base.controller.label} controller, gains '{mc.base.controller.preset}'"
         fig, _ = plot_envelope(mc.t, env, mc.n_runs, title)
         fig.savefig(tmp / "envelope.png", dpi=130)
-        columns = {"max |y - y_d| settled": (mc.metric("max_abs_y_error_settled"), "m")}  # NaN: none
-        for e in mc.estimate_names:
-            columns[f"{e} settle time"] = (mc.metric(f"{e}_settle_time"), "s")
+        if flight:
+            columns = {"impacts": (mc.metric("impacts"), "count"), "first impact speed": (mc.metric("first_impact_speed"),
+                       "m/s"), "time in contact": (mc.metric("time_in_contact"), "s"),
+                       "peak normal force": (mc.metric("peak_normal_force"), "N"),
+                       "max |y - y_d| sliding": (mc.metric("max_abs_y_error_slide_settled"), "m")}
+        else:
+            columns = {"max |y - y_d| settled": (mc.metric("max_abs_y_error_settled"), "m")}  # NaN: none
+            for e in mc.estimate_names:
+                columns[f"{e} settle time"] = (mc.metric(f"{e}_settle_time"), "s")
         fig = plot_histograms(columns, f"{title} ({mc.n_runs} runs)")
         fig.savefig(tmp / "histograms.png", dpi=130)
     return mc, summary
