@@ -210,16 +210,15 @@ def test_cli_run_bump_writes_modes_and_transitions(tmp_path):
 
 
 def test_flight_montecarlo_is_reproducible_and_each_run_replays_alone():
-    from wallslide.flight_report import run_flight_montecarlo
-    from wallslide.montecarlo import run_seed
+    from wallslide.montecarlo import run_montecarlo, run_seed
 
     base = config.load("bump")
-    seeds, metrics, status = run_flight_montecarlo(base, 3, 7)
-    again = run_flight_montecarlo(base, 3, 7)
-    assert (seeds, metrics, status) == again
-    assert seeds[2] == run_seed(7, 2)
-    alone = flight_metrics(fly(base, seed=seeds[2]), 0)
-    assert alone == metrics[2]
+    mc = run_montecarlo(base, 3, 7, [])
+    again = run_montecarlo(base, 3, 7, [])
+    np.testing.assert_array_equal(mc.metric_values, again.metric_values)
+    alone = flight_metrics(fly(base, seed=run_seed(7, 2)), 0)
+    assert [np.nan if alone[k] is None else float(alone[k]) for k in mc.metric_names] == pytest.approx(
+        mc.metric_values[2].tolist(), rel=0, abs=0, nan_ok=True)
 
 
 def test_a_flight_may_end_pressing_on_the_wall():
@@ -312,9 +311,12 @@ def test_cli_montecarlo_replay_of_a_flight_is_its_row(tmp_path):
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert str(summary["seed"]) == row[header.index("seed")]
     assert repr(summary["metrics"]["contact_time"]) == row[header.index("contact_time")]
-    bad = _cli("montecarlo", "bump", "--runs", "3", "--vary", "mu0=uniform(0.2,0.4)", "--out", str(tmp_path / "v"),
-               cwd=tmp_path)
-    assert bad.returncode == 2 and "--vary mu0=uniform(0.2,0.4): not available for flights" in bad.stderr
+    # --vary of a flight (once refused): the true wall's mu0, drawn per run, is the one flown
+    varied = _cli("montecarlo", "bump", "--runs", "3", "--vary", "mu0=uniform(0.2,0.4)", "--replay", "1",
+                  "--out", str(tmp_path / "v"), cwd=tmp_path)
+    assert varied.returncode == 0, varied.stderr
+    mu0 = config.load(tmp_path / "v" / "config.toml").plant.mu0.values[0]
+    assert 0.2 <= mu0 <= 0.4 and f"friction.mu0 = {mu0!r}" in varied.stdout
 
 
 

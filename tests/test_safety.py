@@ -450,12 +450,9 @@ def test_memory_estimates_count_what_is_kept() -> None:
                      + EnvelopeSketch.BLOCK * EnvelopeSketch.N_BINS * 16
                      + montecarlo.PREBUILT * montecarlo.BYTES_PER_SCENARIO + montecarlo.BYTES_FIXED)
     assert 0.3 * 2**30 < fixed < 0.45 * 2**30
-    flight = config.load("approach")  # 2501 samples
-    per_flight = montecarlo.estimate_memory(flight, 2000) - montecarlo.estimate_memory(flight, 1000)
-    assert per_flight == 1000 * montecarlo.BYTES_PER_FLIGHT
-    from wallslide.flight_report import MC_CHUNK
-
-    assert montecarlo.FLIGHT_BATCH == MC_CHUNK  # the batch of flights the estimate counts is the one run
+    flight = config.load("approach")  # 2501 samples, 16 metrics: a flight study keeps what a slide study keeps
+    per_flight = montecarlo.estimate_memory(flight, 4000) - montecarlo.estimate_memory(flight, 3000)
+    assert per_flight == 1000 * 16 * montecarlo.BYTES_PER_METRIC
     per_seed = reproduce.estimate_memory(2) - reproduce.estimate_memory(1)
     assert per_seed == 4 * (2001 + 4001 + 4001) * reproduce.BYTES_PER_SAMPLE  # 4 variants x 3 scenarios
 
