@@ -14,6 +14,11 @@ ffmpeg (matplotlib's :class:`~matplotlib.animation.FFMpegWriter`, H.264), GIF th
 The camera follows the desired height y_d: the desired cage is the dashed circle at the centre of
 the scene, the vehicle sits at ``y - y_d`` from it, and the marks on the wall (labelled with their
 height) scroll by.
+
+A flight (docs/flight.md) is drawn the same way, with what a flight has besides: the cage flies
+in x (its gap to the wall, the dashed desired cage at the supervisor's x_d), each impact leaves a
+mark on the wall at its height, the readout names the mode and the phase, and the panel below the
+gauges is the x-y path (solid in contact) with the impacts marked and the cage's position now.
 """
 
 from __future__ import annotations
@@ -197,7 +202,13 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     # --- the scene: camera on y_d; x: wall face at 0, cage centre at r ----------------------------
     ax = fig.add_axes((0.085, 0.03, 0.40, 0.86))
     half_h = 3.6 * r
-    ax.set_xlim(-1.0 * r, 3.2 * r)
+    flight = run.is_flight
+    x_wall = float(s.flight.x_wall) if flight else 0.0
+    # a flight's cage centre is at x - x_wall from the wall's face; on the wall it is at r
+    cage_x = f["x"] - x_wall if flight else np.full(times.size, r)
+    desired_x = f["x_d"] - x_wall if flight else np.full(times.size, r)
+    reach = float(np.nanmax(np.concatenate([cage_x, desired_x]))) if flight else r
+    ax.set_xlim(-1.0 * r, max(3.2 * r, reach + 1.6 * r))
     ax.set_ylim(-half_h, half_h)
     ax.set_aspect("equal", adjustable="box")
     ax.set_xticks([])
@@ -205,7 +216,10 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     ax.add_patch(Rectangle((-2.0 * r, -10 * half_h), 2.0 * r, 20 * half_h, facecolor=COLORS["wall"],
                            edgecolor="none", zorder=0))
     ax.axvline(0.0, color="#8a8270", lw=1.5, zorder=1)
-    ax.add_patch(Circle((r, 0.0), r, fill=False, ls="--", lw=1.0, color=COLORS["desired"], zorder=2))
+    desired = Circle((r, 0.0), r, fill=False, ls="--", lw=1.0, color=COLORS["desired"], zorder=2)
+    ax.add_patch(desired)
+    impacts = run.impacts
+    (hit_marks,) = ax.plot([], [], ls="", marker="x", ms=7, mew=1.6, color="#b00000", zorder=6)
     ax.text(0.02, 0.98, "wall", transform=ax.transAxes, fontsize=7, va="top", color="#5a5345")
     force_scale = 2.6 * r / (m * g)  # m per N: the hover thrust is an arrow of 2.6 r
     fr_max = float(np.max(np.abs(f["friction_force"]), initial=0.0, where=np.isfinite(f["friction_force"])))
@@ -274,17 +288,34 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     value_texts = [gx.text(1.015, k, "", transform=gx.get_yaxis_transform(), fontsize=7, va="center",
                            clip_on=False) for k in range(len(rows))]
 
-    # --- the height over the whole run, with a cursor ---------------------------------------------
+    # --- the height over the whole run, with a cursor (a flight: its x-y path, with its position) ---
     tx = fig.add_axes((0.62, 0.13, 0.34, 0.29))
-    tx.plot(run.t, run.data["y_d"], color=COLORS["desired"], lw=1.0, ls="--", label="$y_d$")
-    tx.plot(run.t, run.data["y"], color=COLORS["cage"], lw=1.0, label="$y$")
-    tx.set_xlim(run.t[0], max(run.t[-1], run.t[0] + 1e-9))
-    tx.set_xlabel("time t [s]", fontsize=8)
+    if flight:
+        from .layout import MODE_CONTACT
+
+        contact = run.data["mode"] == MODE_CONTACT
+        tx.plot(run.data["x"], run.data["y"], color=COLORS["cage"], lw=0.8, label="path")
+        tx.plot(np.where(contact, run.data["x"], np.nan), np.where(contact, run.data["y"], np.nan),
+                color=COLORS["cage"], lw=2.2, label="in contact")
+        tx.axvline(x_wall, color="#8a8270", lw=1.5)
+        if impacts:
+            tx.plot([x_wall + r] * len(impacts), [float(d["y"]) for d in impacts], ls="", marker="x", ms=6,
+                    mew=1.4, color="#b00000", label="impacts")
+        tx.set_aspect("equal", adjustable="datalim")
+        tx.set_xlabel("x [m]", fontsize=8)
+        cursor = tx.axvline(float(run.data["x"][0]), color="#b00000", lw=0.6, alpha=0.5)
+        ncol = 3
+    else:
+        tx.plot(run.t, run.data["y_d"], color=COLORS["desired"], lw=1.0, ls="--", label="$y_d$")
+        tx.plot(run.t, run.data["y"], color=COLORS["cage"], lw=1.0, label="$y$")
+        tx.set_xlim(run.t[0], max(run.t[-1], run.t[0] + 1e-9))
+        tx.set_xlabel("time t [s]", fontsize=8)
+        cursor = tx.axvline(run.t[0], color="#b00000", lw=1.0)
+        ncol = 2
     tx.set_ylabel("height [m]", fontsize=8)
     tx.tick_params(labelsize=7)
     tx.grid(True, lw=0.4, alpha=0.6)
-    tx.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, fontsize=7, frameon=False, borderaxespad=0.2)
-    cursor = tx.axvline(run.t[0], color="#b00000", lw=1.0)
+    tx.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=ncol, fontsize=7, frameon=False, borderaxespad=0.2)
     (dot,) = tx.plot([], [], "o", color="#b00000", ms=4)
 
     preset = f", gains '{s.controller.preset}'" if s.controller.preset else ""
@@ -298,13 +329,18 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
 
     artists: list[Any] = [marks, *mark_labels, tilt_d, cage, arm, *rotors, thrust, normal, friction, *bars, mu0_line,
                           *value_texts, cursor, dot, clock, readout]
+    if flight:  # what moves in a flight besides: the desired cage, the impacts' marks on the wall
+        artists += [desired, hit_marks]
+    hit_t = np.array([float(d["t"]) for d in impacts])
+    hit_y = np.array([float(d["y"]) for d in impacts])
     for a in artists:
         a.set_animated(True)
     arm_half, rotor_half, rotor_lift = 0.72 * r, 0.28 * r, 0.12 * r
     vectors: dict[str, Any] = {}
     parts = {"cage": cage, "arm": arm, "rotors": rotors, "thrust": thrust, "normal": normal, "friction": friction,
              "gauges": bars, "mu0": mu0_line, "gauge_values": value_texts, "clock": clock, "readout": readout,
-             "marks": marks, "mark_labels": mark_labels, "cursor": cursor}
+             "marks": marks, "mark_labels": mark_labels, "cursor": cursor, "desired": desired,
+             "impacts": hit_marks}
 
     def update(k: int) -> None:
         yv, th = float(y_rel[k]), float(f["theta"][k])
@@ -320,14 +356,14 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
             text.set_text(f"{h:g} m")
         bx, by = math.cos(th), math.sin(th)  # body "right" axis
         ux, uy = -by, bx  # body "up" axis: the thrust's direction
-        cx, cy = r, yv
+        cx, cy = float(cage_x[k]), yv
         cage.center = (cx, cy)
         arm.set_data([cx - arm_half * bx, cx + arm_half * bx], [cy - arm_half * by, cy + arm_half * by])
         for side, line in zip((-1.0, 1.0), rotors):
             px, py = cx + side * arm_half * bx + rotor_lift * ux, cy + side * arm_half * by + rotor_lift * uy
             line.set_data([px - rotor_half * bx, px + rotor_half * bx], [py - rotor_half * by, py + rotor_half * by])
-        thd = float(f["theta_d"][k])
-        tilt_d.set_data([r, r - 1.2 * r * math.sin(thd)], [0.0, 1.2 * r * math.cos(thd)])
+        thd, dx = float(f["theta_d"][k]), float(desired_x[k])
+        tilt_d.set_data([dx, dx - 1.2 * r * math.sin(thd)], [0.0, 1.2 * r * math.cos(thd)])
         u1, n_f, fr = float(f["u1"][k]), float(f["normal_force"][k]), float(f["friction_force"][k])
         vectors["thrust"] = ((cx, cy), (cx + force_scale * u1 * ux, cy + force_scale * u1 * uy))
         vectors["normal"] = ((0.0, cy), (force_scale * n_f, cy))
@@ -341,10 +377,25 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
         mu0 = float(f["mu0"][k])
         mu0_line.set_data([mu0, mu0], [-0.6, len(rows) - 0.4])
         tk = float(f["t"][k])
-        cursor.set_xdata([tk, tk])
-        dot.set_data([tk], [float(f["y"][k])])
         clock.set_text(f"t = {tk:.2f} s")
-        readout.set_text(f"u1 {u1:.2f} N\nN {n_f:.2f} N\nfriction {fr:+.2f} N")
+        text = f"u1 {u1:.2f} N\nN {n_f:.2f} N\nfriction {fr:+.2f} N"
+        if flight:
+            from .layout import MODE_NAMES, PHASE_NAMES
+
+            desired.center = (dx, 0.0)
+            seen = hit_t <= tk + 1e-12
+            hit_marks.set_data(np.zeros(int(seen.sum())), hit_y[seen] - cam)
+            x_now = float(f["x"][k])
+            cursor.set_xdata([x_now, x_now])
+            dot.set_data([x_now], [float(f["y"][k])])
+            # the mode and phase of the sample at or before the frame (codes are not interpolated)
+            j = max(0, int(np.searchsorted(run.t, tk, side="right")) - 1)
+            text = (f"{MODE_NAMES[int(run.data['mode'][j])]}, {PHASE_NAMES[int(run.data['phase'][j])]}\n"
+                    f"gap {float(f['gap'][k]):.3f} m\n" + text)
+        else:
+            cursor.set_xdata([tk, tk])
+            dot.set_data([tk], [float(f["y"][k])])
+        readout.set_text(text)
 
     return Scene(fig, {"scene": ax, "gauges": gx, "height": tx}, f, artists, run, parts, vectors, force_scale,
                  friction_scale, update)

@@ -18,6 +18,11 @@ unless given, what differs between the runs' full resolved configurations, as ``
 the scenario file's dotted keys (``gains.k2 = 10.0``). The metrics are those of each run's
 ``summary.json`` (for a result: the ones ``wallslide run`` would write), unchanged.
 
+Flights (``[flight]``, docs/flight.md) compare like runs on the wall, with each other or with runs
+on the wall: their states against the supervisor's references (``theta_ref`` as theta_d; a flight
+records no v_y reference), their errors and estimates, and one more figure, ``path``: the x-y path
+of each flight (solid in contact, thin in free flight), its wall, and its impacts marked.
+
 Nothing here prints or shows: figures are returned, and :func:`write_comparison` writes files.
 """
 
@@ -268,12 +273,13 @@ def plot_states(runs: Sequence[Any], labels: Sequence[str] | None = None,
 
     shared = True
     for ax, (name, ref, ylabel) in zip(axs, rows):
-        same = ref is None or _same(runs, ref)
+        everyone = ref is not None and all(ref in r.data for r in runs)  # a flight records no vy_d
+        same = ref is None or (everyone and _same(runs, ref))
         shared = shared and same
         for i, r in enumerate(runs):
             color = PALETTE[i % len(PALETTE)]
             ax.plot(r.t, r.channel(name), color=color, lw=1.2)
-            if ref is not None and not same:
+            if ref is not None and not same and ref in r.data:
                 ax.plot(r.t, r.channel(ref), color=color, lw=0.9, ls="--", alpha=0.7)
         if ref is None:
             ax.axhline(0.0, color="black", lw=0.9, ls="--")
@@ -360,12 +366,61 @@ def plot_estimates(runs: Sequence[Any], labels: Sequence[str] | None = None,
     return fig, axs  # type: ignore[return-value]
 
 
+def plot_paths(runs: Sequence[Any], labels: Sequence[str] | None = None,
+               ax: Axes | None = None) -> tuple[Figure, Axes] | None:
+    """The x-y path of every flight among ``runs`` (the cage centre; solid in contact, thin in free
+    flight), each flight's wall ``x = x_wall`` (one black line when they share it), and its impacts
+    marked ``x`` where the cage touched (x_wall + r, y); None when no run is a flight."""
+    from matplotlib.lines import Line2D
+
+    from .layout import MODE_CONTACT
+
+    runs = [as_run(r) for r in runs]
+    labels = list(labels) if labels is not None else default_labels(runs)
+    if not any(r.is_flight for r in runs):
+        return None
+    if ax is None:
+        fig = Figure(figsize=(7.0, 6.0), layout="constrained")
+        ax = fig.subplots()
+        given = False
+    else:
+        fig, given = ax.figure, True  # type: ignore[assignment]
+    walls = sorted({float(r.scenario.flight.x_wall) for r in runs if r.is_flight})
+    for i, r in enumerate(runs):
+        if not r.is_flight:
+            continue
+        color = PALETTE[i % len(PALETTE)]
+        x, y, contact = r.channel("x"), r.channel("y"), r.channel("mode") == MODE_CONTACT
+        ax.plot(x, y, color=color, lw=0.9, alpha=0.8)
+        ax.plot(np.where(contact, x, np.nan), np.where(contact, y, np.nan), color=color, lw=2.4)
+        hits = r.impacts
+        if hits:
+            xc = float(r.scenario.flight.x_wall + r.scenario.plant.vehicle.r)
+            ax.plot([xc] * len(hits), [float(d["y"]) for d in hits], ls="", marker="x", ms=7, mew=1.6, color=color)
+        if len(walls) > 1:
+            ax.axvline(float(r.scenario.flight.x_wall), color=color, lw=1.2, ls="-.")
+    if len(walls) == 1:
+        ax.axvline(walls[0], color="black", lw=1.4)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("height y [m]")
+    ax.grid(True, lw=0.4, alpha=0.6)
+    if not given:
+        extra = [(Line2D([], [], color="black", lw=1.4), "wall x = x_wall" if len(walls) == 1 else
+                  "walls: dash-dot, in each run's colour"),
+                 (Line2D([], [], color="0.3", lw=2.4), "in contact"),
+                 (Line2D([], [], color="0.3", ls="", marker="x", ms=7, mew=1.6), "impacts")]
+        _legend(fig, runs, labels, extra)
+    return fig, ax
+
+
 # --- the whole comparison ------------------------------------------------------------------------------
 
 @dataclass
 class Comparison:
     """What :func:`compare_runs` made: the runs, their labels, the configuration keys that differ,
-    the figures (``states``, ``errors`` and, when a run has estimates, ``estimates``) and the table."""
+    the figures (``states``, ``errors`` and, when a run has estimates, ``estimates``; when a run is
+    a flight, ``path``) and the table."""
 
     runs: list[RunOutput]
     labels: list[str]
@@ -401,6 +456,9 @@ def compare_runs(runs: Sequence[Any], labels: Sequence[str] | None = None, *, fi
         est = plot_estimates(outs, final)
         if est is not None:
             cmp.figures["estimates"] = est[0]
+        path = plot_paths(outs, final)
+        if path is not None:
+            cmp.figures["path"] = path[0]
     return cmp
 
 
@@ -433,5 +491,5 @@ def format_table(cmp: Comparison, digits: int = 4) -> str:
 
 
 __all__ = ["Comparison", "CompareError", "MetricsTable", "compare_runs", "config_differences", "default_labels",
-           "metrics_table", "plot_estimates", "plot_states", "plot_tracking_errors", "write_comparison",
+           "metrics_table", "plot_estimates", "plot_paths", "plot_states", "plot_tracking_errors", "write_comparison",
            "format_table"]

@@ -6,6 +6,15 @@ An output directory holds ``trajectory.csv`` (the channels, one row per output s
 end of the run or the moment it stopped), ``config.toml`` (the full resolved configuration) and
 ``summary.json`` (status, metrics, initial state). Anything else is refused with one line naming
 the directory and what is wrong (a :class:`~wallslide.config.ConfigError`).
+
+A flight's directory (its config.toml has ``[flight]``, docs/flight.md) is read the same way: its
+columns (``t, x, vx, <the states>, mode, phase, u1, u2, x_d, y_d, theta_ref, normal_force, gap``,
+``mode`` and ``phase`` as codes: :data:`~wallslide.layout.MODE_NAMES`,
+:data:`~wallslide.layout.PHASE_NAMES`), and the channels that ``compare`` and ``animate`` draw
+for a run on the wall, derived from them (:func:`flight_channels`): ``theta_d`` (the supervisor's
+tilt reference ``theta_ref``), ``mu0`` (the wall's true mu0 at t), ``v_rel = v_y - r omega``,
+``friction_force = -mu0 f(v_rel) N`` in contact and 0 in free flight (eq. (2); for a law with
+states its steady-state curve). Its impacts are in ``summary["transitions"]``.
 """
 
 from __future__ import annotations
@@ -58,6 +67,18 @@ class RunOutput:
             return self.data[name]
         except KeyError:
             raise KeyError(f"no channel '{name}' (channels: {', '.join(self.data)})") from None
+
+    @property
+    def is_flight(self) -> bool:
+        """A flight (``[flight]``): ``x``, ``gap``, ``mode``, ``phase`` are channels and
+        :attr:`impacts` lists its impacts."""
+        return self.scenario.flight is not None
+
+    @property
+    def impacts(self) -> list[dict[str, Any]]:
+        """A flight's impacts (``t``, ``y``, ``vx_before``, ``vx_after``, ``p_n``, ... of summary.json's
+        ``transitions``), in time order; none for a run on the wall."""
+        return [d for d in self.summary.get("transitions", []) if str(d.get("kind", "")).startswith("impact")]
 
     @property
     def estimate_names(self) -> tuple[str, ...]:
@@ -114,9 +135,6 @@ def read_run_dir(path: str | Path, what: str = "OUTDIR") -> RunOutput:
         scenario = config.load(folder / "config.toml")
     except ConfigError as err:
         raise ConfigError(f"{shown}: its config.toml is not valid: {err}") from None
-    if scenario.flight is not None:
-        raise ConfigError(f"{shown}: a flight's output (its config.toml has [flight]); compare and animate read "
-                          "runs on the wall (docs/flight.md: path.png and states.png are a flight's figures)")
     try:
         summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError) as err:
@@ -130,11 +148,13 @@ def read_run_dir(path: str | Path, what: str = "OUTDIR") -> RunOutput:
             raise ConfigError(f"{shown}: trajectory.csv is {size} bytes; at most {MAX_CSV_BYTES} (1 GiB) are read")
         with open(csv, encoding="utf-8") as fh:
             header = fh.readline().strip().split(",")
-            expected = list(channels_of(scenario.layout, scenario.sensors.enabled))
+            expected = list(flight_columns(scenario) if scenario.flight is not None
+                            else channels_of(scenario.layout, scenario.sensors.enabled))
             if header != expected:
                 raise ConfigError(f"{shown}: trajectory.csv has the columns {','.join(header)[:200]}, "
                                   f"not those of its config.toml ({','.join(expected)})")
-            values = np.loadtxt(fh, delimiter=",", ndmin=2, dtype=np.float64)
+            converters = _name_codes(header) if scenario.flight is not None else None
+            values = np.loadtxt(fh, delimiter=",", ndmin=2, dtype=np.float64, converters=converters)
     except ConfigError:
         raise
     except (OSError, UnicodeDecodeError, ValueError) as err:
@@ -147,7 +167,49 @@ def read_run_dir(path: str | Path, what: str = "OUTDIR") -> RunOutput:
     if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)):
         raise ConfigError(f"{shown}: trajectory.csv's times are not finite and increasing")
     data = {name: np.ascontiguousarray(values[:, k]) for k, name in enumerate(header)}
+    if scenario.flight is not None:
+        data.update(flight_channels(scenario, data))
     return RunOutput(scenario, data, summary, folder)
+
+
+def flight_columns(scenario: Scenario) -> tuple[str, ...]:
+    """The columns of a flight's trajectory.csv (:func:`wallslide.flight_report.write_flight_csv`)."""
+    from .layout import FLIGHT_LEADING, FLIGHT_TRAILING
+
+    return ("t", *FLIGHT_LEADING, *scenario.layout.names, *FLIGHT_TRAILING, "gap")
+
+
+def _name_codes(header: list[str]) -> dict[int, Any]:
+    """loadtxt converters: a flight's ``mode`` and ``phase`` names to their codes (an unknown name: ValueError)."""
+    from .layout import MODE_NAMES, PHASE_NAMES
+
+    def codes(names: tuple[str, ...], column: str) -> Any:
+        lookup = {n: float(i) for i, n in enumerate(names)}
+
+        def convert(text: str) -> float:
+            try:
+                return lookup[text.strip()]
+            except KeyError:
+                raise ValueError(f"{column} = {text.strip()!r} is not one of {', '.join(names)}") from None
+        return convert
+    return {header.index("mode"): codes(tuple(MODE_NAMES), "mode"),
+            header.index("phase"): codes(tuple(PHASE_NAMES), "phase")}
+
+
+def flight_channels(scenario: Scenario, data: dict[str, NDArray[np.float64]]) -> dict[str, NDArray[np.float64]]:
+    """The channels of a run on the wall that a flight's columns give (see the module's docstring):
+    ``theta_d``, ``mu0``, ``v_rel``, ``friction_force``."""
+    from .layout import MODE_CONTACT
+
+    t = data["t"]
+    r = float(scenario.plant.vehicle.r)
+    mu0 = np.asarray(scenario.plant.mu0(t), dtype=float)
+    v_rel = data["vy"] - r * data["omega"]
+    contact = data["mode"] == MODE_CONTACT
+    with np.errstate(all="ignore"):
+        friction = np.where(contact, -mu0 * np.asarray(scenario.plant.law(v_rel), dtype=float) * data["normal_force"],
+                            0.0)
+    return {"theta_d": data["theta_ref"].copy(), "mu0": mu0, "v_rel": v_rel, "friction_force": friction}
 
 
 def from_result(result: Any) -> RunOutput:
@@ -164,16 +226,41 @@ def from_result(result: Any) -> RunOutput:
     return RunOutput(result.scenario, data, summary, None)
 
 
+def from_flight(result: Any) -> RunOutput:
+    """A one-flight :class:`~wallslide.flight.FlightResult` as a :class:`RunOutput`: its columns as
+    trajectory.csv holds them, the derived channels, and a summary with its status, metrics
+    (:func:`~wallslide.metrics.flight_metrics`) and transitions."""
+    from .metrics import flight_metrics
+
+    if result.n_runs != 1:
+        raise ValueError(f"a batch of {result.n_runs} flights: give a one-flight result (wallslide.fly)")
+    s = result.scenarios[0]
+    valid = np.isfinite(result.rows[0, :, 0])
+    data = {"t": np.asarray(result.t)[valid]}
+    for j, name in enumerate(result.columns):
+        data[name] = np.ascontiguousarray(result.rows[0, valid, j])
+    data["gap"] = result.gap(0)[valid]
+    data.update(flight_channels(s, data))
+    status = result.stop_reason[0]
+    summary = {"status": status, "message": "completed" if status == "completed" else
+               f"stopped at t = {result.t_stop[0]:g} s ({status})", "metrics": flight_metrics(result, 0),
+               "transitions": result.transitions[0], "seed": s.initial.seed}
+    return RunOutput(s, data, summary, None)
+
+
 def as_run(run: Any, what: str = "run") -> RunOutput:
-    """A :class:`RunOutput` from an output directory (a path), a result, or a RunOutput."""
+    """A :class:`RunOutput` from an output directory (a path), a result (of a run or of one flight),
+    or a RunOutput."""
     if isinstance(run, RunOutput):
         return run
     if isinstance(run, (str, Path)):
         return read_run_dir(run, what)
     if hasattr(run, "channels") and hasattr(run, "scenario"):
         return from_result(run)
-    raise TypeError(f"{what}: expected an output directory, a SimulationResult or a RunOutput, "
+    if hasattr(run, "transitions") and hasattr(run, "scenarios"):
+        return from_flight(run)
+    raise TypeError(f"{what}: expected an output directory, a SimulationResult, a FlightResult or a RunOutput, "
                     f"got {type(run).__name__}")
 
 
-__all__ = ["RunOutput", "read_run_dir", "from_result", "as_run"]
+__all__ = ["RunOutput", "read_run_dir", "from_result", "from_flight", "as_run", "flight_channels"]
