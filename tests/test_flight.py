@@ -374,14 +374,21 @@ def test_what_flights_do_not_model_is_refused(extra: str, key: str) -> None:
         config.loads(config.builtin_text("approach") + extra)
 
 
-def test_compare_and_animate_refuse_a_flight_output_by_name(tmp_path: Path) -> None:
+def test_compare_and_animate_read_a_flight_output_and_refuse_a_bad_mode_in_one_line(tmp_path: Path) -> None:
+    """A flight's directory reads back (tests/test_flight_tools.py); a mode that is not a mode's name is
+    one line naming trajectory.csv and the value."""
     from wallslide.config import ConfigError
     from wallslide.rundir import read_run_dir
 
     r = subprocess.run([sys.executable, "-m", "wallslide", "run", "bump", "--no-figures", "--out", str(tmp_path / "f")],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    with pytest.raises(ConfigError, match=r"a flight's output \(its config.toml has \[flight\]\)"):
+    assert read_run_dir(tmp_path / "f", "DIR").is_flight
+    csv = tmp_path / "f" / "trajectory.csv"
+    lines = csv.read_text().splitlines()
+    lines[5] = lines[5].replace(",free,", ",flying,", 1)
+    csv.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ConfigError, match=r"trajectory.csv line 6: mode = 'flying' is not one of free, contact$"):
         read_run_dir(tmp_path / "f", "DIR")
 
 

@@ -153,8 +153,10 @@ def read_run_dir(path: str | Path, what: str = "OUTDIR") -> RunOutput:
             if header != expected:
                 raise ConfigError(f"{shown}: trajectory.csv has the columns {','.join(header)[:200]}, "
                                   f"not those of its config.toml ({','.join(expected)})")
-            converters = _name_codes(header) if scenario.flight is not None else None
-            values = np.loadtxt(fh, delimiter=",", ndmin=2, dtype=np.float64, converters=converters)
+            if scenario.flight is not None:
+                values = _flight_rows(fh, header, shown)
+            else:
+                values = np.loadtxt(fh, delimiter=",", ndmin=2, dtype=np.float64)
     except ConfigError:
         raise
     except (OSError, UnicodeDecodeError, ValueError) as err:
@@ -179,21 +181,26 @@ def flight_columns(scenario: Scenario) -> tuple[str, ...]:
     return ("t", *FLIGHT_LEADING, *scenario.layout.names, *FLIGHT_TRAILING, "gap")
 
 
-def _name_codes(header: list[str]) -> dict[int, Any]:
-    """loadtxt converters: a flight's ``mode`` and ``phase`` names to their codes (an unknown name: ValueError)."""
+def _flight_rows(fh: Any, header: list[str], shown: str) -> NDArray[np.float64]:
+    """A flight's trajectory.csv rows as floats, ``mode`` and ``phase`` by name to their codes; one
+    line naming the row and the value for a name that is none of them."""
     from .layout import MODE_NAMES, PHASE_NAMES
 
-    def codes(names: tuple[str, ...], column: str) -> Any:
-        lookup = {n: float(i) for i, n in enumerate(names)}
-
-        def convert(text: str) -> float:
-            try:
-                return lookup[text.strip()]
-            except KeyError:
-                raise ValueError(f"{column} = {text.strip()!r} is not one of {', '.join(names)}") from None
-        return convert
-    return {header.index("mode"): codes(tuple(MODE_NAMES), "mode"),
-            header.index("phase"): codes(tuple(PHASE_NAMES), "phase")}
+    named = {header.index("mode"): ("mode", {n: str(i) for i, n in enumerate(MODE_NAMES)}),
+             header.index("phase"): ("phase", {n: str(i) for i, n in enumerate(PHASE_NAMES)})}
+    rows = []
+    for k, line in enumerate(fh, start=2):
+        cells = line.rstrip("\r\n").split(",")
+        for j, (column, codes) in named.items():
+            if j < len(cells):
+                if cells[j] not in codes:
+                    raise ConfigError(f"{shown}: trajectory.csv line {k}: {column} = {cells[j][:40]!r} is not one of "
+                                      f"{', '.join(codes)}")
+                cells[j] = codes[cells[j]]
+        if len(cells) != len(header):
+            raise ConfigError(f"{shown}: trajectory.csv line {k} has {len(cells)} values for {len(header)} columns")
+        rows.append(cells)
+    return np.array(rows, dtype=np.float64).reshape(len(rows), len(header))
 
 
 def flight_channels(scenario: Scenario, data: dict[str, NDArray[np.float64]]) -> dict[str, NDArray[np.float64]]:
