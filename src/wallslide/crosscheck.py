@@ -189,6 +189,7 @@ def model_xml(scenario: Scenario, mode: str = "model", options: MujocoOptions | 
                           f"steps ({2 * h:g} s)")
     native = mode == "native"
     condim = 3 if native else 1
+    x_wall = float(scenario.flight.x_wall) if scenario.flight is not None else 0.0  # qpos[0] is the gap
     mu0 = float(scenario.plant.mu0(0.0))
     contact = (f'condim="{condim}" friction="{_num(mu0) if native else "0"} 0 0" '
                f'solref="{" ".join(map(_num, opt.solref))}" solimp="{" ".join(map(_num, opt.solimp))}"')
@@ -200,9 +201,9 @@ def model_xml(scenario: Scenario, mode: str = "model", options: MujocoOptions | 
   <compiler angle="radian"/>
   <option timestep="{_num(h)}" integrator="{opt.integrator}" cone="{opt.cone}" gravity="0 0 {_num(-v.g)}"/>
   <worldbody>
-    <!-- the wall: the plane x = 0, normal +x, on the vehicle's left -->
-    <geom name="wall" type="plane" zaxis="1 0 0" size="0 0 0.1" {contact}/>
-    <body name="cage" pos="{_num(v.r)} 0 0">
+    <!-- the wall: the plane x = {_num(x_wall)}, normal +x, on the vehicle's left -->
+    <geom name="wall" type="plane" pos="{_num(x_wall)} 0 0" zaxis="1 0 0" size="0 0 0.1" {contact}/>
+    <body name="cage" pos="{_num(x_wall + v.r)} 0 0">
       <joint name="x" type="slide" axis="1 0 0"/>
       <joint name="y" type="slide" axis="0 0 1"/>
       <joint name="theta" type="hinge" axis="0 -1 0"/>
@@ -571,9 +572,8 @@ def crosscheck(scenario: Scenario, mode: str = "model", options: MujocoOptions |
     options : MujocoOptions, optional
         Default :func:`default_options`.
     """
-    if getattr(scenario, "flight", None) is not None:  # refused before any work, MuJoCo or not
-        raise ConfigError(f"scenario {scenario.name!r} has a [flight] table: crosscheck models the wall slide only "
-                          "(flights, with their impacts, come with the hybrid engine)")
+    if getattr(scenario, "flight", None) is not None:
+        return crosscheck_flight(scenario, mode, options)  # type: ignore[return-value]
     require_mujoco()
     _check_mode(mode)
     opt = options or default_options(mode)
@@ -635,6 +635,8 @@ def plot_crosscheck(check: CrossCheck) -> Any:
 
 def format_report(check: CrossCheck) -> str:
     """The cross-check in a few lines of text (what ``wallslide crosscheck`` prints)."""
+    if getattr(check, "is_flight", False):
+        return check.report()  # type: ignore[attr-defined, no-any-return]
     s = check.scenario
     mj = check.mujoco
     opt = check.options
@@ -687,15 +689,24 @@ def write_crosscheck(out: Path, check: CrossCheck, *, reservation: Any = None) -
     s = check.scenario
     e = check.engine
     mj = check.mujoco
+    flight = getattr(check, "is_flight", False)
     with atomic_dir(out, reservation=reservation) as tmp:
-        lines = ["quantity,unit,max_abs_difference,at_t"]
-        lines += [f"{r['quantity']},{r['unit']},{r['max_abs_difference']!r},{r['at_t']!r}" for r in check.differences]
+        lines = ["phase,quantity,unit,max_abs_difference,at_t" if flight else "quantity,unit,max_abs_difference,at_t"]
+        lines += [(f"{r['phase']}," if flight else "") + f"{r['quantity']},{r['unit']},{r['max_abs_difference']!r},"
+                  f"{r['at_t']!r}" for r in check.differences]
         (tmp / "differences.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
         (tmp / "model.xml").write_text(check.xml, encoding="utf-8")
         header = (f"Configuration of a MuJoCo cross-check written by wallslide {__version__} ({check.mode} mode):\n"
                   f"the engine's side is `wallslide run` of this file.")
         (tmp / "config.toml").write_text(dumps(s, header=header), encoding="utf-8")
         (tmp / "summary.json").write_text(dumps_json(summary), encoding="utf-8")
+        if flight:
+            head, table = check.trajectory_table()  # type: ignore[attr-defined]
+            np.savetxt(tmp / "trajectories.csv", table, fmt="%.12g", delimiter=",", header=",".join(head), comments="")
+            fig = check.figure()  # type: ignore[attr-defined]
+            fig.savefig(tmp / "crosscheck.png", dpi=120)
+            plt.close(fig)
+            return summary
         names = s.layout.names
         every = max(1, int(round(0.01 * s.engine.rate / max(1, s.engine.stride))))  # about 10 ms apart
         cols = [mj.t] + [e.states[:, i] for i in range(len(names))] + [mj.states[:, i] for i in range(len(names))]
@@ -709,3 +720,421 @@ def write_crosscheck(out: Path, check: CrossCheck, *, reservation: Any = None) -
         fig.savefig(tmp / "crosscheck.png", dpi=120)
         plt.close(fig)
     return summary
+
+
+
+# --- flights ----------------------------------------------------------------------------------------------
+#: MuJoCo's cage counts as on the wall (the supervisor's contact signal) while its gap is at most this, m
+FLIGHT_CONTACT_GAP = 1e-3
+#: a flight's differences are reported per phase of the engine's run, and over the whole run ("all")
+ALL_PHASES = "all"
+
+
+def restitution_dampratio(e: float) -> float:
+    """The damping ratio of a linear spring-damper contact that rebounds at ``v+ = -e v-``:
+    ``zeta = -ln(e) / sqrt(pi^2 + ln(e)^2)`` (1 for e = 0: critically damped, no rebound; e = 1 is
+    given 1e-3, MuJoCo's damping must be > 0). A flight's MuJoCo contact uses it in its ``solref``
+    unless ``--solref`` sets one (MuJoCo's soft contact, with its impedance, rebounds near e, not at
+    e exactly: the cross-check reports both sides' impacts)."""
+    if e <= 0.0:
+        return 1.0
+    if e >= 1.0:
+        return 1e-3
+    ln = math.log(e)
+    return -ln / math.sqrt(math.pi ** 2 + ln * ln)
+
+
+def flight_options(scenario: Scenario, options: MujocoOptions | None, mode: str) -> MujocoOptions:
+    """The options of a flight's cross-check: ``options`` (default :func:`default_options`) with
+    MuJoCo's default solref replaced by ``(0.02 s, restitution_dampratio(e))``."""
+    opt = options or default_options(mode)
+    if opt.solref == MUJOCO_SOLREF:
+        opt = dataclasses.replace(opt, solref=(MUJOCO_SOLREF[0], restitution_dampratio(scenario.flight.restitution)))
+    return opt
+
+
+@dataclass
+class MujocoFlight:
+    """The MuJoCo side of a flight's cross-check, at every controller sample.
+
+    ``states`` (T, n): ``(y, vy, theta, omega)`` and the estimates as the controller read them;
+    ``x``, ``vx`` (m, m/s); ``u1``, ``u2`` (N, N m); ``gap`` (m, negative: MuJoCo's penetration);
+    ``contact_normal``, ``contact_tangential`` (N); ``mode`` (0 free, 1 contact: gap <=
+    FLIGHT_CONTACT_GAP) and ``phase`` (the supervisor's phase kind) per sample; ``impacts``: each
+    arrival on the wall (``t``, ``y``, ``vx_before``, and ``vx_after`` when the cage left it again:
+    a rebound); ``transitions``: the supervisor's log (phase switches, contact lost)."""
+
+    t: NDArray[np.float64]
+    states: NDArray[np.float64]
+    x: NDArray[np.float64]
+    vx: NDArray[np.float64]
+    u1: NDArray[np.float64]
+    u2: NDArray[np.float64]
+    gap: NDArray[np.float64]
+    contact_normal: NDArray[np.float64]
+    contact_tangential: NDArray[np.float64]
+    mode: NDArray[np.float64]
+    phase: NDArray[np.float64]
+    impacts: list[dict[str, Any]]
+    transitions: list[dict[str, Any]]
+    stop_reason: str
+    steps: int
+    seconds: float
+    warnings: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def end_time(self) -> float:
+        ok = np.isfinite(self.states[:, 0])
+        return float(self.t[ok][-1]) if ok.any() else 0.0
+
+
+def _flight_system(s: Scenario) -> tuple[Any, Any]:
+    """The plain-Python closed-loop System of ``s``'s parts (the namespace of its plain-Python kernels, the
+    one template of :mod:`wallslide.engine.kernels`) and its batch packed for it."""
+    from .engine.inputs import pack
+    from .engine.kernels import SYSTEM, Parts, python_kernels
+
+    ks = python_kernels(Parts.of(s))
+    system = eval(SYSTEM, ks.control_sample.__globals__)  # noqa: S307 - the package's own template
+    return system, pack([s], np.zeros((1, s.layout.size)), False)
+
+
+def run_mujoco_flight(scenario: Scenario, mode: str, options: MujocoOptions, z0: NDArray[np.float64],
+                      w0: NDArray[np.float64], xml: str) -> MujocoFlight:
+    """Fly ``scenario`` (digital mode) on MuJoCo's model: at every sample the supervisor and the phase's
+    controller (:func:`flight_sample`) read MuJoCo's state, and their command is held over the sample."""
+    mujoco = require_mujoco()
+    from .engine import closed_loop as _cl
+
+    system, batch = _flight_system(scenario)
+    return _cl.with_run(_fly_mujoco, system, batch, 0, scenario, mode, options, z0, w0, xml, mujoco)
+
+
+def flight_sample(system: Any, params: Any, tables: Any, plan: Any, phases: Any, sv: Any, t: float, dt: float,
+                  mode: int, x: float, vx: float, z: NDArray[np.float64], log: Any, info: Any) -> tuple[float, ...]:
+    """One sample of a digital flight's controller from outside the engine, in plain Python: the
+    supervisor (:func:`wallslide.supervisor.supervise`) at ``t`` with the measured contact ``mode``,
+    then the phase's controller, the paper's (:func:`~wallslide.supervisor.wall_command`, its estimates
+    in ``z`` updated over ``dt`` by the engine's step) or the free-flight position controller
+    (:func:`~wallslide.supervisor.flight_command`, :func:`wallslide.freeflight.position_control`).
+    Returns ``(u1, u2, x_d, y_d, theta_ref)``. What :func:`wallslide.supervisor.fly_run` does at a
+    sample, before its plant step; the supervisor's functions run as plain Python here."""
+    from . import supervisor as sup
+
+    wall = plan.x_wall + params.vehicle.r
+    sup.supervise(sv, t, 1e-9 * dt, mode, x, vx, z, plan, phases, params.vehicle.g, tables.traj, log, info)
+    if sup.is_wall_phase(sv):
+        cmd, y_d, theta_ref = sup.wall_command(system, params, tables, sv, t, z, -1, math.nan)
+        system.estimate_step(z, cmd.estimate_rates, dt, params.projection)
+        return float(cmd.u1), float(cmd.u2), float(wall), float(y_d), float(theta_ref)
+    u1, u2, x_d, y_d, theta_ref = sup.flight_command(sv, t, x, vx, z, plan, phases, params.model_vehicle, wall)
+    return float(u1), float(u2), float(x_d), float(y_d), float(theta_ref)
+
+
+def _fly_mujoco(system: Any, params: Any, tables: Any, s: Scenario, mode: str, opt: MujocoOptions,
+                z0: NDArray[np.float64], w0: NDArray[np.float64], xml: str, mujoco: Any) -> MujocoFlight:
+    from . import supervisor as sup
+    from .engine.inputs import records
+    from .flight import _log_rows
+    from .layout import MAX_TRANSITIONS, MODE_CONTACT, MODE_FREE, N_LOG_COLUMNS, PHASE_APPROACH
+
+    rate = float(s.engine.rate)
+    dt = 1.0 / rate
+    n_samples = int(round(s.duration * rate))
+    h = opt.timestep(rate)
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    veh = s.plant.vehicle
+    r, x_wall = float(veh.r), float(s.flight.x_wall)
+    z = np.array(z0, dtype=float)
+    start_contact = s.flight.start == "contact"
+    qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
+    qpos[:] = (0.0 if start_contact else float(w0[0]) - x_wall - r, z[Y], z[THETA])
+    qvel[:] = (0.0 if start_contact else float(w0[1]), z[VY], z[OMEGA])
+    mujoco.mj_forward(m, d)
+    plan = records([s.flight.record()], False)[0]
+    phases = s.flight.phase_table()
+    sv = np.zeros(sup.N_SV)
+    x0 = x_wall + r + float(qpos[0])
+    sup.supervisor_start(sv, phases, x0, z)
+    log = np.zeros((MAX_TRANSITIONS, N_LOG_COLUMNS))
+    info = np.zeros(3)
+    n_out = n_samples + 1
+    states = np.full((n_out, z.size), np.nan)
+    xs, vxs, u1s, u2s, gaps, normals, tangentials, modes, phase_kinds = (np.full(n_out, np.nan) for _ in range(9))
+    f6 = np.zeros(6)
+    law, shape, mu0 = s.plant.law, type(s.plant.law).shape, s.plant.mu0
+    drag = float(s.flight.drag)
+    body = m.body("cage").id
+    xfrc = d.xfrc_applied[body]
+    model_mode = mode == "model"
+    friction_geoms = [m.geom("wall").id, m.geom("cage").id]
+    impacts: list[dict[str, Any]] = []
+    touching_before = start_contact
+    contact_since = 0.0
+    vx_last = float(qvel[0])
+    stop_reason = "completed"
+    steps = 0
+    start = time.perf_counter()
+    for k in range(n_samples + 1):
+        t = k * dt
+        z[Y], z[VY], z[THETA], z[OMEGA] = qpos[1], qvel[1], qpos[2], qvel[2]
+        gap, x, vx = float(qpos[0]), x_wall + r + float(qpos[0]), float(qvel[0])
+        touching = gap <= FLIGHT_CONTACT_GAP
+        if touching and not touching_before:  # an arrival on the wall: an impact
+            impacts.append({"t": t, "y": float(z[Y]), "vx_before": vx_last})
+            contact_since = t
+            if int(sv[sup.SV_KIND]) == PHASE_APPROACH:
+                sv[sup.SV_PRESSED] = 1.0  # as the engine's impact does: the approach now presses on
+        elif touching_before and not touching and impacts and "vx_after" not in impacts[-1]:
+            impacts[-1]["vx_after"] = vx  # it left the wall again: a rebound (or a detachment)
+        sv[sup.SV_CONTACT_SINCE] = contact_since
+        touching_before = touching
+        vx_last = vx
+        mode_now = MODE_CONTACT if touching else MODE_FREE
+        states[k] = z
+        u1, u2, _, _, _ = flight_sample(system, params, tables, plan, phases, sv, t, dt, mode_now, x, vx, z, log, info)
+        xs[k], vxs[k], gaps[k], modes[k], phase_kinds[k] = x, vx, gap, mode_now, sv[sup.SV_KIND]
+        u1s[k], u2s[k] = u1, u2
+        if d.ncon:
+            mujoco.mj_contactForce(m, d, 0, f6)
+            frame = d.contact.frame[0]
+            normals[k] = f6[0]
+            tangentials[k] = f6[0] * frame[2] + f6[1] * frame[5] + f6[2] * frame[8]
+        else:
+            normals[k] = tangentials[k] = 0.0
+        if not (abs(u1) < 1e8 and abs(u2) < 1e8 and np.all(np.abs(z) < 1e8) and abs(x) < 1e8):
+            stop_reason = "diverged"
+            break
+        if k == n_samples:
+            break
+        ctrl[0], ctrl[1] = u1, u2
+        for i in range(opt.substeps):
+            ts = t + i * h
+            mu0_now = float(mu0(ts))
+            if not model_mode:
+                for g in friction_geoms:
+                    m.geom_friction[g, 0] = mu0_now
+            friction = 0.0
+            if model_mode and d.ncon:  # the law applied, N from MuJoCo's contact (impacts included)
+                mujoco.mj_contactForce(m, d, 0, f6)
+                friction = friction_wrench(mu0_now * float(shape(qvel[1] - r * qvel[2], law)), float(f6[0]), r)[0]
+            xfrc[0] = -drag * qvel[0]
+            xfrc[2] = friction - drag * qvel[1]
+            xfrc[4] = r * friction
+            mujoco.mj_step(m, d)
+            steps += 1
+    seconds = time.perf_counter() - start
+    warn = {str(mujoco.mjtWarning(i).name): int(w.number) for i, w in enumerate(d.warning) if w.number}
+    t_out = np.arange(n_out) * dt
+    return MujocoFlight(t_out, states, xs, vxs, u1s, u2s, gaps, normals, tangentials, modes, phase_kinds, impacts,
+                        _log_rows(log, int(info[0])), stop_reason, steps, seconds, warn)
+
+
+_FLIGHT_UNITS = {"x": "m", "vx": "m/s", "y": "m", "vy": "m/s", "theta": "rad", "omega": "rad/s"}
+
+
+@dataclass
+class FlightCrossCheck:
+    """A flight's cross-check: the engine's digital flight (a one-run :class:`~wallslide.flight.FlightResult`,
+    every sample) and MuJoCo's (:class:`MujocoFlight`), from the same initial state.
+
+    ``differences``: rows ``phase, quantity, unit, max_abs_difference, at_t`` for x, vx and the
+    engine's states: first over the whole run (phase ``"all"``), then per phase of the engine's run
+    (the samples where the engine flew it; MuJoCo's supervisor may switch at other times)."""
+
+    scenario: Scenario
+    mode: str
+    options: MujocoOptions
+    xml: str
+    engine: Any
+    mujoco: MujocoFlight
+    differences: list[dict[str, Any]]
+    engine_seconds: float
+    warnings: list[str] = field(default_factory=list)
+    is_flight: bool = True
+
+    def max_difference(self, name: str, phase: str = ALL_PHASES) -> float:
+        for row in self.differences:
+            if row["quantity"] == name and row["phase"] == phase:
+                return float(row["max_abs_difference"])
+        raise KeyError(f"no row for {name!r} in phase {phase!r}")
+
+    def engine_column(self, name: str) -> NDArray[np.float64]:
+        return self.engine.column(name, 0)
+
+    @property
+    def compared_until(self) -> float:
+        ok = np.isfinite(self.engine.rows[0, :, 0])
+        return min(self.mujoco.end_time, float(self.engine.t[ok][-1]) if ok.any() else 0.0)
+
+    def engine_impacts(self) -> list[dict[str, Any]]:
+        return [d for d in self.engine.transitions[0] if d["kind"].startswith("impact")]
+
+    def summary(self) -> dict[str, Any]:
+        import mujoco
+
+        mj = self.mujoco
+        ok = np.isfinite(mj.gap)
+        e_imp = self.engine_impacts()
+        return {
+            "scenario": self.scenario.name, "mode": self.mode, "flight": True,
+            "rate_hz": float(self.scenario.engine.rate), "mujoco_version": str(mujoco.__version__),
+            "mujoco": {**self.options.as_dict(), "timestep_s": self.options.timestep(self.scenario.engine.rate),
+                       "friction": "applied (xfrc_applied), N = MuJoCo's contact normal force" if self.mode == "model"
+                       else "MuJoCo's Coulomb contact, mu = mu0",
+                       "contact_gap_m": FLIGHT_CONTACT_GAP,
+                       "restitution": self.scenario.flight.restitution},
+            "seed": self.scenario.initial.seed,
+            "engine_status": self.engine.stop_reason[0], "mujoco_status": mj.stop_reason,
+            "compared_until_s": self.compared_until,
+            "differences": self.differences,
+            "impacts": {"engine": [{k: d[k] for k in ("t", "y", "vx_before", "vx_after")} for d in e_imp],
+                        "mujoco": mj.impacts},
+            "phase_switches": {"engine": [d for d in self.engine.transitions[0] if d["kind"] == "phase"],
+                               "mujoco": [d for d in mj.transitions if d["kind"] == "phase"]},
+            "mujoco_max_penetration_m": float(-np.min(mj.gap[ok])) if ok.any() else None,
+            "mujoco_warnings": mj.warnings, "mujoco_steps": mj.steps, "mujoco_seconds": mj.seconds,
+            "engine_seconds": self.engine_seconds, "warnings": list(self.warnings),
+        }
+
+    def report(self) -> str:
+        s, mj, opt = self.scenario, self.mujoco, self.options
+        e_imp = self.engine_impacts()
+
+        def impact_text(imps: list[dict[str, Any]]) -> str:
+            if not imps:
+                return "no impact"
+            first = imps[0]
+            after = first.get("vx_after")
+            ratio = f", rebound {-after / first['vx_before']:.3g} of it" if after is not None and first["vx_before"] else ""
+            return f"{len(imps)} impacts, the first at {first['t']:.4g} s, {abs(first['vx_before']):.4g} m/s{ratio}"
+        lines = [
+            f"scenario: {s.name} (flight: {' -> '.join(p.kind for p in s.flight.phases)}; {s.controller.label} "
+            f"controller on the wall, seed {s.initial.seed}); both sides digital at {s.engine.rate:g} Hz",
+            f"MuJoCo {self.summary()['mujoco_version']}, {self.mode} mode: "
+            + ("frictionless contact + the friction law applied, N = MuJoCo's contact force" if self.mode == "model"
+               else f"MuJoCo's Coulomb contact, mu = mu0, {opt.cone} cone")
+            + f"; {opt.integrator}, {opt.timestep(s.engine.rate) * 1e3:g} ms steps, solref {list(opt.solref)} "
+              f"(e = {s.flight.restitution:g})",
+            f"engine: {self.engine.stop_reason[0]}, {impact_text(e_imp)}",
+            f"MuJoCo: {mj.stop_reason}, {impact_text(mj.impacts)}",
+            f"compared from 0 to {self.compared_until:g} s, max |MuJoCo - engine| per phase of the engine's run:",
+        ]
+        phases = [ALL_PHASES] + [p for p in dict.fromkeys(r["phase"] for r in self.differences) if p != ALL_PHASES]
+        names = list(dict.fromkeys(r["quantity"] for r in self.differences))
+        table = {(r["phase"], r["quantity"]): r for r in self.differences}
+        lines.append("  " + f"{'phase':<9}" + "".join(f"{n:>13}" for n in names))
+        for ph in phases:
+            cells = [table.get((ph, n)) for n in names]
+            lines.append("  " + f"{ph:<9}" + "".join(
+                f"{c['max_abs_difference']:>13.3g}" if c else f"{'-':>13}" for c in cells))
+        lines.append(f"time: MuJoCo {mj.seconds:.2f} s for {mj.steps} steps, engine {self.engine_seconds:.2f} s")
+        return "\n".join(lines)
+
+    def trajectory_table(self) -> tuple[list[str], NDArray[np.float64]]:
+        """trajectories.csv: both runs every 10 ms or so."""
+        e, mj = self.engine, self.mujoco
+        names = ["x", "vx", *self.scenario.layout.names]
+        every = max(1, int(round(0.01 * self.scenario.engine.rate)))
+        n = min(e.t.size, mj.t.size)
+        cols = [mj.t[:n]] + [e.column(c, 0)[:n] for c in names] + [e.column("mode", 0)[:n], e.column("phase", 0)[:n]]
+        cols += [mj.x[:n], mj.vx[:n]] + [mj.states[:n, i] for i in range(mj.states.shape[1])]
+        cols += [mj.mode[:n], mj.phase[:n], mj.u1[:n], mj.u2[:n], mj.gap[:n], mj.contact_normal[:n],
+                 mj.contact_tangential[:n]]
+        head = (["t"] + [f"engine_{c}" for c in names] + ["engine_mode", "engine_phase"]
+                + [f"mujoco_{c}" for c in names] + ["mujoco_mode", "mujoco_phase", "mujoco_u1", "mujoco_u2",
+                                                    "mujoco_gap", "mujoco_contact_normal", "mujoco_contact_vertical"])
+        table = np.column_stack(cols)[::every]
+        return head, table[np.isfinite(table[:, 1]) | np.isfinite(table[:, 1 + len(names) + 2])]
+
+    def figure(self) -> Any:
+        """x, y, theta of both runs (left) and their differences (right), the x-y paths, impacts marked."""
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        e, mj = self.engine, self.mujoco
+        n = min(e.t.size, mj.t.size)
+        t = mj.t[:n]
+        shown = [("x", mj.x), ("y", mj.states[:, 0]), ("theta", mj.states[:, 2])]
+        fig, axes = plt.subplots(len(shown) + 1, 2, figsize=(11, 9.5), squeeze=False)
+        for row, (name, mine) in enumerate(shown):
+            ax, dx = axes[row]
+            ax.plot(t, e.column(name, 0)[:n], lw=1.2, label="wallslide engine")
+            ax.plot(t, mine[:n], lw=1.0, ls="--", label="MuJoCo")
+            ax.set_ylabel(f"{name} ({_FLIGHT_UNITS[name]})")
+            dx.plot(t, mine[:n] - e.column(name, 0)[:n], lw=0.9, color="C3")
+            dx.axhline(0.0, color="0.7", lw=0.6)
+            dx.set_ylabel(f"MuJoCo - engine ({_FLIGHT_UNITS[name]})")
+            if row == 0:
+                ax.legend(loc="best", fontsize=8)
+        ax, dx = axes[-1]
+        ax.plot(e.column("x", 0), e.column("y", 0), lw=1.2, label="engine")
+        ax.plot(mj.x, mj.states[:, 0], lw=1.0, ls="--", label="MuJoCo")
+        wall = self.scenario.flight.x_wall + self.scenario.plant.vehicle.r
+        ax.plot([wall] * len(self.engine_impacts()), [d["y"] for d in self.engine_impacts()], "x", color="C0", ms=7)
+        ax.plot([wall] * len(mj.impacts), [d["y"] for d in mj.impacts], "+", color="C1", ms=9)
+        ax.axvline(self.scenario.flight.x_wall, color="k", lw=1.2)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_title("path (x: engine's impacts, +: MuJoCo's)", fontsize=8)
+        ax.legend(loc="best", fontsize=8)
+        dx.plot(t, mj.phase[:n], lw=1.0, ls="--", color="C1", label="MuJoCo's supervisor")
+        dx.plot(t, e.column("phase", 0)[:n], lw=1.2, color="C0", label="engine's")
+        from .layout import PHASE_NAMES
+
+        dx.set_yticks(range(len(PHASE_NAMES)))
+        dx.set_yticklabels(PHASE_NAMES, fontsize=7)
+        dx.set_xlabel("t (s)")
+        dx.legend(loc="best", fontsize=8)
+        fig.suptitle(f"{self.scenario.name}: MuJoCo ({self.mode} mode, solref {list(self.options.solref)}) vs the "
+                     f"engine (digital, {self.scenario.engine.rate:g} Hz)", fontsize=9)
+        fig.tight_layout()
+        return fig
+
+
+def flight_differences(s: Scenario, engine: Any, mj: MujocoFlight) -> list[dict[str, Any]]:
+    """The rows of :class:`FlightCrossCheck` ``differences``: the whole run, then each phase kind the
+    engine's run flew (in the order of PHASE_NAMES)."""
+    from .layout import PHASE_NAMES
+
+    names = ["x", "vx", *s.layout.names]
+    n = min(engine.t.size, mj.t.size)
+    mine = {"x": mj.x[:n], "vx": mj.vx[:n], **{c: mj.states[:n, i] for i, c in enumerate(s.layout.names)}}
+    theirs = {c: engine.column(c, 0)[:n] for c in names}
+    ok = np.isfinite(theirs["x"]) & np.isfinite(mine["x"])
+    phase = engine.column("phase", 0)[:n]
+    rows = []
+    groups = [(ALL_PHASES, ok)] + [(PHASE_NAMES[p], ok & (phase == p)) for p in range(len(PHASE_NAMES))
+                                   if np.any(ok & (phase == p))]
+    for label, mask in groups:
+        for c in names:
+            diff = np.abs(mine[c][mask] - theirs[c][mask])
+            k = int(np.argmax(diff)) if diff.size else 0
+            rows.append({"phase": label, "quantity": c, "unit": _FLIGHT_UNITS.get(c, ""),
+                         "max_abs_difference": float(diff[k]) if diff.size else math.nan,
+                         "at_t": float(mj.t[:n][mask][k]) if diff.size else math.nan})
+    return rows
+
+
+def crosscheck_flight(scenario: Scenario, mode: str = "model", options: MujocoOptions | None = None) -> FlightCrossCheck:
+    """A flight in MuJoCo and in the engine (both digital at ``engine.rate``, every sample, the same
+    initial state drawn with ``initial.seed``): the free joint in x (a slide joint for x and for y, a
+    hinge for theta), impacts against MuJoCo's contact (its ``solref`` damping ratio from the
+    restitution, :func:`flight_options`), the supervisor and the phase's controller evaluated on
+    MuJoCo's state at every sample (:func:`flight_sample`)."""
+    require_mujoco()
+    _check_mode(mode)
+    s = digital_scenario(scenario)
+    opt = flight_options(s, options, mode)
+    xml = model_xml(s, mode, opt)
+    from .flight import draw_flight_state, fly_runs
+
+    z0, w0 = draw_flight_state(s, np.random.default_rng(s.initial.seed))
+    start = time.perf_counter()
+    engine = fly_runs([s], z0[None, :], w0[None, :])
+    engine_seconds = time.perf_counter() - start
+    mj = run_mujoco_flight(s, mode, opt, z0, w0, xml)
+    return FlightCrossCheck(s, mode, opt, xml, engine, mj, flight_differences(s, engine, mj), engine_seconds)
