@@ -658,9 +658,10 @@ def test_stdout_full_after_compare_still_says_the_outputs_are_written() -> None:
 
 
 def test_crosscheck_of_a_flight_is_one_line_before_any_work(tmp_path: Path) -> None:
-    """Issue 15: `crosscheck approach` gave a raw ValueError from the engine."""
-    code, err = run_cli("crosscheck", "approach", "--out", tmp_path / "x")
+    """Issue 15: `crosscheck approach` gave a raw ValueError from the engine; issue 16 made it a real
+    cross-check (tests/test_crosscheck_flight.py): its bad input is still one line before any work."""
+    code, err = run_cli("crosscheck", "approach", "--solref", "0.001,1", "--out", tmp_path / "x")
     assert code == 2 and len(err) == 1
-    assert err[0] == ("wallslide: error: scenario 'approach' has a [flight] table: crosscheck models the wall slide "
-                      "only (flights, with their impacts, come with the hybrid engine)")
+    assert err[0] == ("wallslide: error: mujoco.solref = [0.001, 1.0]: the time constant must be at least two time "
+                      "steps (0.002 s)")
     assert not (tmp_path / "x").exists()
