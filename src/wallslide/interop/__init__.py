@@ -18,14 +18,15 @@ from typing import Any
 __all__: list[str] = []
 
 
-def scenario_of(scenario: Any, bridge: str) -> Any:
+def scenario_of(scenario: Any, bridge: str, flight: bool = False) -> Any:
     """The :class:`~wallslide.Scenario` a bridge is built from: a Scenario as it is, a built-in name
     or a TOML file through :func:`wallslide.load_scenario` (a ``ConfigError``, a ``ValueError``,
     names an unknown scenario or a bad key).
 
     Both bridges model the wall slide, eq. (1), and nothing of a flight: a scenario with a
     ``[flight]`` table (``approach``, ``bump``; docs/flight.md) is refused with a ``ValueError``
-    naming the key, rather than its flight being silently dropped.
+    naming the key, rather than its flight being silently dropped. ``flight=True`` (the Gymnasium
+    approach task): the scenario must have one, and one that starts in free flight.
     """
     from ..config import load
     from ..scenario import Scenario
@@ -35,6 +36,11 @@ def scenario_of(scenario: Any, bridge: str) -> Any:
     elif not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a built-in scenario name, a .toml path or a wallslide.Scenario "
                         f"(e.g. wallslide.load_scenario('sine')), got {type(scenario).__name__}")
+    if flight:
+        if scenario.flight is None or scenario.flight.start != "free":
+            raise ValueError(f"scenario {scenario.name!r}: flight: {bridge} starts in free flight, so it needs a "
+                             "[flight] table with start = \"free\" (e.g. the built-in approach)")
+        return scenario
     if scenario.flight is not None:
         raise ValueError(f"scenario {scenario.name!r}: flight: {bridge} models the wall slide only, not a [flight] "
                          "(free flight, impact, contact); remove the [flight] table or fly it with `wallslide run`")

@@ -83,9 +83,11 @@ from ..sensors import read
 from ..trajectories import Reference
 from . import scenario_of
 
-__all__ = ["ENV_ID", "OBSERVATIONS", "ControllerPolicy", "RewardWeights", "WallSlideEnv", "register_envs"]
+__all__ = ["APPROACH_ENV_ID", "APPROACH_OBSERVATIONS", "ApproachWeights", "ENV_ID", "OBSERVATIONS",
+           "ControllerPolicy", "RewardWeights", "WallApproachEnv", "WallSlideEnv", "register_envs"]
 
 ENV_ID = "wallslide/WallSlide-v0"
+APPROACH_ENV_ID = "wallslide/WallApproach-v0"
 #: names of the observation's entries, in order
 OBSERVATIONS = PLANT_STATES + ("y_d", "v_d", "a_d", "theta_d")
 #: thrust-to-weight ratio of the default u1_max
@@ -428,10 +430,326 @@ class ControllerPolicy:
         return self.env.action_of(float(cmd.u1), float(cmd.u2))
 
 
+# --- the approach task: from free flight onto the wall ------------------------------------------------
+#: names of the approach task's observation entries, in order
+APPROACH_OBSERVATIONS = ("gap", "vx", "y", "vy", "theta", "omega", "contact", "y_target")
+#: the approach task ends in failure when |theta| reaches this (rad): the vehicle has turned over
+FLIP_TILT = 0.5 * np.pi
+#: the impact's instant is located inside a plant sub-step by bisection on the step length, to this (s)
+IMPACT_TIME_TOLERANCE = 1e-12
+#: impacts in one sub-step after which the cage is kept on the wall (no Zeno loop; the engine's number)
+EVENTS_PER_SUBSTEP = 8
+
+
+@dataclass(frozen=True)
+class ApproachWeights:
+    """Weights of the approach task's reward (all >= 0; see :class:`WallApproachEnv`).
+
+    Attributes
+    ----------
+    gap : float
+        On the gap squared ``(x - r - x_wall)^2``, 1/m^2.
+    height : float
+        On ``(y - y_target)^2``, 1/m^2.
+    velocity : float
+        On ``vx^2 + vy^2``, s^2/m^2.
+    angular_rate : float
+        On ``omega^2``, s^2/rad^2.
+    action : float
+        On ``a1^2 + a2^2`` (normalised action).
+    contact : float
+        Paid per second in contact with the wall (a reward, 1/s).
+    impact : float
+        On the squared speed ``vx^2`` of each impact, s^2/m^2 (a penalty: soft arrivals are better).
+    settled : float
+        Paid once when the cage has stayed in contact for ``settle_time`` (the episode then ends).
+    """
+
+    gap: float = 1.0
+    height: float = 1.0
+    velocity: float = 0.1
+    angular_rate: float = 0.01
+    action: float = 0.01
+    contact: float = 1.0
+    impact: float = 1.0
+    settled: float = 10.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            require_nonnegative(f"reward_weights.{f.name}", getattr(self, f.name))
+
+
+class WallApproachEnv(gymnasium.Env):  # type: ignore[misc]
+    """The approach task ``wallslide/WallApproach-v0``: fly a caged vehicle from free flight onto the wall
+    and settle into contact there.
+
+    The scenario is a flight (default ``approach``, docs/flight.md) with ``start = "free"``: its true
+    vehicle, wall (``x_wall``, restitution ``e``, ``plastic_speed``, the friction law and mu0, the
+    linear drag), ``engine.rate`` and ``engine.plant_substep``, its duration and its initial-state
+    draw (:func:`wallslide.flight.draw_flight_state`: ``reset(seed=s)`` starts where ``fly(scenario,
+    seed=s)`` starts). Its phases and controllers are not used: the agent flies.
+
+    Stepping (one sample period ``dt = 1 / rate`` with the action held): free flight is
+    :func:`wallslide.freeflight.flight_dynamics` integrated by RK4 on sub-steps of at most
+    ``plant_substep``; when a sub-step would end inside the wall, its length to the gap's zero is
+    found by bisection (to IMPACT_TIME_TOLERANCE s), the impact law
+    :func:`wallslide.impact.impact_map` is applied there (``v_x+ = -e v_x-``, Coulomb's tangential
+    impulse with mu0) and the step goes on: a plastic impact (slower than ``plastic_speed``) with the
+    thrust pressing on (``N = u1 sin(theta) > 0``) puts the cage in contact, where eq. (1) with
+    ``mu = mu0 f(v_rel)`` is integrated by the same RK4; it leaves the wall at the end of the
+    sub-step where N turns negative (or at a step whose command pulls off, ``u1 sin(theta) < 0``).
+    This is the engine's hybrid model of a digital flight (:mod:`wallslide.supervisor`), stepped here
+    in Python one sample at a time.
+
+    Spaces: action ``Box(-1, 1, (2,))``, thrust ``u1 = (a1 + 1) / 2 u1_max`` (N, default 4 m g) and
+    torque ``u2 = a2 u2_max`` (N m, default m g r), as :class:`WallSlideEnv`'s. Observation
+    ``(gap, vx, y, vy, theta, omega, contact, y_target)``: the gap ``x - r - x_wall`` (m, >= 0), the
+    velocities, tilt and rate (m/s, m, m/s, rad, rad/s), 1.0 in contact else 0.0, and the height at
+    which to arrive (the first phase's ``y``, else the initial height), m.
+
+    Reward per step: ``-dt (w_gap gap^2 + w_height (y - y_target)^2 + w_velocity (vx^2 + vy^2) +
+    w_angular_rate omega^2 + w_action |a|^2) + dt w_contact [in contact after the step] -
+    w_impact sum(vx-^2 over the step's impacts) + w_settled [settled]`` with :class:`ApproachWeights`:
+    the shaping pulls the cage to the wall at its height, contact pays by the second, each impact
+    costs its squared speed, and settling pays once. ``terminated``: settled (in contact without a
+    break for ``settle_time``, default 1 s: success), turned over (|theta| >= pi/2) or diverged (a
+    state beyond 1e8); ``truncated`` at the scenario's duration. ``info``: ``t``, ``u1``, ``u2``,
+    ``impacts`` (this step's: ``t``, ``vx_before``, ``vx_after``, ``p_n``, ``p_t``, ``plastic``),
+    ``n_impacts`` (the episode's), ``contact_since`` (s, or None), ``settled``, ``x``.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, scenario: Any = "approach", *, u1_max: float | None = None, u2_max: float | None = None,
+                 settle_time: float = 1.0, reward_weights: ApproachWeights | None = None,
+                 render_mode: str | None = None) -> None:
+        super().__init__()
+        if render_mode is not None:
+            raise ValueError(f"render_mode = {render_mode!r}: WallApproachEnv renders nothing (use None)")
+        self.scenario = scenario_of(scenario, "the approach task", flight=True)
+        s = self.scenario
+        if type(s.plant.law).states:
+            raise ValueError(f"scenario.plant.law = {type(s.plant.law).name}: a friction law with states cannot be "
+                             "stepped sample by sample")
+        if not type(s.plant.actuator).passthrough:
+            raise ValueError(f"scenario.plant.actuator = {type(s.plant.actuator).name}: the approach task flies the "
+                             "ideal vehicle (the action is the thrust and torque)")
+        veh = s.plant.vehicle
+        self.u1_max = float(THRUST_TO_WEIGHT * veh.m * veh.g if u1_max is None else u1_max)
+        self.u2_max = float(veh.m * veh.g * veh.r if u2_max is None else u2_max)
+        require_positive("u1_max", self.u1_max)
+        require_positive("u2_max", self.u2_max)
+        require_positive("settle_time", settle_time)
+        self.settle_time = float(settle_time)
+        if reward_weights is not None and not isinstance(reward_weights, ApproachWeights):
+            raise TypeError(f"reward_weights must be an ApproachWeights, got {type(reward_weights).__name__}")
+        self.reward_weights = reward_weights if reward_weights is not None else ApproachWeights()
+        self.render_mode = None
+        self.rate = float(s.engine.rate)
+        self.dt = 1.0 / self.rate
+        self.n_samples = int(round(s.duration * self.rate))
+        self.n_sub = max(1, int(np.ceil(self.dt / s.engine.plant_substep - 1e-9)))
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
+        low = np.array([0.0, -DIVERGENCE_LIMIT, -DIVERGENCE_LIMIT, -DIVERGENCE_LIMIT, -FLIP_TILT, -DIVERGENCE_LIMIT,
+                        0.0, -DIVERGENCE_LIMIT])
+        high = np.array([DIVERGENCE_LIMIT] * 4 + [FLIP_TILT, DIVERGENCE_LIMIT, 1.0, DIVERGENCE_LIMIT])
+        self.observation_space = spaces.Box(low, high, dtype=np.float64)
+        self._w = np.full(6, np.nan)  # x, vx, y, vy, theta, omega
+        self._contact = False
+        self._k = 0
+        self._done = True
+        self._seeded = False
+
+    @property
+    def x_contact(self) -> float:
+        """The cage centre's x on the wall, ``x_wall + r`` (m)."""
+        return float(self.scenario.flight.x_wall + self.scenario.plant.vehicle.r)
+
+    def inputs_of(self, action: ArrayLike) -> tuple[float, float]:
+        """``(u1, u2)`` (N, N m) of a normalised action (checked as :meth:`WallSlideEnv.inputs_of`)."""
+        a = WallSlideEnv._checked(action)
+        return float((a[0] + 1.0) * 0.5 * self.u1_max), float(a[1] * self.u2_max)
+
+    def action_of(self, u1: float, u2: float) -> NDArray[np.float64]:
+        """The normalised action of ``(u1, u2)``, clipped to the action space."""
+        return np.clip(np.array([2.0 * float(u1) / self.u1_max - 1.0, float(u2) / self.u2_max]), -1.0, 1.0)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[
+            NDArray[np.float64], dict[str, Any]]:
+        """Start in free flight at t = 0, drawn as the flight draws it (the first reset without a seed uses
+        ``initial.seed``). ``options={"initial_state": (x, vx, y, vy, theta, omega)}`` starts there instead
+        (outside the wall)."""
+        from ..flight import draw_flight_state
+
+        if seed is None and not self._seeded:
+            seed = int(self.scenario.initial.seed)
+        super().reset(seed=seed)
+        self._seeded = True
+        options = dict(options or {})
+        state = options.pop("initial_state", None)
+        if options:
+            raise ValueError(f"options: unknown key(s) {sorted(options)} (known: initial_state)")
+        if state is None:
+            z, w = draw_flight_state(self.scenario, self.np_random)
+            self._w = np.array([w[0], w[1], z[0], z[1], z[2], z[3]], dtype=float)
+        else:
+            w = np.asarray(state, dtype=float)
+            if w.shape != (6,) or not np.all(np.isfinite(w)):
+                raise ValueError(f"options['initial_state'] must be 6 finite numbers (x, vx, y, vy, theta, omega), "
+                                 f"got {state!r}")
+            if w[0] < self.x_contact:
+                raise ValueError(f"options['initial_state']: x = {w[0]:g} m starts inside the wall (x - r must be >= "
+                                 f"x_wall = {self.scenario.flight.x_wall:g} m)")
+            self._w = w.copy()
+        first = self.scenario.flight.phases[0]
+        self.y_target = float(first.y) if first.y is not None else float(self._w[2])
+        self._contact = False
+        self._contact_since: float | None = None
+        self._n_impacts = 0
+        self._k = 0
+        self._done = False
+        return self._observation(), {"t": 0.0, "x": float(self._w[0]), "n_impacts": 0, "contact_since": None,
+                                     "settled": False, "impacts": []}
+
+    def step(self, action: ArrayLike) -> tuple[NDArray[np.float64], float, bool, bool, dict[str, Any]]:
+        """Hold ``action`` for one sample period (see the class docstring)."""
+        if self._done:
+            raise RuntimeError("the episode is over (or has not started): call reset() first")
+        a = WallSlideEnv._checked(action)
+        u1, u2 = self.inputs_of(a)
+        t0 = self._k * self.dt
+        if self._contact and u1 * np.sin(self._w[4]) < 0.0:  # the command itself pulls off the wall
+            self._leave()
+        impacts: list[dict[str, Any]] = []
+        h = self.dt / self.n_sub
+        for j in range(self.n_sub):
+            self._substep(t0 + j * h, h, u1, u2, impacts)
+        self._k += 1
+        t = self._k * self.dt
+        self._n_impacts += len(impacts)
+        if self._contact and self._contact_since is None:
+            self._contact_since = next((d["t"] for d in impacts if d["contact"]), t0)
+        settled = self._contact and self._contact_since is not None and t - self._contact_since >= \
+            self.settle_time - 1e-9
+        diverged = not bool(np.all(np.abs(self._w) < DIVERGENCE_LIMIT))
+        flipped = not diverged and abs(self._w[4]) >= FLIP_TILT
+        terminated = settled or diverged or flipped
+        truncated = not terminated and self._k >= self.n_samples
+        self._done = terminated or truncated
+        reward = self._reward(a, impacts, settled)
+        obs = self._observation()
+        if diverged or flipped:  # the observation stays inside its space; the episode is over
+            obs = np.clip(np.nan_to_num(obs, nan=0.0), self.observation_space.low, self.observation_space.high)
+        info = {"t": t, "x": float(self._w[0]), "u1": u1, "u2": u2, "impacts": impacts, "n_impacts": self._n_impacts,
+                "contact_since": self._contact_since if self._contact else None, "settled": settled,
+                "diverged": diverged, "flipped": flipped}
+        return obs, reward, terminated, truncated, info
+
+    # --- the hybrid plant ------------------------------------------------------------------------
+    def _leave(self) -> None:
+        self._contact = False
+        self._contact_since = None
+
+    def _free_rk4(self, w: NDArray[np.float64], u1: float, u2: float, h: float) -> NDArray[np.float64]:
+        from ..freeflight import flight_dynamics
+
+        veh, drag = self.scenario.plant.vehicle, float(self.scenario.flight.drag)
+
+        def f(v: NDArray[np.float64]) -> NDArray[np.float64]:
+            d = flight_dynamics(v[1], v[3], v[4], v[5], u1, u2, veh.m, veh.J, veh.g, drag)
+            return np.array(d, dtype=float)
+        k1 = f(w)
+        k2 = f(w + 0.5 * h * k1)
+        k3 = f(w + 0.5 * h * k2)
+        k4 = f(w + h * k3)
+        return w + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    def _contact_rk4(self, w: NDArray[np.float64], t: float, u1: float, u2: float, h: float) -> NDArray[np.float64]:
+        from ..dynamics import relative_velocity, sliding_dynamics
+
+        s = self.scenario
+        veh, law, mu0 = s.plant.vehicle, s.plant.law, float(s.plant.mu0(t))
+        shape = type(law).shape
+
+        def f(v: NDArray[np.float64]) -> NDArray[np.float64]:
+            mu = mu0 * float(shape(relative_velocity(v[1], v[3], veh.r), law))
+            return np.array(sliding_dynamics(v[1], v[2], v[3], u1, u2, mu, veh.m, veh.J, veh.r, veh.g), dtype=float)
+        z = w[2:]
+        k1 = f(z)
+        k2 = f(z + 0.5 * h * k1)
+        k3 = f(z + 0.5 * h * k2)
+        k4 = f(z + h * k3)
+        out = w.copy()
+        out[0], out[1] = self.x_contact, 0.0
+        out[2:] = z + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return out
+
+    def _substep(self, t: float, h: float, u1: float, u2: float, impacts: list[dict[str, Any]]) -> None:
+        from ..impact import impact_map
+
+        s = self.scenario
+        veh, plan = s.plant.vehicle, s.flight
+        rem = h
+        for events in range(EVENTS_PER_SUBSTEP + 1):
+            if rem <= 0.0:
+                return
+            t_here = t + (h - rem)
+            if self._contact:
+                nw = self._contact_rk4(self._w, t_here, u1, u2, rem)
+                self._w = nw
+                if not u1 * np.sin(nw[4]) >= 0.0:
+                    self._leave()  # N turned negative within the sub-step: free from its end
+                return
+            nw = self._free_rk4(self._w, u1, u2, rem)
+            if nw[0] >= self.x_contact:
+                self._w = nw
+                return
+            lo, hi = 0.0, rem  # the gap is >= 0 after lo and < 0 after hi
+            while hi - lo > IMPACT_TIME_TOLERANCE:
+                mid = 0.5 * (lo + hi)
+                if self._free_rk4(self._w, u1, u2, mid)[0] >= self.x_contact:
+                    lo = mid
+                else:
+                    hi = mid
+            w = self._free_rk4(self._w, u1, u2, lo)
+            vx1, vy1, om1, p_n, p_t, stick, plastic = impact_map(min(w[1], 0.0), w[3], w[5], veh.m, veh.J, veh.r,
+                                                                 plan.restitution, float(s.plant.mu0(t_here + lo)),
+                                                                 plan.plastic_speed)
+            # as the engine: after EVENTS_PER_SUBSTEP impacts in one sub-step the cage is kept on the wall
+            contact = bool((plastic and u1 * np.sin(w[4]) > 0.0) or events + 1 >= EVENTS_PER_SUBSTEP)
+            impacts.append({"t": t_here + lo, "vx_before": float(w[1]), "vx_after": float(vx1), "p_n": float(p_n),
+                            "p_t": float(p_t), "plastic": bool(plastic), "contact": contact})
+            w[0], w[1], w[3], w[5] = self.x_contact, 0.0 if contact else vx1, vy1, om1
+            self._w = w
+            self._contact = contact
+            if contact:
+                self._contact_since = t_here + lo
+            rem -= lo
+
+    def _observation(self) -> NDArray[np.float64]:
+        x, vx, y, vy, theta, omega = self._w
+        gap = max(0.0, float(x - self.x_contact))  # >= 0 by construction; rounding kept out of the space
+        return np.array([gap, vx, y, vy, theta, omega, 1.0 if self._contact else 0.0, self.y_target])
+
+    def _reward(self, a: NDArray[np.float64], impacts: list[dict[str, Any]], settled: bool) -> float:
+        w = self.reward_weights
+        x, vx, y, vy, theta, omega = self._w
+        gap = float(x - self.x_contact)
+        cost = (w.gap * gap * gap + w.height * (y - self.y_target) ** 2 + w.velocity * (vx * vx + vy * vy)
+                + w.angular_rate * omega * omega + w.action * float(a @ a))
+        reward = -self.dt * cost + (self.dt * w.contact if self._contact else 0.0)
+        reward -= w.impact * sum(d["vx_before"] ** 2 for d in impacts)
+        return float(reward + (w.settled if settled else 0.0))
+
+
 def register_envs() -> None:
-    """Register ``wallslide/WallSlide-v0`` with Gymnasium (done on import of this module; idempotent)."""
+    """Register ``wallslide/WallSlide-v0`` and ``wallslide/WallApproach-v0`` with Gymnasium (done on
+    import of this module; idempotent)."""
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(id=ENV_ID, entry_point="wallslide.interop.gym:WallSlideEnv", kwargs={"scenario": "sine"})
+    if APPROACH_ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=APPROACH_ENV_ID, entry_point="wallslide.interop.gym:WallApproachEnv",
+                           kwargs={"scenario": "approach"})
 
 
 register_envs()
