@@ -1128,6 +1128,10 @@ def crosscheck_flight(scenario: Scenario, mode: str = "model", options: MujocoOp
     require_mujoco()
     _check_mode(mode)
     s = digital_scenario(scenario)
+    n_samples = int(round(s.duration * s.engine.rate))
+    if n_samples + 1 > MAX_OUTPUT_SAMPLES:  # both sides are compared at every sample
+        raise ConfigError(f"scenario.duration = {s.duration:g}: a flight's cross-check compares every sample, at "
+                          f"most {MAX_OUTPUT_SAMPLES:g} ({n_samples} at engine.rate = {s.engine.rate:g} Hz)")
     opt = flight_options(s, options, mode)
     xml = model_xml(s, mode, opt)
     from .flight import draw_flight_state, fly_runs
