@@ -788,79 +788,44 @@ class MujocoFlight:
         return float(self.t[ok][-1]) if ok.any() else 0.0
 
 
-def _flight_system(s: Scenario) -> tuple[Any, Any]:
-    """The plain-Python closed-loop System of ``s``'s parts (the namespace of its plain-Python kernels, the
-    one template of :mod:`wallslide.engine.kernels`) and its batch packed for it."""
-    from .engine.inputs import pack
-    from .engine.kernels import SYSTEM, Parts, python_kernels
-
-    ks = python_kernels(Parts.of(s))
-    system = eval(SYSTEM, ks.control_sample.__globals__)  # noqa: S307 - the package's own template
-    return system, pack([s], np.zeros((1, s.layout.size)), False)
-
-
 def run_mujoco_flight(scenario: Scenario, mode: str, options: MujocoOptions, z0: NDArray[np.float64],
                       w0: NDArray[np.float64], xml: str) -> MujocoFlight:
-    """Fly ``scenario`` (digital mode) on MuJoCo's model: at every sample the supervisor and the phase's
-    controller (:func:`flight_sample`) read MuJoCo's state, and their command is held over the sample."""
+    """Fly ``scenario`` (digital mode) on MuJoCo's model: at every sample the engine's own per-sample flight
+    kernel ``flight_control_sample`` (the supervisor, then the controller of its phase, then the estimates'
+    step in wall phases: :func:`wallslide.engine.digital.control_sample`) reads MuJoCo's state, with the
+    contact mode, its start and the approach's first touch as MuJoCo's contact gives them (the
+    supervisor's record fields ``mode``, ``contact_since``, ``pressed``, which the engine's hold sets at
+    its impacts); the command is held over the sample."""
     mujoco = require_mujoco()
-    from .engine import closed_loop as _cl
+    from .engine.inputs import solver_settings
+    from .engine.kernels import Parts, compile_error, fall_back, kernels_for
+    from .flight import _log_rows, engine_state, pack_flights
+    from .layout import MODE_CONTACT, MODE_FREE, PHASE_APPROACH
 
-    system, batch = _flight_system(scenario)
-    return _cl.with_run(_fly_mujoco, system, batch, 0, scenario, mode, options, z0, w0, xml, mujoco)
-
-
-def flight_sample(system: Any, params: Any, tables: Any, plan: Any, phases: Any, sv: Any, t: float, dt: float,
-                  mode: int, x: float, vx: float, z: NDArray[np.float64], log: Any, info: Any) -> tuple[float, ...]:
-    """One sample of a digital flight's controller from outside the engine, in plain Python: the
-    supervisor (:func:`wallslide.supervisor.supervise`) at ``t`` with the measured contact ``mode``,
-    then the phase's controller, the paper's (:func:`~wallslide.supervisor.wall_command`, its estimates
-    in ``z`` updated over ``dt`` by the engine's step) or the free-flight position controller
-    (:func:`~wallslide.supervisor.flight_command`, :func:`wallslide.freeflight.position_control`).
-    Returns ``(u1, u2, x_d, y_d, theta_ref)``. What :func:`wallslide.supervisor.fly_run` does at a
-    sample, before its plant step; the supervisor's functions run as plain Python here."""
-    from . import supervisor as sup
-
-    wall = plan.x_wall + params.vehicle.r
-    sup.supervise(sv, t, 1e-9 * dt, mode, x, vx, z, plan, phases, params.vehicle.g, tables.traj, log, info)
-    if sup.is_wall_phase(sv):
-        cmd, y_d, theta_ref = sup.wall_command(system, params, tables, sv, t, z, -1, math.nan)
-        system.estimate_step(z, cmd.estimate_rates, dt, params.projection)
-        return float(cmd.u1), float(cmd.u2), float(wall), float(y_d), float(theta_ref)
-    u1, u2, x_d, y_d, theta_ref = sup.flight_command(sv, t, x, vx, z, plan, phases, params.model_vehicle, wall)
-    return float(u1), float(u2), float(x_d), float(y_d), float(theta_ref)
-
-
-def _fly_mujoco(system: Any, params: Any, tables: Any, s: Scenario, mode: str, opt: MujocoOptions,
-                z0: NDArray[np.float64], w0: NDArray[np.float64], xml: str, mujoco: Any) -> MujocoFlight:
-    from . import supervisor as sup
-    from .engine.inputs import records
-    from .flight import _log_rows
-    from .layout import MAX_TRANSITIONS, MODE_CONTACT, MODE_FREE, N_LOG_COLUMNS, PHASE_APPROACH
-
+    s = scenario
+    layout = s.layout
+    xi = layout.n_plant_states  # the flight's x and v_x follow the plant's (and actuator's) states
+    state = engine_state(layout, np.asarray(z0, dtype=float)[None, :], np.asarray(w0, dtype=float)[None, :])
+    ks = kernels_for(Parts.of(s))
+    packed = pack_flights([s], state, ks.compiled)
+    settings = solver_settings(s)
     rate = float(s.engine.rate)
     dt = 1.0 / rate
-    n_samples = int(round(s.duration * rate))
-    h = opt.timestep(rate)
+    n_samples = int(settings.n_samples)
+    h = options.timestep(rate)
     m = mujoco.MjModel.from_xml_string(xml)
     d = mujoco.MjData(m)
     veh = s.plant.vehicle
     r, x_wall = float(veh.r), float(s.flight.x_wall)
-    z = np.array(z0, dtype=float)
+    z = state[0].copy()
     start_contact = s.flight.start == "contact"
     qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
-    qpos[:] = (0.0 if start_contact else float(w0[0]) - x_wall - r, z[Y], z[THETA])
-    qvel[:] = (0.0 if start_contact else float(w0[1]), z[VY], z[OMEGA])
+    qpos[:] = (0.0 if start_contact else float(z[xi]) - x_wall - r, z[Y], z[THETA])
+    qvel[:] = (0.0 if start_contact else float(z[xi + 1]), z[VY], z[OMEGA])
     mujoco.mj_forward(m, d)
-    plan = records([s.flight.record()], False)[0]
-    phases = s.flight.phase_table()
-    sv = np.zeros(sup.N_SV)
-    x0 = x_wall + r + float(qpos[0])
-    sup.supervisor_start(sv, phases, x0, z)
-    log = np.zeros((MAX_TRANSITIONS, N_LOG_COLUMNS))
-    info = np.zeros(3)
+    out = np.zeros(6)
     n_out = n_samples + 1
-    states = np.full((n_out, z.size), np.nan)
+    states = np.full((n_out, layout.size), np.nan)
     xs, vxs, u1s, u2s, gaps, normals, tangentials, modes, phase_kinds = (np.full(n_out, np.nan) for _ in range(9))
     f6 = np.zeros(6)
     law, shape, mu0 = s.plant.law, type(s.plant.law).shape, s.plant.mu0
@@ -871,30 +836,42 @@ def _fly_mujoco(system: Any, params: Any, tables: Any, s: Scenario, mode: str, o
     friction_geoms = [m.geom("wall").id, m.geom("cage").id]
     impacts: list[dict[str, Any]] = []
     touching_before = start_contact
-    contact_since = 0.0
     vx_last = float(qvel[0])
     stop_reason = "completed"
     steps = 0
     start = time.perf_counter()
     for k in range(n_samples + 1):
         t = k * dt
+        batch, plan, phases, gains, sv, log, info = packed
         z[Y], z[VY], z[THETA], z[OMEGA] = qpos[1], qvel[1], qpos[2], qvel[2]
-        gap, x, vx = float(qpos[0]), x_wall + r + float(qpos[0]), float(qvel[0])
+        gap = float(qpos[0])
+        z[xi], z[xi + 1] = x_wall + r + gap, float(qvel[0])
+        x, vx = float(z[xi]), float(z[xi + 1])
         touching = gap <= FLIGHT_CONTACT_GAP
-        if touching and not touching_before:  # an arrival on the wall: an impact
-            impacts.append({"t": t, "y": float(z[Y]), "vx_before": vx_last})
-            contact_since = t
-            if int(sv[sup.SV_KIND]) == PHASE_APPROACH:
-                sv[sup.SV_PRESSED] = 1.0  # as the engine's impact does: the approach now presses on
-        elif touching_before and not touching and impacts and "vx_after" not in impacts[-1]:
-            impacts[-1]["vx_after"] = vx  # it left the wall again: a rebound (or a detachment)
-        sv[sup.SV_CONTACT_SINCE] = contact_since
+        if k > 0:  # the flight starts (its supervisor's record) at the first sample
+            sv["mode"][0] = MODE_CONTACT if touching else MODE_FREE
+            if touching and not touching_before:  # an arrival on the wall: an impact
+                impacts.append({"t": t, "y": float(z[Y]), "vx_before": vx_last})
+                sv["contact_since"][0] = t
+                if int(sv["kind"][0]) == PHASE_APPROACH:
+                    sv["pressed"][0] = 1.0  # as the engine's impact does: the approach now presses on
+            elif touching_before and not touching and impacts and "vx_after" not in impacts[-1]:
+                impacts[-1]["vx_after"] = vx  # it left the wall again: a rebound (or a detachment)
         touching_before = touching
         vx_last = vx
-        mode_now = MODE_CONTACT if touching else MODE_FREE
-        states[k] = z
-        u1, u2, _, _, _ = flight_sample(system, params, tables, plan, phases, sv, t, dt, mode_now, x, vx, z, log, info)
-        xs[k], vxs[k], gaps[k], modes[k], phase_kinds[k] = x, vx, gap, mode_now, sv[sup.SV_KIND]
+        states[k] = np.concatenate([z[:xi], z[xi + 2:]])
+        try:
+            ks.flight_control_sample(batch, 0, plan, phases, gains, sv, log, info, z, k, settings, out)
+        except compile_error() as err:  # a part numba cannot compile (at the first call): plain Python
+            if not ks.compiled or k > 0:
+                raise
+            ks = fall_back(ks.parts, err)
+            packed = pack_flights([s], state, False)
+            batch, plan, phases, gains, sv, log, info = packed
+            ks.flight_control_sample(batch, 0, plan, phases, gains, sv, log, info, z, k, settings, out)
+        u1, u2 = float(out[0]), float(out[1])
+        xs[k], vxs[k], gaps[k] = x, vx, gap
+        modes[k], phase_kinds[k] = (MODE_CONTACT if touching else MODE_FREE), float(sv["kind"][0])
         u1s[k], u2s[k] = u1, u2
         if d.ncon:
             mujoco.mj_contactForce(m, d, 0, f6)
@@ -903,13 +880,13 @@ def _fly_mujoco(system: Any, params: Any, tables: Any, s: Scenario, mode: str, o
             tangentials[k] = f6[0] * frame[2] + f6[1] * frame[5] + f6[2] * frame[8]
         else:
             normals[k] = tangentials[k] = 0.0
-        if not (abs(u1) < 1e8 and abs(u2) < 1e8 and np.all(np.abs(z) < 1e8) and abs(x) < 1e8):
+        if not (abs(u1) < 1e8 and abs(u2) < 1e8 and np.all(np.abs(z) < 1e8)):
             stop_reason = "diverged"
             break
         if k == n_samples:
             break
         ctrl[0], ctrl[1] = u1, u2
-        for i in range(opt.substeps):
+        for i in range(options.substeps):
             ts = t + i * h
             mu0_now = float(mu0(ts))
             if not model_mode:
@@ -927,8 +904,9 @@ def _fly_mujoco(system: Any, params: Any, tables: Any, s: Scenario, mode: str, o
     seconds = time.perf_counter() - start
     warn = {str(mujoco.mjtWarning(i).name): int(w.number) for i, w in enumerate(d.warning) if w.number}
     t_out = np.arange(n_out) * dt
+    log, info = packed[5], packed[6]
     return MujocoFlight(t_out, states, xs, vxs, u1s, u2s, gaps, normals, tangentials, modes, phase_kinds, impacts,
-                        _log_rows(log, int(info[0])), stop_reason, steps, seconds, warn)
+                        _log_rows(log[0], int(info[0, 0])), stop_reason, steps, seconds, warn)
 
 
 _FLIGHT_UNITS = {"x": "m", "vx": "m/s", "y": "m", "vy": "m/s", "theta": "rad", "omega": "rad/s"}
@@ -1124,7 +1102,7 @@ def crosscheck_flight(scenario: Scenario, mode: str = "model", options: MujocoOp
     initial state drawn with ``initial.seed``): the free joint in x (a slide joint for x and for y, a
     hinge for theta), impacts against MuJoCo's contact (its ``solref`` damping ratio from the
     restitution, :func:`flight_options`), the supervisor and the phase's controller evaluated on
-    MuJoCo's state at every sample (:func:`flight_sample`)."""
+    MuJoCo's state at every sample (the engine's kernel ``flight_control_sample``, :func:`run_mujoco_flight`)."""
     require_mujoco()
     _check_mode(mode)
     s = digital_scenario(scenario)
