@@ -498,8 +498,8 @@ class WallApproachEnv(gymnasium.Env):  # type: ignore[misc]
     thrust pressing on (``N = u1 sin(theta) > 0``) puts the cage in contact, where eq. (1) with
     ``mu = mu0 f(v_rel)`` is integrated by the same RK4; it leaves the wall at the end of the
     sub-step where N turns negative (or at a step whose command pulls off, ``u1 sin(theta) < 0``).
-    This is the engine's hybrid model of a digital flight (:mod:`wallslide.supervisor`), stepped here
-    in Python one sample at a time.
+    This is the engine's hybrid model of a digital flight, stepped here in Python one sample at a time
+    (written before the engine had its per-sample ``flight_hold_sample``; to be routed through it).
 
     Spaces: action ``Box(-1, 1, (2,))``, thrust ``u1 = (a1 + 1) / 2 u1_max`` (N, default 4 m g) and
     torque ``u2 = a2 u2_max`` (N m, default m g r), as :class:`WallSlideEnv`'s. Observation
