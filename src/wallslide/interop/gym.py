@@ -435,10 +435,6 @@ class ControllerPolicy:
 APPROACH_OBSERVATIONS = ("gap", "vx", "y", "vy", "theta", "omega", "contact", "y_target")
 #: the approach task ends in failure when |theta| reaches this (rad): the vehicle has turned over
 FLIP_TILT = 0.5 * np.pi
-#: the impact's instant is located inside a plant sub-step by bisection on the step length, to this (s)
-IMPACT_TIME_TOLERANCE = 1e-12
-#: impacts in one sub-step after which the cage is kept on the wall (no Zeno loop; the engine's number)
-EVENTS_PER_SUBSTEP = 8
 
 
 @dataclass(frozen=True)
@@ -489,17 +485,14 @@ class WallApproachEnv(gymnasium.Env):  # type: ignore[misc]
     draw (:func:`wallslide.flight.draw_flight_state`: ``reset(seed=s)`` starts where ``fly(scenario,
     seed=s)`` starts). Its phases and controllers are not used: the agent flies.
 
-    Stepping (one sample period ``dt = 1 / rate`` with the action held): free flight is
-    :func:`wallslide.freeflight.flight_dynamics` integrated by RK4 on sub-steps of at most
-    ``plant_substep``; when a sub-step would end inside the wall, its length to the gap's zero is
-    found by bisection (to IMPACT_TIME_TOLERANCE s), the impact law
-    :func:`wallslide.impact.impact_map` is applied there (``v_x+ = -e v_x-``, Coulomb's tangential
-    impulse with mu0) and the step goes on: a plastic impact (slower than ``plastic_speed``) with the
-    thrust pressing on (``N = u1 sin(theta) > 0``) puts the cage in contact, where eq. (1) with
-    ``mu = mu0 f(v_rel)`` is integrated by the same RK4; it leaves the wall at the end of the
-    sub-step where N turns negative (or at a step whose command pulls off, ``u1 sin(theta) < 0``).
-    This is the engine's hybrid model of a digital flight, stepped here in Python one sample at a time
-    (written before the engine had its per-sample ``flight_hold_sample``; to be routed through it).
+    Stepping (one sample period ``dt = 1 / rate`` with the action held): the engine's own digital plant
+    of a flight, the per-sample kernel ``flight_hold_sample`` (:func:`wallslide.engine.digital.hold_sample`,
+    the same RK4 sub-steps, guards, impact law and detachment as ``fly`` in digital mode): free flight, an
+    impact located where the gap reaches 0 (``v_x+ = -e v_x-``, Coulomb's tangential impulse with mu0), a
+    plastic impact with the applied thrust pressing on (``N = u1 sin(theta) > 0``) putting the cage in
+    contact, eq. (1) there with the scenario's wall law (its states too), leaving where N reaches 0 or at a
+    step whose command pulls off. The action is the command the scenario's actuator receives (rotor limits
+    and lag apply when the scenario has them).
 
     Spaces: action ``Box(-1, 1, (2,))``, thrust ``u1 = (a1 + 1) / 2 u1_max`` (N, default 4 m g) and
     torque ``u2 = a2 u2_max`` (N m, default m g r), as :class:`WallSlideEnv`'s. Observation
@@ -528,12 +521,6 @@ class WallApproachEnv(gymnasium.Env):  # type: ignore[misc]
             raise ValueError(f"render_mode = {render_mode!r}: WallApproachEnv renders nothing (use None)")
         self.scenario = scenario_of(scenario, "the approach task", flight=True)
         s = self.scenario
-        if type(s.plant.law).states:
-            raise ValueError(f"scenario.plant.law = {type(s.plant.law).name}: a friction law with states cannot be "
-                             "stepped sample by sample")
-        if not type(s.plant.actuator).passthrough:
-            raise ValueError(f"scenario.plant.actuator = {type(s.plant.actuator).name}: the approach task flies the "
-                             "ideal vehicle (the action is the thrust and torque)")
         veh = s.plant.vehicle
         self.u1_max = float(THRUST_TO_WEIGHT * veh.m * veh.g if u1_max is None else u1_max)
         self.u2_max = float(veh.m * veh.g * veh.r if u2_max is None else u2_max)
@@ -548,13 +535,14 @@ class WallApproachEnv(gymnasium.Env):  # type: ignore[misc]
         self.rate = float(s.engine.rate)
         self.dt = 1.0 / self.rate
         self.n_samples = int(round(s.duration * self.rate))
-        self.n_sub = max(1, int(np.ceil(self.dt / s.engine.plant_substep - 1e-9)))
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
         low = np.array([0.0, -DIVERGENCE_LIMIT, -DIVERGENCE_LIMIT, -DIVERGENCE_LIMIT, -FLIP_TILT, -DIVERGENCE_LIMIT,
                         0.0, -DIVERGENCE_LIMIT])
         high = np.array([DIVERGENCE_LIMIT] * 4 + [FLIP_TILT, DIVERGENCE_LIMIT, 1.0, DIVERGENCE_LIMIT])
         self.observation_space = spaces.Box(low, high, dtype=np.float64)
         self._w = np.full(6, np.nan)  # x, vx, y, vy, theta, omega
+        self._z = np.full(s.layout.size + 2, np.nan)  # the engine's state vector of the flight
+        self._kernels: Any = None
         self._contact = False
         self._k = 0
         self._done = True
@@ -589,8 +577,8 @@ class WallApproachEnv(gymnasium.Env):  # type: ignore[misc]
         state = options.pop("initial_state", None)
         if options:
             raise ValueError(f"options: unknown key(s) {sorted(options)} (known: initial_state)")
+        z, w = draw_flight_state(self.scenario, self.np_random)
         if state is None:
-            z, w = draw_flight_state(self.scenario, self.np_random)
             self._w = np.array([w[0], w[1], z[0], z[1], z[2], z[3]], dtype=float)
         else:
             w = np.asarray(state, dtype=float)
@@ -601,6 +589,7 @@ class WallApproachEnv(gymnasium.Env):  # type: ignore[misc]
                 raise ValueError(f"options['initial_state']: x = {w[0]:g} m starts inside the wall (x - r must be >= "
                                  f"x_wall = {self.scenario.flight.x_wall:g} m)")
             self._w = w.copy()
+        self._start_plant(z)
         first = self.scenario.flight.phases[0]
         self.y_target = float(first.y) if first.y is not None else float(self._w[2])
         self._contact = False
@@ -618,12 +607,7 @@ class WallApproachEnv(gymnasium.Env):  # type: ignore[misc]
         a = WallSlideEnv._checked(action)
         u1, u2 = self.inputs_of(a)
         t0 = self._k * self.dt
-        if self._contact and u1 * np.sin(self._w[4]) < 0.0:  # the command itself pulls off the wall
-            self._leave()
-        impacts: list[dict[str, Any]] = []
-        h = self.dt / self.n_sub
-        for j in range(self.n_sub):
-            self._substep(t0 + j * h, h, u1, u2, impacts)
+        impacts = self._hold(u1, u2)
         self._k += 1
         t = self._k * self.dt
         self._n_impacts += len(impacts)
@@ -645,86 +629,48 @@ class WallApproachEnv(gymnasium.Env):  # type: ignore[misc]
                 "diverged": diverged, "flipped": flipped}
         return obs, reward, terminated, truncated, info
 
-    # --- the hybrid plant ------------------------------------------------------------------------
-    def _leave(self) -> None:
-        self._contact = False
-        self._contact_since = None
-
-    def _free_rk4(self, w: NDArray[np.float64], u1: float, u2: float, h: float) -> NDArray[np.float64]:
-        from ..freeflight import flight_dynamics
-
-        veh, drag = self.scenario.plant.vehicle, float(self.scenario.flight.drag)
-
-        def f(v: NDArray[np.float64]) -> NDArray[np.float64]:
-            d = flight_dynamics(v[1], v[3], v[4], v[5], u1, u2, veh.m, veh.J, veh.g, drag)
-            return np.array(d, dtype=float)
-        k1 = f(w)
-        k2 = f(w + 0.5 * h * k1)
-        k3 = f(w + 0.5 * h * k2)
-        k4 = f(w + h * k3)
-        return w + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-    def _contact_rk4(self, w: NDArray[np.float64], t: float, u1: float, u2: float, h: float) -> NDArray[np.float64]:
-        from ..dynamics import relative_velocity, sliding_dynamics
+    # --- the hybrid plant: the engine's ------------------------------------------------------------------
+    def _start_plant(self, z: NDArray[np.float64]) -> None:
+        """The engine's flight inputs for one run starting at ``self._w`` in free flight (``z``: the drawn
+        state vector, whose plant states are replaced by ``self._w``'s, its other states kept)."""
+        from ..flight import engine_state, pack_flights
+        from ..layout import MODE_FREE
 
         s = self.scenario
-        veh, law, mu0 = s.plant.vehicle, s.plant.law, float(s.plant.mu0(t))
-        shape = type(law).shape
+        if self._kernels is None:
+            self._kernels = kernels_for(Parts.of(s))
+            self._settings = solver_settings(s)
+        z = np.array(z, dtype=float)
+        z[:N_PLANT] = self._w[2:]
+        state = engine_state(s.layout, z[None, :], self._w[None, :2])
+        (self._batch, self._plan, self._phases, self._gains, self._sv, self._log,
+         self._info) = pack_flights([s], state, self._kernels.compiled)
+        self._sv["mode"][0] = MODE_FREE
+        self._z = state[0].copy()
 
-        def f(v: NDArray[np.float64]) -> NDArray[np.float64]:
-            mu = mu0 * float(shape(relative_velocity(v[1], v[3], veh.r), law))
-            return np.array(sliding_dynamics(v[1], v[2], v[3], u1, u2, mu, veh.m, veh.J, veh.r, veh.g), dtype=float)
-        z = w[2:]
-        k1 = f(z)
-        k2 = f(z + 0.5 * h * k1)
-        k3 = f(z + 0.5 * h * k2)
-        k4 = f(z + h * k3)
-        out = w.copy()
-        out[0], out[1] = self.x_contact, 0.0
-        out[2:] = z + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return out
+    def _hold(self, u1: float, u2: float) -> list[dict[str, Any]]:
+        """One sample period of the engine's plant with ``(u1, u2)`` held; the impacts it logged."""
+        from ..layout import LOG_COLUMNS, MODE_CONTACT, TR_IMPACT_CONTACT, TR_IMPACT_PLASTIC_FREE, TR_IMPACT_REBOUND
 
-    def _substep(self, t: float, h: float, u1: float, u2: float, impacts: list[dict[str, Any]]) -> None:
-        from ..impact import impact_map
-
-        s = self.scenario
-        veh, plan = s.plant.vehicle, s.flight
-        rem = h
-        for events in range(EVENTS_PER_SUBSTEP + 1):
-            if rem <= 0.0:
-                return
-            t_here = t + (h - rem)
-            if self._contact:
-                nw = self._contact_rk4(self._w, t_here, u1, u2, rem)
-                self._w = nw
-                if not u1 * np.sin(nw[4]) >= 0.0:
-                    self._leave()  # N turned negative within the sub-step: free from its end
-                return
-            nw = self._free_rk4(self._w, u1, u2, rem)
-            if nw[0] >= self.x_contact:
-                self._w = nw
-                return
-            lo, hi = 0.0, rem  # the gap is >= 0 after lo and < 0 after hi
-            while hi - lo > IMPACT_TIME_TOLERANCE:
-                mid = 0.5 * (lo + hi)
-                if self._free_rk4(self._w, u1, u2, mid)[0] >= self.x_contact:
-                    lo = mid
-                else:
-                    hi = mid
-            w = self._free_rk4(self._w, u1, u2, lo)
-            vx1, vy1, om1, p_n, p_t, stick, plastic = impact_map(min(w[1], 0.0), w[3], w[5], veh.m, veh.J, veh.r,
-                                                                 plan.restitution, float(s.plant.mu0(t_here + lo)),
-                                                                 plan.plastic_speed)
-            # as the engine: after EVENTS_PER_SUBSTEP impacts in one sub-step the cage is kept on the wall
-            contact = bool((plastic and u1 * np.sin(w[4]) > 0.0) or events + 1 >= EVENTS_PER_SUBSTEP)
-            impacts.append({"t": t_here + lo, "vx_before": float(w[1]), "vx_after": float(vx1), "p_n": float(p_n),
-                            "p_t": float(p_t), "plastic": bool(plastic), "contact": contact})
-            w[0], w[1], w[3], w[5] = self.x_contact, 0.0 if contact else vx1, vy1, om1
-            self._w = w
-            self._contact = contact
-            if contact:
-                self._contact_since = t_here + lo
-            rem -= lo
+        self._info[0, 0] = 0.0  # this step's transitions only
+        self._kernels.flight_hold_sample(self._batch, 0, self._plan, self._phases, self._gains, self._sv, self._log,
+                                         self._info, self._z, u1, u2, self._k, self._settings)
+        k_x = self.scenario.layout.n_plant_states
+        self._w = np.concatenate([self._z[k_x:k_x + 2], self._z[:N_PLANT]])
+        contact = int(self._sv["mode"][0]) == MODE_CONTACT
+        col = {c: i for i, c in enumerate(LOG_COLUMNS)}
+        impacts = []
+        for row in self._log[0, :int(self._info[0, 0])]:
+            kind = int(row[col["kind"]])
+            if kind in (TR_IMPACT_REBOUND, TR_IMPACT_CONTACT, TR_IMPACT_PLASTIC_FREE):
+                impacts.append({"t": float(row[col["t"]]), "vx_before": float(row[col["vx_before"]]),
+                                "vx_after": float(row[col["vx_after"]]), "p_n": float(row[col["p_n"]]),
+                                "p_t": float(row[col["p_t"]]), "plastic": kind != TR_IMPACT_REBOUND,
+                                "contact": kind == TR_IMPACT_CONTACT})
+        if not contact:
+            self._contact_since = None
+        self._contact = contact
+        return impacts
 
     def _observation(self) -> NDArray[np.float64]:
         x, vx, y, vy, theta, omega = self._w
