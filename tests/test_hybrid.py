@@ -228,3 +228,25 @@ def test_a_flight_driven_sample_by_sample_from_outside_is_the_engines_run():
         if k < settings.n_samples:
             ks.flight_hold_sample(batch, 0, plan, phases, gains, sv, log, info, z, out[0], out[1], k, settings)
     assert int(info[0, 0]) == len(res.transitions[0]) and log[0, 1, 1] == 1.0  # the same log: an impact second
+
+
+def test_a_delayed_contact_switch_delays_the_supervisor_not_the_plant():
+    """The supervisor reads contact through a switch ``contact_delay`` samples late: with 0.7 s of delay (longer
+    than the 0.5-s hand-over) the settle phase begins 0.7 s after the plastic impact instead of 0.5 s; the
+    impacts themselves (the plant's) are where they were."""
+    scenario = config.loads(realistic("digital", "stribeck", sensors=True).replace("duration = 25.0", "duration = 9.0",
+                                                                                    1))
+
+    def timing(delay: int) -> tuple[float, float]:
+        res = fly(replace(scenario, sensors=replace(scenario.sensors, contact_delay=delay)))
+        log = res.transitions[0]
+        contact = next(d["t"] for d in log if d["kind"] == "impact_contact")
+        settle = next(d["t"] for d in log if d["kind"] == "phase" and d["phase_kind"] == "settle")
+        return contact, settle
+
+    rate = scenario.engine.rate
+    contact, settle = timing(0)
+    late_contact, late_settle = timing(700)
+    assert late_contact == contact
+    assert settle - contact == pytest.approx(0.5, abs=1.5 / rate)
+    assert late_settle - late_contact == pytest.approx(0.7, abs=1.5 / rate)
