@@ -20,7 +20,7 @@ LAYERS = ("core", "model", "scenario", "engine", "analysis", "io", "studies", "i
 
 #: module (relative to the package, without ``wallslide.``) or folder prefix -> layer
 LAYER_OF = {
-    "_version": "core", "_jit": "core", "_validate": "core", "plugins": "core",
+    "_version": "core", "_jit": "core", "_validate": "core", "plugins": "core", "errors": "core",
     "layout": "model", "dynamics": "model", "freeflight": "model", "impact": "model", "projection": "model",
     "trajectories": "model", "sensors": "model", "gains": "model", "friction": "model", "controllers": "model",
     "actuators": "model", "spatial": "model",

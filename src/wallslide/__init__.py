@@ -34,13 +34,14 @@ from __future__ import annotations
 from ._version import __version__
 
 from ._jit import jitable
-from ._validate import ParameterError
 from .actuators import Actuator, Ideal, LaggedRotors, Rotors
-from .config import ConfigError, dumps as dump_scenario, load as load_scenario, loads as loads_scenario
+from .config import dumps as dump_scenario, load as load_scenario, loads as loads_scenario
 from .controllers import (AdaptiveController, Command, Controller, ControllerModel, EstimatorForm,
                           KnownFrictionController, ModelView)
 from .dynamics import Vehicle, WallContactPlant, friction_force, normal_force, relative_velocity, sliding_dynamics
 from .engine import PythonFallbackWarning, simulate, simulate_runs
+from .errors import (ConfigError, InputError, OutputError, ParameterError, PluginError, SolverError,
+                     WallslideError)
 from .flight import FlightResult, fly, fly_runs
 from .flightplan import FlightPlan, Phase
 from .freeflight import FlightGains
@@ -49,7 +50,6 @@ from .friction import FrictionLaw, MagicFormula, Mu0Schedule, SmoothedCoulomb, m
 from .gains import PRESETS, Gains, certificate_failures
 from .layout import StateLayout
 from .metrics import RunMetrics, run_metrics
-from .plugins import PluginError
 from .projection import Projection, projected_euler_step, smooth_projection
 from .result import RunStatus, SimulationResult, Status
 from .scenario import EngineSettings, InitialConditions, Mode, Scenario
@@ -60,7 +60,7 @@ __all__ = [
     "Actuator", "AdaptiveController", "Command", "ConfigError", "ConstantVelocityTrajectory", "Controller",
     "ControllerModel", "EngineSettings", "EstimatorForm", "FlightGains", "FlightPlan", "FlightResult", "FrictionLaw",
     "Gains", "Ideal", "ImpactOutcome", "InitialConditions", "KnownFrictionController", "LaggedRotors", "Phase",
-    "fly", "fly_runs", "impact",
+    "fly", "fly_runs", "impact", "InputError", "OutputError", "SolverError", "WallslideError",
     "MagicFormula", "Mode", "ModelView", "Mu0Schedule", "PRESETS", "ParameterError", "PiecewiseTrajectory",
     "PluginError", "Projection", "PythonFallbackWarning", "Reference", "Rotors", "RunMetrics", "RunStatus", "Scenario",
     "Segment", "Sensors", "SimulationResult", "SineTrajectory", "SmoothedCoulomb", "StateLayout", "Status", "Vehicle",

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .config import ConfigError
+from .errors import OutputBusy, OutputError, OutputExists  # noqa: F401 - raised here, defined there
 
 MAX_NAME_BYTES = 255  #: longest file name most file systems take (NAME_MAX)
 MAX_PATH_BYTES = 4000  #: a little under PATH_MAX (4096), leaving room for the names inside
@@ -38,18 +38,6 @@ DEFAULT_NAME_CHARS = 100  #: a default output name (from scenario.name) is cut t
 _OWN_ENTRY = re.compile(r"\.wallslide-([0-9a-f]{16})\.(?:(?:tmp|old)-([0-9]+)-[A-Za-z0-9_]+(?:\.[A-Za-z0-9]{1,8})?|lock)")
 _FS_IOC_GETFLAGS = 0x80086601
 _FS_PINNED_FL = 0x10 | 0x20  # FS_IMMUTABLE_FL | FS_APPEND_FL (chattr +i, +a)
-
-
-class OutputError(ConfigError):
-    """An output directory that cannot be, or could not be, written. ``str(err)`` is one line."""
-
-
-class OutputBusy(OutputError):
-    """Another process is writing the same output directory (it holds the lock beside it)."""
-
-
-class OutputExists(OutputError):
-    """The output directory exists and is not empty, and ``force`` was not given."""
 
 
 def _show(path: Any) -> str:

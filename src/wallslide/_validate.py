@@ -8,23 +8,7 @@ from typing import Any
 
 import numpy as np
 
-
-class ParameterError(ValueError):
-    """A parameter with a value the model cannot accept.
-
-    ``key`` is the parameter's name (the configuration layer prefixes its section, e.g.
-    ``vehicle.m``), ``value`` the rejected value and ``reason`` a short explanation.
-    """
-
-    def __init__(self, key: str, value: Any, reason: str) -> None:
-        self.key = key
-        self.value = value
-        self.reason = reason
-        super().__init__(f"{key} = {value!r}: {reason}")
-
-    def with_prefix(self, prefix: str) -> "ParameterError":
-        """The same error with ``prefix.`` in front of the key."""
-        return ParameterError(f"{prefix}.{self.key}" if prefix else self.key, self.value, self.reason)
+from .errors import ParameterError  # noqa: F401 - its home before wallslide.errors
 
 
 def _is_number(value: Any) -> bool:

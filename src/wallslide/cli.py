@@ -21,7 +21,7 @@ from typing import Any, NoReturn
 
 from ._validate import one_line
 from .config import ALL_BUILTIN, BUILTIN, FLIGHT_BUILTIN, ConfigError
-from .plugins import PluginError
+from .errors import InputError, OutputError, PluginError, SolverError
 
 EXIT_FAILED = 1  #: the work failed (a run that did not stop within its wall-clock budget)
 EXIT_BAD_INPUT = 2
@@ -758,14 +758,9 @@ def _main(argv: Sequence[str] | None, guard: _GuardedStdout) -> int:
             warnings.showwarning = _notice
             warnings.simplefilter("default", PythonFallbackWarning)  # shown even under PYTHONWARNINGS=ignore
             return COMMANDS[args.command](args)
-    except ConfigError as err:
+    except (InputError, PluginError, OutputError) as err:  # the file, the argument, the plug-in, the disk
         _fail(str(err))
-    except PluginError as err:
-        _fail(str(err))
-    except Exception as err:  # a run that would not stop within its wall-clock budget: one line
-        stop = sys.modules.get("wallslide.engine.stop")
-        if stop is None or not isinstance(err, stop.KernelStuck):
-            raise
+    except SolverError as err:  # a run that would not stop within its wall-clock budget: one line
         sys.stderr.write(f"wallslide: error: {err}\n")
         return EXIT_FAILED
     except Terminated:

@@ -77,15 +77,11 @@ from .controllers import Controller, ControllerModel, controller_spec, gain_fiel
 from .controllers.tilt_guard import TiltGuard
 from .dynamics import Vehicle, WallContactPlant
 from .friction import DEFAULT_LAW, FrictionLaw, Mu0Schedule, check_law, law_spec, resolve_law
-from .plugins import PluginError
+from .errors import ConfigError, ConfigWarning, PluginError
 from .projection import Projection
 from .scenario import MAX_SEED, EngineSettings, InitialConditions, Mode, Scenario
 from .sensors import CHANNELS as SENSOR_CHANNELS, DATASHEET_BIAS_RW, Sensors, datasheet_noise_std
 from .trajectories import ConstantVelocityTrajectory, PiecewiseTrajectory, Segment, SineTrajectory, Trajectory
-
-
-class ConfigError(ValueError):
-    """A scenario file or setting that cannot be used. ``str(err)`` is the one-line explanation."""
 
 
 NUMBER, INTEGER, STRING, RANGE, NUMBER_OR_LIST, LIST, TABLE, TABLES, BOOLEAN = (
@@ -331,10 +327,6 @@ def _check_table(prefix: str, table: dict[str, Any], schema: dict[str, str], key
         if key not in schema:
             raise _unknown(dotted, keys)
         _check_type(dotted, value, schema[key])
-
-
-class ConfigWarning(UserWarning):
-    """A key of a scenario file that is ignored (it belongs to another part than the one the file names)."""
 
 
 @functools.lru_cache(maxsize=None)

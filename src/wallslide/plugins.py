@@ -28,10 +28,9 @@ from types import ModuleType
 from typing import Any
 
 from ._validate import one_line as _one_line, shown_name
+from .errors import PluginError
 
 
-class PluginError(ValueError):
-    """A plug-in that cannot be found, imported, or does not follow its protocol (one line)."""
 
 
 @dataclass(frozen=True)

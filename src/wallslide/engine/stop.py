@@ -36,6 +36,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import KernelStuck
 from ..layout import STOP_INTERRUPTED, STOP_NONE, STOP_WALL_TIME
 
 __all__ = ["GRACE_SECONDS", "KernelStuck", "new_flag", "request_stop", "run_supervised", "stuck_kernels"]
@@ -48,8 +49,6 @@ _ACTIVE: dict[int, NDArray[np.int64]] = {}  # the flags of the calls in progress
 _STUCK: list[str] = []  # kernels that did not return after a stop request (their threads still run)
 
 
-class KernelStuck(RuntimeError):
-    """A compiled kernel did not return after its stop flag was set: a part loops inside one call."""
 
 
 def new_flag() -> NDArray[np.int64]:
