@@ -121,14 +121,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                    "([sensors] of the file, or the datasheet defaults; docs/sensors.md)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="wallslide", description="Wall-contact sliding control of a 2D caged quadrotor "
-                     "(Bai et al.): simulate the paper's scenarios, check its claims, explore.")
-    from ._version import __version__
-
-    parser.add_argument("--version", action="version", version=f"wallslide {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-
+def _add_run(sub: Any) -> None:
     p = sub.add_parser("run", help="simulate one scenario and write its outputs")
     p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(ALL_BUILTIN)}) or a TOML file")
     _add_common(p)
@@ -138,6 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--firmware", type=Path, metavar="DIR", help="digital mode: the controller is the C that "
                    "`wallslide codegen` wrote into DIR, compiled and called at every sample (docs/firmware.md)")
 
+
+def _add_certify(sub: Any) -> None:
     p = sub.add_parser("certify", help="check a gain set against the stability certificate and report its rate")
     p.add_argument("--gains", default="certified", metavar="certified|paper|FILE",
                    help="a preset, or a TOML file with a [gains] table (a scenario file works too)")
@@ -147,6 +142,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--simulate", action="store_true", help="with --scenario: also find the rate below which digital "
                    "runs oscillate, by bisection on simulated runs")
 
+
+def _add_reproduce(sub: Any) -> None:
     p = sub.add_parser("reproduce", help="run Section 5 with both gain presets and check every claim of the paper")
     p.add_argument("--out", type=_out_path, help="output directory (default: a new out/reproduce[-k])")
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
@@ -158,6 +155,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robustness-seeds", type=_integer("--robustness-seeds", 1, 1000), default=5, metavar="N",
                    help="initial states per law and scenario of the robustness study (default 5)")
 
+
+def _add_montecarlo(sub: Any) -> None:
     p = sub.add_parser("montecarlo", help="many runs with random initial states and drawn parameters")
     p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(ALL_BUILTIN)}) or a TOML file")
     p.add_argument("--runs", type=_integer("--runs", 1), required=True, help="number of runs")
@@ -186,6 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sensors", action="store_true", help="digital mode: the controller reads noisy, biased sensors "
                    "([sensors] of the file, or the datasheet defaults; docs/sensors.md)")
 
+
+def _add_animate(sub: Any) -> None:
     p = sub.add_parser("animate", help="draw a run (an output of run, or of montecarlo --replay) as a movie")
     p.add_argument("outdir", metavar="OUTDIR", help="the output directory of `wallslide run` or `montecarlo --replay`")
     p.add_argument("--out", type=_out_path, help="FILE.mp4 (needs ffmpeg) or FILE.gif (default: OUTDIR/animation.mp4 "
@@ -194,6 +195,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "50; default 30)")
     p.add_argument("--force", action="store_true", help="replace an existing --out")
 
+
+def _add_compare(sub: Any) -> None:
     p = sub.add_parser("compare", help="overlay several runs' outputs and tabulate their metrics side by side")
     p.add_argument("dirs", nargs="*", metavar="DIR", help="two or more output directories of `wallslide run` "
                    "or `montecarlo --replay`")
@@ -202,6 +205,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=_out_path, help="output directory (default: a new out/compare[-k])")
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
 
+
+def _add_crosscheck(sub: Any) -> None:
     p = sub.add_parser("crosscheck", help="run a scenario in MuJoCo and in the engine and compare them (extra "
                        "'mujoco'; docs/crosscheck.md)")
     p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(BUILTIN)}) or a TOML file")
@@ -215,15 +220,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=_out_path, help="output directory (default: a new out/NAME-crosscheck-MODE[-k])")
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
 
+
+def _add_show(sub: Any) -> None:
+    p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
+    p.add_argument("name", metavar="NAME", help=", ".join(ALL_BUILTIN))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="wallslide", description="Wall-contact sliding control of a 2D caged quadrotor "
+                     "(Bai et al.): simulate the paper's scenarios, check its claims, explore.")
+    from ._version import __version__
+
+    parser.add_argument("--version", action="version", version=f"wallslide {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    for add in (_add_run, _add_certify, _add_reproduce, _add_montecarlo, _add_animate, _add_compare,
+                _add_crosscheck):
+        add(sub)
     from .codegen.command import add_parser as _add_codegen
 
     _add_codegen(sub, _add_common, ", ".join(ALL_BUILTIN))
     sub.add_parser("scenarios", help="list the built-in scenarios")
-    p = sub.add_parser("show", help="print a built-in scenario's TOML file (copy it to start your own)")
-    p.add_argument("name", metavar="NAME", help=", ".join(ALL_BUILTIN))
+    _add_show(sub)
     return parser
-
-
 
 
 def _fail(message: str) -> NoReturn:
