@@ -26,7 +26,6 @@ KNOWN_LONG = {
     "animate.py:build_scene": "not split yet",
     "crosscheck.py:run_mujoco": "not split yet",
     "report.py:build_blocks": "not split yet",
-    "scenario.py:Scenario.__post_init__": "not split yet",
 }
 
 

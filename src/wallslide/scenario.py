@@ -231,6 +231,14 @@ class Scenario:
     flight: Any = None
 
     def __post_init__(self) -> None:
+        self._check_sizes()
+        self._check_initial_tilt()
+        self._check_parts()
+        if self.flight is not None:
+            self._check_flight()
+
+    def _check_sizes(self) -> None:
+        """The run's length against its sample counts: each bounded so that a run fits in memory."""
         require_positive("scenario.duration", self.duration)
         if self.duration > MAX_DURATION:
             raise ParameterError("scenario.duration", self.duration, f"must be at most {MAX_DURATION:g} s")
@@ -265,6 +273,9 @@ class Scenario:
                 raise ParameterError("engine.rate", e.rate, f"{both} gives {self.duration * e.rate:.3g} controller "
                                                              f"samples; with sensors on at most {MAX_SENSOR_SAMPLES:.0e} "
                                                              "per run (their noise is held in memory, 32 bytes a sample)")
+
+    def _check_initial_tilt(self) -> None:
+        """theta(0) in (0, pi/4] for every draw: contact and Assumption 1 from the start."""
         theta_d0 = float(self.trajectory.reference(0.0).theta_d)
         ini = self.initial
         lo, hi = (ini.theta, ini.theta) if ini.theta is not None else (
@@ -275,6 +286,10 @@ class Scenario:
             raise ParameterError(key, value, f"theta(0) could be {lo if lo <= 0.0 else hi:.4g} rad "
                                              f"(theta_d(0) = {theta_d0:g}), outside (0, pi/4]: no contact or "
                                              "Assumption 1 broken from the start")
+
+    def _check_parts(self) -> None:
+        """The parts against each other and the engine mode, then the controller's own check."""
+        e = self.engine
         law = type(self.plant.law)
         if law.stiff and e.mode is Mode.DIGITAL:
             raise ParameterError("friction.law", law.name, "is stiff (its states change on microsecond time scales): "
@@ -290,29 +305,33 @@ class Scenario:
             raise ParameterError("controller.model.friction.law", type(self.controller.model.law).name,
                                  "has states: a controller's model of the wall is a static law f(v_rel)")
         known = set(type(self.controller).estimates)
-        for name, value in ini.estimates:
+        for name, value in self.initial.estimates:
             if name not in known:
                 raise ParameterError(f"initial.{name}", value,
                                      f"is not an estimate of this controller (its estimates: "
                                      f"{', '.join(sorted(known)) or 'none'})")
         self.controller.check(self)
-        if self.flight is not None:
-            self.flight.check_against(self.plant.vehicle.r)
-            if law.states:
-                raise ParameterError("friction.law", law.name, "has states: flights support static wall laws only")
-            act = type(self.plant.actuator)
-            if not act.passthrough:  # the supervisor applies its commands as they are (docs/flight.md)
-                raise ParameterError("actuator.type", act.name or act.__name__,
-                                     "flights fly the ideal vehicle only (rotor limits and lag are not modelled in "
-                                     "free flight)")
-            if getattr(self.controller, "tilt_guard", None) is not None:
-                guard = self.controller.tilt_guard
-                raise ParameterError("controller.tilt_limits", [guard.theta_min, guard.theta_max],
-                                     "the tilt saturation does not apply in flights (the supervisor's wall phases "
-                                     "call the controller's law directly)")
-            if self.sensors.enabled:
-                raise ParameterError("sensors.enabled", True, "flights read the true states (sensors apply to "
-                                     "the engine's digital mode)")
+
+    def _check_flight(self) -> None:
+        """A flight ([flight]): the plan against the vehicle, and the parts flights support."""
+        assert self.flight is not None
+        law = type(self.plant.law)
+        self.flight.check_against(self.plant.vehicle.r)
+        if law.states:
+            raise ParameterError("friction.law", law.name, "has states: flights support static wall laws only")
+        act = type(self.plant.actuator)
+        if not act.passthrough:  # the supervisor applies its commands as they are (docs/flight.md)
+            raise ParameterError("actuator.type", act.name or act.__name__,
+                                 "flights fly the ideal vehicle only (rotor limits and lag are not modelled in "
+                                 "free flight)")
+        if getattr(self.controller, "tilt_guard", None) is not None:
+            guard = self.controller.tilt_guard
+            raise ParameterError("controller.tilt_limits", [guard.theta_min, guard.theta_max],
+                                 "the tilt saturation does not apply in flights (the supervisor's wall phases "
+                                 "call the controller's law directly)")
+        if self.sensors.enabled:
+            raise ParameterError("sensors.enabled", True, "flights read the true states (sensors apply to "
+                                 "the engine's digital mode)")
 
     @property
     def layout(self) -> StateLayout:
