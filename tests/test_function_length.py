@@ -23,9 +23,7 @@ KNOWN_LONG = {
     "supervisor.py:fly_run_continuous": "the hybrid engine's rewrite",
     "supervisor.py:fly_run": "the hybrid engine's rewrite",
     "engine/continuous.py:integrate": "the hybrid engine's rewrite",
-    "animate.py:build_scene": "not split yet",
-    "crosscheck.py:run_mujoco": "not split yet",
-    "report.py:build_blocks": "not split yet",
+    "animate.py:build_scene": "not split yet (one figure: the scene, the gauges, the height, and the frame update)",
 }
 
 

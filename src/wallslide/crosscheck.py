@@ -345,112 +345,161 @@ def run_mujoco(scenario: Scenario, mode: str = "model", options: MujocoOptions |
     rate = float(s.engine.rate)
     n_samples = int(round(s.duration * rate))
     stride = max(1, int(round(s.engine.output_interval * rate)))
-    h = opt.timestep(rate)
     m = mujoco.MjModel.from_xml_string(xml if xml is not None else model_xml(s, mode, opt))
     d = mujoco.MjData(m)
     z = np.array(s.draw_initial_state() if initial_state is None else initial_state, dtype=float)
     if z.shape != (s.layout.size,):
         raise ValueError(f"initial_state must have {s.layout.size} entries ({', '.join(s.layout.names)})")
-    qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
-    qpos[:] = (0.0, z[Y], z[THETA])
-    qvel[:] = (0.0, z[VY], z[OMEGA])
+    d.qpos[:] = (0.0, z[Y], z[THETA])
+    d.qvel[:] = (0.0, z[VY], z[OMEGA])
     mujoco.mj_forward(m, d)
     from .engine.inputs import solver_settings
-    from .engine.kernels import compile_error, fall_back
 
-    ks, batch = _kernels(s)
-    settings = solver_settings(s)
-    n_out = n_samples // stride + 1
-    states = np.full((n_out, z.size), np.nan)
-    u1s, u2s, gaps, normals, tangentials = (np.full(n_out, np.nan) for _ in range(5))
+    control = _Control(s, solver_settings(s))
+    trace = _Trace.empty(n_samples // stride + 1, z.size)
+    wall = _Wall(mujoco, m, d, s, mode, opt, opt.timestep(rate))
     events = np.full(N_EVENTS, np.nan)
     left_wall = math.nan
-    out = np.zeros(3)
-    f6 = np.zeros(6)
-    r = s.plant.vehicle.r
-    law = s.plant.law
-    shape = type(law).shape
-    mu0 = s.plant.mu0
-    switches, values = list(mu0.switch_times), list(mu0.values)
-    next_switch = 0
-    while next_switch < len(switches) and switches[next_switch] <= 0.0:
-        next_switch += 1
-    mu0_now = values[next_switch]
-    body = m.body("cage").id
-    xfrc = d.xfrc_applied[body]
-    friction_geoms = [m.geom("wall").id, m.geom("cage").id]
-    model_mode = mode == "model"
-    from_contact = opt.normal == "contact"
-    n_sub = opt.substeps
-    touching = 0
-    steps = 0
     start = time.perf_counter()
     for k in range(n_samples + 1):
         t = k / rate
-        z[Y], z[VY], z[THETA], z[OMEGA] = qpos[1], qvel[1], qpos[2], qvel[2]
-        gap = float(qpos[0])
+        z[Y], z[VY], z[THETA], z[OMEGA] = d.qpos[1], d.qvel[1], d.qpos[2], d.qvel[2]
+        gap = float(d.qpos[0])
         record = k % stride == 0
         if record:
-            j = k // stride
-            states[j] = z
-            gaps[j] = gap
-            if d.ncon:
-                mujoco.mj_contactForce(m, d, 0, f6)
-                frame = d.contact.frame[0]
-                normals[j] = f6[0]
-                tangentials[j] = f6[0] * frame[2] + f6[1] * frame[5] + f6[2] * frame[8]
-            else:
-                normals[j] = tangentials[j] = 0.0
-        try:
-            ks.control_sample(batch, 0, z, k, settings, out)
-        except compile_error() as err:  # a law numba cannot compile: the same code as plain Python
-            if not ks.compiled:
-                raise
-            from .engine.inputs import pack
-
-            ks = fall_back(ks.parts, err)
-            batch = pack([s], np.zeros((1, s.layout.size)), False)
-            ks.control_sample(batch, 0, z, k, settings, out)
-        u1, u2 = float(out[0]), float(out[1])
+            trace.record(k // stride, z, gap, wall.contact_force())
+        u1, u2, u3 = control.sample(z, k)
         if record:
-            u1s[j], u2s[j] = u1, u2
-        stop = bool(record_events(t, z, u1, float(out[2]), events))
+            trace.u1[k // stride], trace.u2[k // stride] = u1, u2
+        stop = bool(record_events(t, z, u1, u3, events))
         if gap > LEFT_WALL_GAP:
             left_wall = t
             stop = True
         if stop or k == n_samples:
             break
-        ctrl[0] = u1
-        ctrl[1] = u2
-        for i in range(n_sub):
-            ts = t + i * h
-            while next_switch < len(switches) and switches[next_switch] <= ts + 1e-9 * max(1.0, ts):
-                next_switch += 1
-                mu0_now = values[next_switch]
-                if not model_mode:
-                    for g in friction_geoms:
-                        m.geom_friction[g, 0] = mu0_now
-            if qpos[0] <= 0.0:
-                touching += 1
-            if model_mode:
-                if from_contact:
-                    normal = 0.0
-                    if d.ncon:
-                        mujoco.mj_contactForce(m, d, 0, f6)
-                        normal = float(f6[0])
-                else:
-                    normal = u1 * math.sin(qpos[2])
-                xfrc[2], xfrc[4] = friction_wrench(mu0_now * float(shape(qvel[1] - r * qvel[2], law)), normal, r)
-            mujoco.mj_step(m, d)
-            steps += 1
+        wall.step(t, u1, u2)
     seconds = time.perf_counter() - start
     seen = {EVENT_NAMES[i]: float(v) for i, v in enumerate(events) if not np.isnan(v)}
     if not math.isnan(left_wall):
         seen["left_wall"] = left_wall
     warn = {str(mujoco.mjtWarning(i).name): int(w.number) for i, w in enumerate(d.warning) if w.number}
-    t_out = np.arange(n_out) * stride / rate
-    return MujocoRun(t_out, states, u1s, u2s, gaps, normals, tangentials, seen, touching / max(1, steps), steps,
-                     seconds, warn)
+    t_out = np.arange(trace.u1.size) * stride / rate
+    return MujocoRun(t_out, trace.states, trace.u1, trace.u2, trace.gaps, trace.normals, trace.tangentials, seen,
+                     wall.touching / max(1, wall.steps), wall.steps, seconds, warn)
+
+
+@dataclass
+class _Trace:
+    """The output samples of a MuJoCo run, filled as the run goes (NaN where it stopped early)."""
+
+    states: NDArray[np.float64]
+    u1: NDArray[np.float64]
+    u2: NDArray[np.float64]
+    gaps: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    tangentials: NDArray[np.float64]
+
+    @classmethod
+    def empty(cls, n_out: int, size: int) -> "_Trace":
+        return cls(np.full((n_out, size), np.nan), *(np.full(n_out, np.nan) for _ in range(5)))
+
+    def record(self, j: int, z: NDArray[np.float64], gap: float, force: tuple[float, float]) -> None:
+        self.states[j] = z
+        self.gaps[j] = gap
+        self.normals[j], self.tangentials[j] = force
+
+
+class _Control:
+    """The scenario's controller, one sample at a time, from the engine's kernels (plain Python if
+    numba cannot compile one of its parts, as the engine itself falls back)."""
+
+    def __init__(self, s: Scenario, settings: Any) -> None:
+        from .engine.kernels import compile_error, fall_back
+
+        self.s = s
+        self.settings = settings
+        self.ks, self.batch = _kernels(s)
+        self.out = np.zeros(3)
+        self.compile_error, self.fall_back = compile_error, fall_back
+
+    def sample(self, z: NDArray[np.float64], k: int) -> tuple[float, float, float]:
+        """``(u1, u2, the third output of control_sample)`` at sample ``k`` of state ``z``."""
+        try:
+            self.ks.control_sample(self.batch, 0, z, k, self.settings, self.out)
+        except self.compile_error() as err:  # a law numba cannot compile: the same code as plain Python
+            if not self.ks.compiled:
+                raise
+            from .engine.inputs import pack
+
+            self.ks = self.fall_back(self.ks.parts, err)
+            self.batch = pack([self.s], np.zeros((1, self.s.layout.size)), False)
+            self.ks.control_sample(self.batch, 0, z, k, self.settings, self.out)
+        return float(self.out[0]), float(self.out[1]), float(self.out[2])
+
+
+class _Wall:
+    """MuJoCo's sub-steps of one sample period with the command held: mu0's schedule as the sub-steps
+    reach its switch times (native mode: MuJoCo's own friction coefficient follows it) and, in model
+    mode, the scenario's friction law applied as a wrench on the cage."""
+
+    def __init__(self, mujoco: Any, m: Any, d: Any, s: Scenario, mode: str, opt: MujocoOptions, h: float) -> None:
+        self.mujoco, self.m, self.d, self.h = mujoco, m, d, h
+        self.r, self.law = s.plant.vehicle.r, s.plant.law
+        self.shape = type(self.law).shape
+        self.switches, self.values = list(s.plant.mu0.switch_times), list(s.plant.mu0.values)
+        self.next_switch = 0
+        while self.next_switch < len(self.switches) and self.switches[self.next_switch] <= 0.0:
+            self.next_switch += 1
+        self.mu0 = self.values[self.next_switch]
+        self.xfrc = d.xfrc_applied[m.body("cage").id]
+        self.friction_geoms = [m.geom("wall").id, m.geom("cage").id]
+        self.model_mode = mode == "model"
+        self.from_contact = opt.normal == "contact"
+        self.n_sub = opt.substeps
+        self.f6 = np.zeros(6)
+        self.touching = 0
+        self.steps = 0
+
+    def contact_force(self) -> tuple[float, float]:
+        """(normal, tangential along the wall) of the first contact, N; zeros without contact."""
+        d = self.d
+        if not d.ncon:
+            return 0.0, 0.0
+        f6 = self.f6
+        self.mujoco.mj_contactForce(self.m, d, 0, f6)
+        frame = d.contact.frame[0]
+        return f6[0], f6[0] * frame[2] + f6[1] * frame[5] + f6[2] * frame[8]
+
+    def step(self, t: float, u1: float, u2: float) -> None:
+        """The sample period from ``t`` with the command ``(u1, u2)`` held."""
+        mujoco, m, d = self.mujoco, self.m, self.d
+        qpos, qvel = d.qpos, d.qvel
+        d.ctrl[0] = u1
+        d.ctrl[1] = u2
+        for i in range(self.n_sub):
+            ts = t + i * self.h
+            while (self.next_switch < len(self.switches)
+                   and self.switches[self.next_switch] <= ts + 1e-9 * max(1.0, ts)):
+                self.next_switch += 1
+                self.mu0 = self.values[self.next_switch]
+                if not self.model_mode:
+                    for g in self.friction_geoms:
+                        m.geom_friction[g, 0] = self.mu0
+            if qpos[0] <= 0.0:
+                self.touching += 1
+            if self.model_mode:
+                if self.from_contact:
+                    normal = 0.0
+                    if d.ncon:
+                        mujoco.mj_contactForce(m, d, 0, self.f6)
+                        normal = float(self.f6[0])
+                else:
+                    normal = u1 * math.sin(qpos[2])
+                self.xfrc[2], self.xfrc[4] = friction_wrench(
+                    self.mu0 * float(self.shape(qvel[1] - self.r * qvel[2], self.law)), normal, self.r)
+            mujoco.mj_step(m, d)
+            self.steps += 1
+
 
 
 #: the rows of the table of differences: (state name, unit)

@@ -231,14 +231,19 @@ def _summary_rows(claims: list[dict[str, Any]]) -> list[list[str]]:
 
 
 def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> list[Block]:
-    d = rep.diagnosis.values
-    cert, paper = rep.certificates["certified"], rep.certificates["paper"]
-    dc, dp = d["certified"], d["paper"]
-    pc, pp = d["printed_certified"], d["printed_paper"]
-    hov = d["hover_certified"]
-    by = {(c["id"], c["preset"], c["estimator_form"]): c for c in rep.claims}
-    s1mu1_c, s1mu1_p = by[("S1-mu1", "certified", "derived")], by[("S1-mu1", "paper", "derived")]
-    blocks = [
+    """The report's blocks in order: the summary, why the paper's gains fail, the printed eq. (15),
+    the claims, the certificates and the figures, with a table of contents after the introduction."""
+    blocks = [*_intro_blocks(rep, command), *_paper_gains_blocks(rep, figures), *_printed_form_blocks(rep, figures),
+              *_claims_blocks(rep), Block("h2", "Stability certificates"),
+              *(Block("pre", f"$ wallslide certify --gains {preset}\n" + format_certificate(rep.certificates[preset]))
+                for preset in ("certified", "paper")),
+              *_sampled_blocks(rep), *_figure_blocks(figures)]
+    blocks.insert(3, Block("toc", [(b.kind, b.content) for b in blocks if b.kind in ("h2", "h3")]))
+    return blocks
+
+
+def _intro_blocks(rep: Reproduction, command: str) -> list[Block]:
+    return [
         Block("h1", "wallslide: reproduction of Section 5"),
         Block("p", f"Written by wallslide {__version__} ({backend_name()}) with `{command}`. Every number below "
                    "was measured on the runs this command made; the only numbers typed in are the paper's own, "
@@ -251,6 +256,16 @@ def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> li
                    "which the figures show."),
         Block("h2", "Summary"),
         Block("table", ["gains", "eq. (15)", "claims passed (seed 1)", "failed"], _summary_rows(rep.claims)),
+    ]
+
+
+def _paper_gains_blocks(rep: Reproduction, figures: dict[str, str]) -> list[Block]:
+    d = rep.diagnosis.values
+    paper = rep.certificates["paper"]
+    dc, dp = d["certified"], d["paper"]
+    by = {(c["id"], c["preset"], c["estimator_form"]): c for c in rep.claims}
+    s1mu1_c, s1mu1_p = by[("S1-mu1", "certified", "derived")], by[("S1-mu1", "paper", "derived")]
+    return [
         Block("h2", "Why the paper's gains fail"),
         Block("p", f"The stability certificate of Proposition 1 needs 0 < k2 < kv (docs/paper-errata.md#e5). "
                    f"Table 1 has k2 = 10 and kv = 2: `wallslide certify --gains paper` reports "
@@ -277,6 +292,12 @@ def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> li
                    "projection still keeps every estimate within B + varsigma, which is why the tracking itself "
                    "stays acceptable: the bounded, wrong estimate acts as a bounded disturbance."),
         Block("img", "sine_mu1_presets.png", figures["sine_mu1_presets.png"]),
+    ]
+
+
+def _printed_form_blocks(rep: Reproduction, figures: dict[str, str]) -> list[Block]:
+    pc, pp = rep.diagnosis.values["printed_certified"], rep.diagnosis.values["printed_paper"]
+    return [
         Block("h2", "The printed eq. (15)"),
         Block("p", f"As printed, (15) uses theta instead of theta - theta_d and drops 1/J (docs/paper-errata.md#e1). "
                    f"Sliding at theta_d = {pc['theta_d']:g} rad with theta = theta_d, its law is "
@@ -284,6 +305,12 @@ def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> li
                    f"{pc['final_mu2_hat']:.3f} (certified gains) and {pp['final_mu2_hat']:.3f} (paper gains) "
                    f"against mu0 = {pc['mu0']:g}, held only by the projection."),
         Block("img", "sine_mu2_forms.png", figures["sine_mu2_forms.png"]),
+    ]
+
+
+def _claims_blocks(rep: Reproduction) -> list[Block]:
+    hov = rep.diagnosis.values["hover_certified"]
+    return [
         Block("h2", "Claims"),
         Block("p", f"Thresholds the paper leaves open, chosen here: 'stabilized' means |y - y_d| <= {SETTLE_Y:g} m "
                    f"and |theta - theta_d| <= {SETTLE_THETA:g} rad; 'reaches the bound' means within "
@@ -309,10 +336,11 @@ def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> li
                    f"{100 * hov['max_abs_y_error_late']:.1f} cm, {100 * hov['y_error_end']:.1f} cm at its end. This is "
                    f"what the claims 'stabilized within 3 s after each transition' and 'does not affect the flight "
                    f"control' measure."),
-        Block("h2", "Stability certificates"),
-        Block("pre", "$ wallslide certify --gains certified\n" + format_certificate(cert)),
-        Block("pre", "$ wallslide certify --gains paper\n" + format_certificate(paper)),
-        *_sampled_blocks(rep),
+    ]
+
+
+def _figure_blocks(figures: dict[str, str]) -> list[Block]:
+    blocks = [
         Block("h2", "Figures"),
         Block("p", "Like the paper's Figs. 3-8, for each scenario: the certified gains on the left, the paper's on "
                    "the right (default seed, derivation-consistent eq. (15)). Hovers are shaded; dashed grey lines "
@@ -324,7 +352,6 @@ def build_blocks(rep: Reproduction, figures: dict[str, str], command: str) -> li
         for kind in ("states", "errors_inputs", "estimates"):
             f = f"{name}_{kind}.png"
             blocks.append(Block("img", f, figures[f]))
-    blocks.insert(3, Block("toc", [(b.kind, b.content) for b in blocks if b.kind in ("h2", "h3")]))
     return blocks
 
 

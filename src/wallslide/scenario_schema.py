@@ -66,7 +66,8 @@ from pathlib import Path
 from typing import Any
 
 from ._validate import _is_number, shown_name
-from .actuators import DEFAULT_ACTUATOR, PRESETS as ACTUATOR_PRESETS, Actuator, LaggedRotors, Rotors, file_type, resolve_actuator
+from .actuators import (DEFAULT_ACTUATOR, PRESETS as ACTUATOR_PRESETS, Actuator, LaggedRotors, Rotors, file_type,
+                        resolve_actuator)
 from .controllers import Controller, gain_fields, resolve_controller
 from .errors import ConfigError, PluginError
 from .friction import DEFAULT_LAW, FrictionLaw, resolve_law
