@@ -1,7 +1,7 @@
 """Optional compilation of the simulation kernels with numba.
 
 The equations of the paper are written once, as plain functions of scalars or numpy arrays (see
-:mod:`wallslide.friction`, :mod:`wallslide.dynamics`, :mod:`wallslide.control`, ...), marked
+:mod:`wallslide.friction`, :mod:`wallslide.dynamics`, :mod:`wallslide.controllers`, ...), marked
 :func:`jitable`. Called from Python they are ordinary numpy functions (arrays welcome); called from a
 kernel compiled with :func:`compile_kernel` they are compiled into it. With numba missing, or with
 ``NUMBA_DISABLE_JIT=1``, the kernels themselves run as plain Python: the same numbers, only slower.

@@ -69,7 +69,8 @@ class FlightResult:
     transitions_dropped : array (N,)
         Transitions beyond the log's capacity (MAX_TRANSITIONS), not kept.
     stop_reason : list of str
-        Per run: ``completed`` or ``diverged``.
+        Per run, one of ``layout.FLIGHT_STOP_NAMES``: ``completed``, ``diverged``, ``step_size_collapsed``,
+        ``max_steps_reached``, ``interrupted``, ``wall_time_exceeded``.
     t_stop : array (N,)
         When a run stopped early (NaN: it reached the end), s.
     scenarios : tuple of Scenario
