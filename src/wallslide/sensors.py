@@ -18,7 +18,7 @@ by default, by a seed derived from ``initial.seed`` (so Monte Carlo runs differ 
 the same noise again); they reach the kernel as arrays, so a run's numbers do not depend on the
 threads or batches it runs in.
 
-Defaults (``DATASHEET``), per sample at the scenario's ``engine.rate``:
+Defaults (:meth:`Sensors.datasheet`), per sample at the scenario's ``engine.rate``:
 
 - **y** (motion capture): std 7e-5 m, the largest per-plane noise standard deviation, 0.02 to
   0.07 mm, that Krumpek, Kroeger and Mohr measured on an OptiTrack PrimeX 22 system
