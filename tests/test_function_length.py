@@ -1,70 +1,49 @@
 """No function in the package is over 80 lines (issue: one job per module), except those listed in
 ``KNOWN_LONG``, each to go: a new long function fails the test, and so does a listed one that got
-shorter without being struck off.
-
-Run it as a script to see every function over the limit, longest first::
-
-    python tests/test_function_length.py [LIMIT]
-"""
+shorter without being struck off. The long modules are those docs/architecture.md names, each with
+why it is one concept. The measurement is ``benchmarks/code_size.py`` (run it to see them)."""
 
 from __future__ import annotations
 
 import ast
-import sys
+import importlib.util
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGE = ROOT / "src" / "wallslide"
-LIMIT = 80  #: lines from ``def`` to the function's last line, its docstring and nested functions included
+_spec = importlib.util.spec_from_file_location("code_size", ROOT / "benchmarks" / "code_size.py")
+assert _spec is not None and _spec.loader is not None
+code_size = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(code_size)
 
-#: "module:qualified.name" -> why it is still long. The engine's kernels and the hybrid supervisor are
+#: "path:qualified.name" -> why it is still long. The engine's kernels and the hybrid supervisor are
 #: being rewritten as one engine (issue "One hybrid engine"): they are split there, not here.
 KNOWN_LONG = {
     "supervisor.py:fly_run_continuous": "the hybrid engine's rewrite",
     "supervisor.py:fly_run": "the hybrid engine's rewrite",
     "engine/continuous.py:integrate": "the hybrid engine's rewrite",
-    "animate.py:build_scene": "not split yet (one figure: the scene, the gauges, the height, and the frame update)",
+    "animate.py:build_scene": "not split yet",
 }
 
 
-def long_functions(limit: int = LIMIT) -> list[tuple[int, str]]:
-    """``(lines, "path:qualname")`` of every function of the package longer than ``limit`` lines."""
-    found = []
-    for path in sorted(PACKAGE.rglob("*.py")):
-        rel = path.relative_to(PACKAGE).as_posix()
-
-        def visit(node: ast.AST, prefix: str) -> None:
-            for child in ast.iter_child_nodes(node):
-                if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                    name = f"{prefix}{child.name}"
-                    lines = child.end_lineno - child.lineno + 1  # type: ignore[operator]
-                    if lines > limit:
-                        found.append((lines, f"{rel}:{name}"))
-                    visit(child, f"{name}.")
-                elif isinstance(child, ast.ClassDef):
-                    visit(child, f"{prefix}{child.name}.")
-                else:
-                    visit(child, prefix)
-
-        visit(ast.parse(path.read_text(encoding="utf-8")), "")
-    return sorted(found, reverse=True)
-
-
-def test_the_lister_counts_lines_from_def_to_the_end(tmp_path: Path) -> None:
-    tree = ast.parse("def f():\n" + "    x = 1\n" * 80 + "\n\ndef g():\n    pass\n")
-    f, g = (n for n in tree.body if isinstance(n, ast.FunctionDef))
-    assert (f.end_lineno - f.lineno + 1, g.end_lineno - g.lineno + 1) == (81, 2)  # type: ignore[operator]
+def test_the_measure_counts_lines_from_def_to_the_end(tmp_path: Path) -> None:
+    (tmp_path / "m.py").write_text("def f():\n" + "    x = 1\n" * 80 + "\n\nclass C:\n    def g(self):\n"
+                                   + "        y = 2\n" * 80 + "\n\ndef h():\n    pass\n", encoding="utf-8")
+    assert code_size.long_functions(80, tmp_path) == [(81, "m.py:C.g"), (81, "m.py:f")]
+    assert code_size.long_modules(100, tmp_path) == [(len((tmp_path / "m.py").read_text().splitlines()), "m.py")]
+    assert code_size.long_functions(81, tmp_path) == [] and ast.parse((tmp_path / "m.py").read_text())
 
 
 def test_no_function_is_over_80_lines() -> None:
-    found = {name for _, name in long_functions()}
-    assert found == set(KNOWN_LONG), (f"functions over {LIMIT} lines: {sorted(found - set(KNOWN_LONG))}; "
+    found = {name for _, name in code_size.long_functions()}
+    assert found == set(KNOWN_LONG), (f"functions over 80 lines: {sorted(found - set(KNOWN_LONG))}; "
                                       f"no longer long (strike them off KNOWN_LONG): {sorted(set(KNOWN_LONG) - found)}")
 
 
-if __name__ == "__main__":
-    limit = int(sys.argv[1]) if len(sys.argv) > 1 else LIMIT
-    rows = long_functions(limit)
-    for lines, name in rows:
-        print(f"{lines:5d}  {name}" + ("   (listed: " + KNOWN_LONG[name] + ")" if name in KNOWN_LONG else ""))
-    print(f"{len(rows)} functions over {limit} lines")
+def test_architecture_md_names_every_module_over_500_lines() -> None:
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    table = text[text.index("**Modules over about 500 lines**"):]
+    named = set(re.findall(r"^\| `([\w/]+)` \|", table, flags=re.M))
+    measured = {path.removesuffix(".py") for _, path in code_size.long_modules()}
+    assert named == measured, f"over 500 lines but not in the table: {sorted(measured - named)}; " \
+                              f"in the table but not over 500 lines: {sorted(named - measured)}"
