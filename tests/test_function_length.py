@@ -22,7 +22,6 @@ KNOWN_LONG = {
     "supervisor.py:fly_run_continuous": "the hybrid engine's rewrite",
     "supervisor.py:fly_run": "the hybrid engine's rewrite",
     "engine/continuous.py:integrate": "the hybrid engine's rewrite",
-    "animate.py:build_scene": "not split yet",
 }
 
 

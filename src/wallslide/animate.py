@@ -23,6 +23,7 @@ import subprocess
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -186,15 +187,42 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     with its frames at ``fps``. Nothing is drawn until :meth:`Scene.render` or a savefig."""
     run = as_run(run)
     s = run.scenario
-    r = float(s.plant.vehicle.r)
-    m, g = float(s.plant.vehicle.m), float(s.plant.vehicle.g)
-    times = frame_times(run.t, fps)
-    f = decimate(run, times)
+    f = decimate(run, frame_times(run.t, fps))
     fig = Figure(figsize=FIGSIZE, dpi=dpi)
     FigureCanvasAgg(fig)
     fig.subplots_adjust(left=0.0, right=1.0, top=1.0, bottom=0.0)
+    view = _wall_view(fig, s, f)
+    gauges = _gauges(fig, run, f)
+    height = _height_plot(fig, run)
+    preset = f", gains '{s.controller.preset}'" if s.controller.preset else ""
+    fig.text(0.5, 0.985, f"{s.name}: {s.controller.label} controller{preset}, {s.engine.mode.value} mode, seed "
+             f"{s.initial.seed}", ha="center", va="top", fontsize=9)
+    if run.status and run.status != "completed":
+        fig.text(0.5, 0.945, f"run stopped: {run.message}", ha="center", va="top", fontsize=7, color="#b00000")
+    ax = view.ax
+    view.clock = ax.text(0.97, 0.975, "", transform=ax.transAxes, ha="right", va="top", fontsize=8)
+    view.readout = ax.text(0.97, 0.02, "", transform=ax.transAxes, ha="right", va="bottom", fontsize=7,
+                           linespacing=1.3)
+    artists: list[Any] = [view.marks, *view.mark_labels, view.tilt_d, view.cage, view.arm, *view.rotors, view.thrust,
+                          view.normal, view.friction, *gauges.bars, gauges.mu0_line, *gauges.value_texts,
+                          height.cursor, height.dot, view.clock, view.readout]
+    for a in artists:
+        a.set_animated(True)
+    vectors: dict[str, Any] = {}
+    parts = {"cage": view.cage, "arm": view.arm, "rotors": view.rotors, "thrust": view.thrust, "normal": view.normal,
+             "friction": view.friction, "gauges": gauges.bars, "mu0": gauges.mu0_line,
+             "gauge_values": gauges.value_texts, "clock": view.clock, "readout": view.readout, "marks": view.marks,
+             "mark_labels": view.mark_labels, "cursor": height.cursor}
+    update = _frame_update(f, float(s.plant.vehicle.r), view, gauges, height, vectors)
+    return Scene(fig, {"scene": ax, "gauges": gauges.ax, "height": height.ax}, f, artists, run, parts, vectors,
+                 view.force_scale, view.friction_scale, update)
 
-    # --- the scene: camera on y_d; x: wall face at 0, cage centre at r ----------------------------
+
+def _wall_view(fig: Figure, s: Any, f: dict[str, NDArray[np.float64]]) -> SimpleNamespace:
+    """The scene: camera on y_d; x: wall face at 0, cage centre at r; the cage, its arm and rotors,
+    the desired tilt, the height marks on the wall and the force arrows (not yet placed)."""
+    r = float(s.plant.vehicle.r)
+    m, g = float(s.plant.vehicle.m), float(s.plant.vehicle.g)
     ax = fig.add_axes((0.085, 0.03, 0.40, 0.86))
     half_h = 3.6 * r
     ax.set_xlim(-1.0 * r, 3.2 * r)
@@ -212,8 +240,6 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     # friction is a few tenths of a newton against about 10 N of thrust: at the thrust's scale its arrow
     # would be a stub, so it has its own scale, the largest friction force an arrow of FRICTION_LENGTH r
     friction_scale = max(force_scale, FRICTION_LENGTH * r / fr_max) if fr_max > 0 else force_scale
-
-    y_rel = f["y"] - f["y_d"]
     step = _nice_step(2 * half_h)
     n_marks = int(2 * half_h / step) + 3
     marks = LineCollection([], colors="#6f6757", linewidths=1.0, zorder=1)
@@ -239,8 +265,14 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     friction.set_mutation_scale(12)
     ax.legend(handles=[thrust, normal, friction], loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, fontsize=7,
               frameon=False, borderaxespad=0.2, handlelength=1.2, columnspacing=0.8)
+    return SimpleNamespace(ax=ax, half_h=half_h, step=step, n_marks=n_marks, marks=marks, mark_labels=mark_labels,
+                           cage=cage, arm=arm, rotors=rotors, tilt_d=tilt_d, thrust=thrust, normal=normal,
+                           friction=friction, force_scale=force_scale, friction_scale=friction_scale)
 
-    # --- the gauges: each estimate beside the true mu0 --------------------------------------------
+
+def _gauges(fig: Figure, run: RunOutput, f: dict[str, NDArray[np.float64]]) -> SimpleNamespace:
+    """The gauges: each estimate beside the true mu0 (bars, to be set per frame)."""
+    s = run.scenario
     names = run.estimate_names
     gx = fig.add_axes((0.62, 0.57, 0.28, 0.30))
     rows = list(names) + ["true $\\mu_0$"]
@@ -273,8 +305,11 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     (mu0_line,) = gx.plot([], [], color=COLORS["mu0"], lw=1.4, ls="--")
     value_texts = [gx.text(1.015, k, "", transform=gx.get_yaxis_transform(), fontsize=7, va="center",
                            clip_on=False) for k in range(len(rows))]
+    return SimpleNamespace(ax=gx, rows=rows, values=values, bars=bars, mu0_line=mu0_line, value_texts=value_texts)
 
-    # --- the height over the whole run, with a cursor ---------------------------------------------
+
+def _height_plot(fig: Figure, run: RunOutput) -> SimpleNamespace:
+    """The height over the whole run, with a cursor."""
     tx = fig.add_axes((0.62, 0.13, 0.34, 0.29))
     tx.plot(run.t, run.data["y_d"], color=COLORS["desired"], lw=1.0, ls="--", label="$y_d$")
     tx.plot(run.t, run.data["y"], color=COLORS["cage"], lw=1.0, label="$y$")
@@ -286,25 +321,17 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     tx.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, fontsize=7, frameon=False, borderaxespad=0.2)
     cursor = tx.axvline(run.t[0], color="#b00000", lw=1.0)
     (dot,) = tx.plot([], [], "o", color="#b00000", ms=4)
+    return SimpleNamespace(ax=tx, cursor=cursor, dot=dot)
 
-    preset = f", gains '{s.controller.preset}'" if s.controller.preset else ""
-    fig.text(0.5, 0.985, f"{s.name}: {s.controller.label} controller{preset}, {s.engine.mode.value} mode, seed "
-             f"{s.initial.seed}", ha="center", va="top", fontsize=9)
-    if run.status and run.status != "completed":
-        fig.text(0.5, 0.945, f"run stopped: {run.message}", ha="center", va="top", fontsize=7, color="#b00000")
-    clock = ax.text(0.97, 0.975, "", transform=ax.transAxes, ha="right", va="top", fontsize=8)
-    readout = ax.text(0.97, 0.02, "", transform=ax.transAxes, ha="right", va="bottom", fontsize=7,
-                      linespacing=1.3)
 
-    artists: list[Any] = [marks, *mark_labels, tilt_d, cage, arm, *rotors, thrust, normal, friction, *bars, mu0_line,
-                          *value_texts, cursor, dot, clock, readout]
-    for a in artists:
-        a.set_animated(True)
+def _frame_update(f: dict[str, NDArray[np.float64]], r: float, view: SimpleNamespace, gauges: SimpleNamespace,
+                  height: SimpleNamespace, vectors: dict[str, Any]) -> Any:
+    """``update(k)``: every moving artist to frame ``k``; the force arrows also into ``vectors``."""
+    y_rel = f["y"] - f["y_d"]
+    half_h, step, n_marks = view.half_h, view.step, view.n_marks
+    force_scale, friction_scale = view.force_scale, view.friction_scale
     arm_half, rotor_half, rotor_lift = 0.72 * r, 0.28 * r, 0.12 * r
-    vectors: dict[str, Any] = {}
-    parts = {"cage": cage, "arm": arm, "rotors": rotors, "thrust": thrust, "normal": normal, "friction": friction,
-             "gauges": bars, "mu0": mu0_line, "gauge_values": value_texts, "clock": clock, "readout": readout,
-             "marks": marks, "mark_labels": mark_labels, "cursor": cursor}
+    rows, values = gauges.rows, gauges.values
 
     def update(k: int) -> None:
         yv, th = float(y_rel[k]), float(f["theta"][k])
@@ -312,8 +339,8 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
         base = math.floor((cam - half_h) / step) * step
         heights = base + step * np.arange(n_marks)
         rel = heights - cam
-        marks.set_segments([[(-0.35 * r, h), (0.0, h)] for h in rel])
-        for text, h, hr in zip(mark_labels, heights, rel):
+        view.marks.set_segments([[(-0.35 * r, h), (0.0, h)] for h in rel])
+        for text, h, hr in zip(view.mark_labels, heights, rel):
             inside = -half_h <= hr <= half_h
             text.set_visible(inside)
             text.set_y(hr)
@@ -321,33 +348,32 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
         bx, by = math.cos(th), math.sin(th)  # body "right" axis
         ux, uy = -by, bx  # body "up" axis: the thrust's direction
         cx, cy = r, yv
-        cage.center = (cx, cy)
-        arm.set_data([cx - arm_half * bx, cx + arm_half * bx], [cy - arm_half * by, cy + arm_half * by])
-        for side, line in zip((-1.0, 1.0), rotors):
+        view.cage.center = (cx, cy)
+        view.arm.set_data([cx - arm_half * bx, cx + arm_half * bx], [cy - arm_half * by, cy + arm_half * by])
+        for side, line in zip((-1.0, 1.0), view.rotors):
             px, py = cx + side * arm_half * bx + rotor_lift * ux, cy + side * arm_half * by + rotor_lift * uy
             line.set_data([px - rotor_half * bx, px + rotor_half * bx], [py - rotor_half * by, py + rotor_half * by])
         thd = float(f["theta_d"][k])
-        tilt_d.set_data([r, r - 1.2 * r * math.sin(thd)], [0.0, 1.2 * r * math.cos(thd)])
+        view.tilt_d.set_data([r, r - 1.2 * r * math.sin(thd)], [0.0, 1.2 * r * math.cos(thd)])
         u1, n_f, fr = float(f["u1"][k]), float(f["normal_force"][k]), float(f["friction_force"][k])
         vectors["thrust"] = ((cx, cy), (cx + force_scale * u1 * ux, cy + force_scale * u1 * uy))
         vectors["normal"] = ((0.0, cy), (force_scale * n_f, cy))
         vectors["friction"] = ((FRICTION_X * r, cy), (FRICTION_X * r, cy + friction_scale * fr))
-        for name, patch in (("thrust", thrust), ("normal", normal), ("friction", friction)):
-            patch.set_positions(*vectors[name])
-        for j, (bar, vals) in enumerate(zip(bars, values)):
+        for name in ("thrust", "normal", "friction"):
+            getattr(view, name).set_positions(*vectors[name])
+        for j, (bar, vals) in enumerate(zip(gauges.bars, values)):
             v = float(vals[k])
             bar.set_width(v if math.isfinite(v) else 0.0)
-            value_texts[j].set_text(f"{v:+.3f}")
+            gauges.value_texts[j].set_text(f"{v:+.3f}")
         mu0 = float(f["mu0"][k])
-        mu0_line.set_data([mu0, mu0], [-0.6, len(rows) - 0.4])
+        gauges.mu0_line.set_data([mu0, mu0], [-0.6, len(rows) - 0.4])
         tk = float(f["t"][k])
-        cursor.set_xdata([tk, tk])
-        dot.set_data([tk], [float(f["y"][k])])
-        clock.set_text(f"t = {tk:.2f} s")
-        readout.set_text(f"u1 {u1:.2f} N\nN {n_f:.2f} N\nfriction {fr:+.2f} N")
+        height.cursor.set_xdata([tk, tk])
+        height.dot.set_data([tk], [float(f["y"][k])])
+        view.clock.set_text(f"t = {tk:.2f} s")
+        view.readout.set_text(f"u1 {u1:.2f} N\nN {n_f:.2f} N\nfriction {fr:+.2f} N")
 
-    return Scene(fig, {"scene": ax, "gauges": gx, "height": tx}, f, artists, run, parts, vectors, force_scale,
-                 friction_scale, update)
+    return update
 
 
 class _BlitFFMpegWriter(FFMpegWriter):
