@@ -33,7 +33,7 @@ start = time.perf_counter()
 r = ws.simulate(s)
 wall = time.perf_counter() - start
 u = resource.getrusage(resource.RUSAGE_SELF)
-print(json.dumps({"wall": wall, "cpu": u.ru_utime + u.ru_stime, "status": str(r.status[0])}))
+print(json.dumps({"wall": wall, "cpu": u.ru_utime + u.ru_stime, "status": r.status.status.value}))
 """
 
 
