@@ -120,13 +120,16 @@ def test_the_checks_catch_what_was_wrong() -> None:
     assert resolves("wallslide.simulate") and resolves("wallslide.friction.magic_formula.magic_formula")
 
 
-def test_flight_stop_reason_lists_every_stop_name() -> None:
+def test_flight_stop_reason_names_real_stop_reasons() -> None:
     from wallslide import flight
-    from wallslide.layout import FLIGHT_STOP_NAMES
+    from wallslide.layout import EVENT_NAMES
 
     doc = " ".join((flight.FlightResult.__doc__ or "").split())
-    listed = doc[doc.index("stop_reason :"):doc.index("t_stop :")]
-    assert all(f"``{name}``" in listed for name in FLIGHT_STOP_NAMES), listed
+    listed = re.findall(r"``([a-z_<>]+)``", doc[doc.index("stop_reason :"):doc.index("t_stop :")])
+    assert "completed" in listed and len(listed) >= 4, listed
+    unknown = [n for n in listed if n != "completed" and n not in EVENT_NAMES
+               and not (n.startswith("<part>_") and any(e.endswith(n[len("<part>"):]) for e in EVENT_NAMES))]
+    assert not unknown, f"FlightResult.stop_reason names what is no stop reason: {unknown}"
 
 
 def test_friction_md_quotes_the_refusals_as_they_are() -> None:

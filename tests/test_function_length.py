@@ -19,9 +19,8 @@ _spec.loader.exec_module(code_size)
 #: "path:qualified.name" -> why it is still long. The engine's kernels and the hybrid supervisor are
 #: being rewritten as one engine (issue "One hybrid engine"): they are split there, not here.
 KNOWN_LONG = {
-    "supervisor.py:fly_run_continuous": "the hybrid engine's rewrite",
-    "supervisor.py:fly_run": "the hybrid engine's rewrite",
     "engine/continuous.py:integrate": "the hybrid engine's rewrite",
+    "flight.py:fly_runs": "the hybrid engine's rewrite",
 }
 
 
