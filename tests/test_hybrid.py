@@ -250,3 +250,10 @@ def test_a_delayed_contact_switch_delays_the_supervisor_not_the_plant():
     assert late_contact == contact
     assert settle - contact == pytest.approx(0.5, abs=1.5 / rate)
     assert late_settle - late_contact == pytest.approx(0.7, abs=1.5 / rate)
+
+
+def test_contact_delay_is_a_sensors_key():
+    text = realistic("digital", "stribeck", sensors=True).replace("[sensors]\n", "[sensors]\ncontact_delay = 20\n")
+    assert config.loads(text).sensors.contact_delay == 20
+    with pytest.raises(config.ConfigError, match=r"sensors\.contact_delay = -1: must be a whole number of samples"):
+        config.loads(text.replace("contact_delay = 20", "contact_delay = -1"))

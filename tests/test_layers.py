@@ -20,12 +20,15 @@ LAYERS = ("core", "model", "scenario", "engine", "analysis", "io", "studies", "i
 
 #: module (relative to the package, without ``wallslide.``) or folder prefix -> layer
 LAYER_OF = {
-    "_version": "core", "_jit": "core", "_validate": "core", "plugins": "core",
+    "_version": "core", "_jit": "core", "_validate": "core", "plugins": "core", "errors": "core",
     "layout": "model", "dynamics": "model", "freeflight": "model", "impact": "model", "projection": "model",
     "trajectories": "model", "sensors": "model", "gains": "model", "friction": "model", "controllers": "model",
     "actuators": "model", "spatial": "model",
     "scenario": "scenario", "scenarios": "scenario", "config": "scenario", "flightplan": "scenario",
     "templates": "scenario",
+    "scenario_schema": "scenario", "scenario_validate": "scenario", "scenario_build": "scenario",
+    "scenario_overrides": "scenario", "scenario_toml": "scenario", "scenario_files": "scenario",
+    "scenario_gains": "scenario",
     "engine": "engine", "supervisor": "engine", "flight": "engine", "result": "engine",
     "metrics": "analysis", "certify": "analysis", "sampling": "analysis", "claims": "analysis",
     "_outdir": "io", "outputs": "io", "rundir": "io", "plotting": "io", "animate": "io", "compare": "io",

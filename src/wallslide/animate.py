@@ -28,6 +28,7 @@ import subprocess
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -191,22 +192,55 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     with its frames at ``fps``. Nothing is drawn until :meth:`Scene.render` or a savefig."""
     run = as_run(run)
     s = run.scenario
-    r = float(s.plant.vehicle.r)
-    m, g = float(s.plant.vehicle.m), float(s.plant.vehicle.g)
-    times = frame_times(run.t, fps)
-    f = decimate(run, times)
+    f = decimate(run, frame_times(run.t, fps))
     fig = Figure(figsize=FIGSIZE, dpi=dpi)
     FigureCanvasAgg(fig)
     fig.subplots_adjust(left=0.0, right=1.0, top=1.0, bottom=0.0)
+    view = _wall_view(fig, run, f)
+    gauges = _gauges(fig, run, f)
+    height = _height_plot(fig, run, view)
+    preset = f", gains '{s.controller.preset}'" if s.controller.preset else ""
+    fig.text(0.5, 0.985, f"{s.name}: {s.controller.label} controller{preset}, {s.engine.mode.value} mode, seed "
+             f"{s.initial.seed}", ha="center", va="top", fontsize=9)
+    if run.status and run.status != "completed":
+        fig.text(0.5, 0.945, f"run stopped: {run.message}", ha="center", va="top", fontsize=7, color="#b00000")
+    ax = view.ax
+    view.clock = ax.text(0.97, 0.975, "", transform=ax.transAxes, ha="right", va="top", fontsize=8)
+    view.readout = ax.text(0.97, 0.02, "", transform=ax.transAxes, ha="right", va="bottom", fontsize=7,
+                           linespacing=1.3)
+    artists: list[Any] = [view.marks, *view.mark_labels, view.tilt_d, view.cage, view.arm, *view.rotors, view.thrust,
+                          view.normal, view.friction, *gauges.bars, gauges.mu0_line, *gauges.value_texts,
+                          height.cursor, height.dot, view.clock, view.readout]
+    if view.flight:  # what moves in a flight besides: the desired cage, the impacts' marks on the wall
+        artists += [view.desired, view.hit_marks]
+    for a in artists:
+        a.set_animated(True)
+    vectors: dict[str, Any] = {}
+    parts = {"cage": view.cage, "arm": view.arm, "rotors": view.rotors, "thrust": view.thrust, "normal": view.normal,
+             "friction": view.friction, "gauges": gauges.bars, "mu0": gauges.mu0_line,
+             "gauge_values": gauges.value_texts, "clock": view.clock, "readout": view.readout, "marks": view.marks,
+             "mark_labels": view.mark_labels, "cursor": height.cursor, "desired": view.desired,
+             "impacts": view.hit_marks}
+    update = _frame_update(f, float(s.plant.vehicle.r), view, gauges, height, vectors, run)
+    return Scene(fig, {"scene": ax, "gauges": gauges.ax, "height": height.ax}, f, artists, run, parts, vectors,
+                 view.force_scale, view.friction_scale, update)
 
-    # --- the scene: camera on y_d; x: wall face at 0, cage centre at r ----------------------------
+
+def _wall_view(fig: Figure, run: RunOutput, f: dict[str, NDArray[np.float64]]) -> SimpleNamespace:
+    """The scene: camera on y_d; x: wall face at 0, cage centre at r (a flight's at x - x_wall); the cage, its
+    arm and rotors, the desired tilt (and cage), the height marks on the wall (and the impacts') and the force
+    arrows (not yet placed)."""
+    s = run.scenario
+    r = float(s.plant.vehicle.r)
+    m, g = float(s.plant.vehicle.m), float(s.plant.vehicle.g)
     ax = fig.add_axes((0.085, 0.03, 0.40, 0.86))
     half_h = 3.6 * r
     flight = run.is_flight
     x_wall = float(s.flight.x_wall) if flight else 0.0
+    n_frames = f["t"].size
     # a flight's cage centre is at x - x_wall from the wall's face; on the wall it is at r
-    cage_x = f["x"] - x_wall if flight else np.full(times.size, r)
-    desired_x = f["x_d"] - x_wall if flight else np.full(times.size, r)
+    cage_x = f["x"] - x_wall if flight else np.full(n_frames, r)
+    desired_x = f["x_d"] - x_wall if flight else np.full(n_frames, r)
     reach = float(np.nanmax(np.concatenate([cage_x, desired_x]))) if flight else r
     ax.set_xlim(-1.0 * r, max(3.2 * r, reach + 1.6 * r))
     ax.set_ylim(-half_h, half_h)
@@ -218,7 +252,6 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     ax.axvline(0.0, color="#8a8270", lw=1.5, zorder=1)
     desired = Circle((r, 0.0), r, fill=False, ls="--", lw=1.0, color=COLORS["desired"], zorder=2)
     ax.add_patch(desired)
-    impacts = run.impacts
     (hit_marks,) = ax.plot([], [], ls="", marker="x", ms=7, mew=1.6, color="#b00000", zorder=6)
     ax.text(0.02, 0.98, "wall", transform=ax.transAxes, fontsize=7, va="top", color="#5a5345")
     force_scale = 2.6 * r / (m * g)  # m per N: the hover thrust is an arrow of 2.6 r
@@ -226,8 +259,6 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     # friction is a few tenths of a newton against about 10 N of thrust: at the thrust's scale its arrow
     # would be a stub, so it has its own scale, the largest friction force an arrow of FRICTION_LENGTH r
     friction_scale = max(force_scale, FRICTION_LENGTH * r / fr_max) if fr_max > 0 else force_scale
-
-    y_rel = f["y"] - f["y_d"]
     step = _nice_step(2 * half_h)
     n_marks = int(2 * half_h / step) + 3
     marks = LineCollection([], colors="#6f6757", linewidths=1.0, zorder=1)
@@ -253,8 +284,15 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     friction.set_mutation_scale(12)
     ax.legend(handles=[thrust, normal, friction], loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, fontsize=7,
               frameon=False, borderaxespad=0.2, handlelength=1.2, columnspacing=0.8)
+    return SimpleNamespace(ax=ax, half_h=half_h, step=step, n_marks=n_marks, marks=marks, mark_labels=mark_labels,
+                           cage=cage, arm=arm, rotors=rotors, tilt_d=tilt_d, thrust=thrust, normal=normal,
+                           friction=friction, force_scale=force_scale, friction_scale=friction_scale, flight=flight,
+                           x_wall=x_wall, cage_x=cage_x, desired_x=desired_x, desired=desired, hit_marks=hit_marks)
 
-    # --- the gauges: each estimate beside the true mu0 --------------------------------------------
+
+def _gauges(fig: Figure, run: RunOutput, f: dict[str, NDArray[np.float64]]) -> SimpleNamespace:
+    """The gauges: each estimate beside the true mu0 (bars, to be set per frame)."""
+    s = run.scenario
     names = run.estimate_names
     gx = fig.add_axes((0.62, 0.57, 0.28, 0.30))
     rows = list(names) + ["true $\\mu_0$"]
@@ -287,20 +325,25 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     (mu0_line,) = gx.plot([], [], color=COLORS["mu0"], lw=1.4, ls="--")
     value_texts = [gx.text(1.015, k, "", transform=gx.get_yaxis_transform(), fontsize=7, va="center",
                            clip_on=False) for k in range(len(rows))]
+    return SimpleNamespace(ax=gx, rows=rows, values=values, bars=bars, mu0_line=mu0_line, value_texts=value_texts)
 
-    # --- the height over the whole run, with a cursor (a flight: its x-y path, with its position) ---
+
+def _height_plot(fig: Figure, run: RunOutput, view: SimpleNamespace) -> SimpleNamespace:
+    """The height over the whole run, with a cursor (a flight: its x-y path, solid in contact, the impacts marked,
+    with its position)."""
     tx = fig.add_axes((0.62, 0.13, 0.34, 0.29))
-    if flight:
+    if view.flight:
         from .layout import MODE_CONTACT
 
+        r = float(run.scenario.plant.vehicle.r)
         contact = run.data["mode"] == MODE_CONTACT
         tx.plot(run.data["x"], run.data["y"], color=COLORS["cage"], lw=0.8, label="path")
         tx.plot(np.where(contact, run.data["x"], np.nan), np.where(contact, run.data["y"], np.nan),
                 color=COLORS["cage"], lw=2.2, label="in contact")
-        tx.axvline(x_wall, color="#8a8270", lw=1.5)
-        if impacts:
-            tx.plot([x_wall + r] * len(impacts), [float(d["y"]) for d in impacts], ls="", marker="x", ms=6,
-                    mew=1.4, color="#b00000", label="impacts")
+        tx.axvline(view.x_wall, color="#8a8270", lw=1.5)
+        if run.impacts:
+            tx.plot([view.x_wall + r] * len(run.impacts), [float(d["y"]) for d in run.impacts], ls="", marker="x",
+                    ms=6, mew=1.4, color="#b00000", label="impacts")
         tx.set_aspect("equal", adjustable="datalim")
         tx.set_xlabel("x [m]", fontsize=8)
         cursor = tx.axvline(float(run.data["x"][0]), color="#b00000", lw=0.6, alpha=0.5)
@@ -317,30 +360,19 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
     tx.grid(True, lw=0.4, alpha=0.6)
     tx.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=ncol, fontsize=7, frameon=False, borderaxespad=0.2)
     (dot,) = tx.plot([], [], "o", color="#b00000", ms=4)
+    return SimpleNamespace(ax=tx, cursor=cursor, dot=dot)
 
-    preset = f", gains '{s.controller.preset}'" if s.controller.preset else ""
-    fig.text(0.5, 0.985, f"{s.name}: {s.controller.label} controller{preset}, {s.engine.mode.value} mode, seed "
-             f"{s.initial.seed}", ha="center", va="top", fontsize=9)
-    if run.status and run.status != "completed":
-        fig.text(0.5, 0.945, f"run stopped: {run.message}", ha="center", va="top", fontsize=7, color="#b00000")
-    clock = ax.text(0.97, 0.975, "", transform=ax.transAxes, ha="right", va="top", fontsize=8)
-    readout = ax.text(0.97, 0.02, "", transform=ax.transAxes, ha="right", va="bottom", fontsize=7,
-                      linespacing=1.3)
 
-    artists: list[Any] = [marks, *mark_labels, tilt_d, cage, arm, *rotors, thrust, normal, friction, *bars, mu0_line,
-                          *value_texts, cursor, dot, clock, readout]
-    if flight:  # what moves in a flight besides: the desired cage, the impacts' marks on the wall
-        artists += [desired, hit_marks]
-    hit_t = np.array([float(d["t"]) for d in impacts])
-    hit_y = np.array([float(d["y"]) for d in impacts])
-    for a in artists:
-        a.set_animated(True)
+def _frame_update(f: dict[str, NDArray[np.float64]], r: float, view: SimpleNamespace, gauges: SimpleNamespace,
+                  height: SimpleNamespace, vectors: dict[str, Any], run: RunOutput) -> Any:
+    """``update(k)``: every moving artist to frame ``k``; the force arrows also into ``vectors``."""
+    hit_t = np.array([float(d["t"]) for d in run.impacts])
+    hit_y = np.array([float(d["y"]) for d in run.impacts])
+    y_rel = f["y"] - f["y_d"]
+    half_h, step, n_marks = view.half_h, view.step, view.n_marks
+    force_scale, friction_scale = view.force_scale, view.friction_scale
     arm_half, rotor_half, rotor_lift = 0.72 * r, 0.28 * r, 0.12 * r
-    vectors: dict[str, Any] = {}
-    parts = {"cage": cage, "arm": arm, "rotors": rotors, "thrust": thrust, "normal": normal, "friction": friction,
-             "gauges": bars, "mu0": mu0_line, "gauge_values": value_texts, "clock": clock, "readout": readout,
-             "marks": marks, "mark_labels": mark_labels, "cursor": cursor, "desired": desired,
-             "impacts": hit_marks}
+    rows, values = gauges.rows, gauges.values
 
     def update(k: int) -> None:
         yv, th = float(y_rel[k]), float(f["theta"][k])
@@ -348,57 +380,63 @@ def build_scene(run: Any, fps: int = 30, dpi: float = 80.0) -> Scene:
         base = math.floor((cam - half_h) / step) * step
         heights = base + step * np.arange(n_marks)
         rel = heights - cam
-        marks.set_segments([[(-0.35 * r, h), (0.0, h)] for h in rel])
-        for text, h, hr in zip(mark_labels, heights, rel):
+        view.marks.set_segments([[(-0.35 * r, h), (0.0, h)] for h in rel])
+        for text, h, hr in zip(view.mark_labels, heights, rel):
             inside = -half_h <= hr <= half_h
             text.set_visible(inside)
             text.set_y(hr)
             text.set_text(f"{h:g} m")
         bx, by = math.cos(th), math.sin(th)  # body "right" axis
         ux, uy = -by, bx  # body "up" axis: the thrust's direction
-        cx, cy = float(cage_x[k]), yv
-        cage.center = (cx, cy)
-        arm.set_data([cx - arm_half * bx, cx + arm_half * bx], [cy - arm_half * by, cy + arm_half * by])
-        for side, line in zip((-1.0, 1.0), rotors):
+        cx, cy = float(view.cage_x[k]), yv
+        view.cage.center = (cx, cy)
+        view.arm.set_data([cx - arm_half * bx, cx + arm_half * bx], [cy - arm_half * by, cy + arm_half * by])
+        for side, line in zip((-1.0, 1.0), view.rotors):
             px, py = cx + side * arm_half * bx + rotor_lift * ux, cy + side * arm_half * by + rotor_lift * uy
             line.set_data([px - rotor_half * bx, px + rotor_half * bx], [py - rotor_half * by, py + rotor_half * by])
-        thd, dx = float(f["theta_d"][k]), float(desired_x[k])
-        tilt_d.set_data([dx, dx - 1.2 * r * math.sin(thd)], [0.0, 1.2 * r * math.cos(thd)])
+        thd, dx = float(f["theta_d"][k]), float(view.desired_x[k])
+        view.tilt_d.set_data([dx, dx - 1.2 * r * math.sin(thd)], [0.0, 1.2 * r * math.cos(thd)])
         u1, n_f, fr = float(f["u1"][k]), float(f["normal_force"][k]), float(f["friction_force"][k])
         vectors["thrust"] = ((cx, cy), (cx + force_scale * u1 * ux, cy + force_scale * u1 * uy))
         vectors["normal"] = ((0.0, cy), (force_scale * n_f, cy))
         vectors["friction"] = ((FRICTION_X * r, cy), (FRICTION_X * r, cy + friction_scale * fr))
-        for name, patch in (("thrust", thrust), ("normal", normal), ("friction", friction)):
-            patch.set_positions(*vectors[name])
-        for j, (bar, vals) in enumerate(zip(bars, values)):
+        for name in ("thrust", "normal", "friction"):
+            getattr(view, name).set_positions(*vectors[name])
+        for j, (bar, vals) in enumerate(zip(gauges.bars, values)):
             v = float(vals[k])
             bar.set_width(v if math.isfinite(v) else 0.0)
-            value_texts[j].set_text(f"{v:+.3f}")
+            gauges.value_texts[j].set_text(f"{v:+.3f}")
         mu0 = float(f["mu0"][k])
-        mu0_line.set_data([mu0, mu0], [-0.6, len(rows) - 0.4])
+        gauges.mu0_line.set_data([mu0, mu0], [-0.6, len(rows) - 0.4])
         tk = float(f["t"][k])
-        clock.set_text(f"t = {tk:.2f} s")
+        view.clock.set_text(f"t = {tk:.2f} s")
         text = f"u1 {u1:.2f} N\nN {n_f:.2f} N\nfriction {fr:+.2f} N"
-        if flight:
-            from .layout import MODE_NAMES, PHASE_NAMES
-
-            desired.center = (dx, 0.0)
-            seen = hit_t <= tk + 1e-12
-            hit_marks.set_data(np.zeros(int(seen.sum())), hit_y[seen] - cam)
-            x_now = float(f["x"][k])
-            cursor.set_xdata([x_now, x_now])
-            dot.set_data([x_now], [float(f["y"][k])])
-            # the mode and phase of the sample at or before the frame (codes are not interpolated)
-            j = max(0, int(np.searchsorted(run.t, tk, side="right")) - 1)
-            text = (f"{MODE_NAMES[int(run.data['mode'][j])]}, {PHASE_NAMES[int(run.data['phase'][j])]}\n"
-                    f"gap {float(f['gap'][k]):.3f} m\n" + text)
+        if view.flight:
+            text = _flight_frame(f, k, tk, cam, dx, view, height, run, hit_t, hit_y) + text
         else:
-            cursor.set_xdata([tk, tk])
-            dot.set_data([tk], [float(f["y"][k])])
-        readout.set_text(text)
+            height.cursor.set_xdata([tk, tk])
+            height.dot.set_data([tk], [float(f["y"][k])])
+        view.readout.set_text(text)
 
-    return Scene(fig, {"scene": ax, "gauges": gx, "height": tx}, f, artists, run, parts, vectors, force_scale,
-                 friction_scale, update)
+    return update
+
+
+def _flight_frame(f: dict[str, NDArray[np.float64]], k: int, tk: float, cam: float, dx: float,
+                  view: SimpleNamespace, height: SimpleNamespace, run: RunOutput, hit_t: NDArray[np.float64],
+                  hit_y: NDArray[np.float64]) -> str:
+    """A flight's frame ``k`` besides a slide's: the desired cage, the impacts so far, the path's cursor; the
+    readout's first lines (the mode and phase of the sample at or before the frame: codes are not interpolated)."""
+    from .layout import MODE_NAMES, PHASE_NAMES
+
+    view.desired.center = (dx, 0.0)
+    seen = hit_t <= tk + 1e-12
+    view.hit_marks.set_data(np.zeros(int(seen.sum())), hit_y[seen] - cam)
+    x_now = float(f["x"][k])
+    height.cursor.set_xdata([x_now, x_now])
+    height.dot.set_data([x_now], [float(f["y"][k])])
+    j = max(0, int(np.searchsorted(run.t, tk, side="right")) - 1)
+    return (f"{MODE_NAMES[int(run.data['mode'][j])]}, {PHASE_NAMES[int(run.data['phase'][j])]}\n"
+            f"gap {float(f['gap'][k]):.3f} m\n")
 
 
 class _BlitFFMpegWriter(FFMpegWriter):

@@ -22,7 +22,7 @@ from typing import Any, NoReturn
 
 from ._validate import one_line
 from .config import ALL_BUILTIN, BUILTIN, FLIGHT_BUILTIN, ConfigError
-from .plugins import PluginError
+from .errors import InputError, OutputError, PluginError, SolverError
 
 EXIT_FAILED = 1  #: the work failed (a run that did not stop within its wall-clock budget)
 EXIT_BAD_INPUT = 2
@@ -122,14 +122,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                    "([sensors] of the file, or the datasheet defaults; docs/sensors.md)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="wallslide", description="Wall-contact sliding control of a 2D caged quadrotor "
-                     "(Bai et al.): simulate the paper's scenarios, check its claims, explore.")
-    from ._version import __version__
-
-    parser.add_argument("--version", action="version", version=f"wallslide {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-
+def _add_run(sub: Any) -> None:
     p = sub.add_parser("run", help="simulate one scenario and write its outputs")
     p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(ALL_BUILTIN)}) or a TOML file")
     _add_common(p)
@@ -139,6 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--firmware", type=Path, metavar="DIR", help="digital mode: the controller is the C that "
                    "`wallslide codegen` wrote into DIR, compiled and called at every sample (docs/firmware.md)")
 
+
+def _add_certify(sub: Any) -> None:
     p = sub.add_parser("certify", help="check a gain set against the stability certificate and report its rate")
     p.add_argument("--gains", default="certified", metavar="certified|paper|FILE",
                    help="a preset, or a TOML file with a [gains] table (a scenario file works too)")
@@ -148,6 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--simulate", action="store_true", help="with --scenario: also find the rate below which digital "
                    "runs oscillate, by bisection on simulated runs")
 
+
+def _add_reproduce(sub: Any) -> None:
     p = sub.add_parser("reproduce", help="run Section 5 with both gain presets and check every claim of the paper")
     p.add_argument("--out", type=_out_path, help="output directory (default: a new out/reproduce[-k])")
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
@@ -159,6 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robustness-seeds", type=_integer("--robustness-seeds", 1, 1000), default=5, metavar="N",
                    help="initial states per law and scenario of the robustness study (default 5)")
 
+
+def _add_montecarlo(sub: Any) -> None:
     p = sub.add_parser("montecarlo", help="many runs with random initial states and drawn parameters")
     p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(ALL_BUILTIN)}) or a TOML file")
     p.add_argument("--runs", type=_integer("--runs", 1), required=True, help="number of runs")
@@ -187,6 +186,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sensors", action="store_true", help="digital mode: the controller reads noisy, biased sensors "
                    "([sensors] of the file, or the datasheet defaults; docs/sensors.md)")
 
+
+def _add_animate(sub: Any) -> None:
     p = sub.add_parser("animate", help="draw a run (an output of run, or of montecarlo --replay) as a movie")
     p.add_argument("outdir", metavar="OUTDIR", help="the output directory of `wallslide run` or `montecarlo --replay`")
     p.add_argument("--out", type=_out_path, help="FILE.mp4 (needs ffmpeg) or FILE.gif (default: OUTDIR/animation.mp4 "
@@ -195,6 +196,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "50; default 30)")
     p.add_argument("--force", action="store_true", help="replace an existing --out")
 
+
+def _add_compare(sub: Any) -> None:
     p = sub.add_parser("compare", help="overlay several runs' outputs and tabulate their metrics side by side")
     p.add_argument("dirs", nargs="*", metavar="DIR", help="two or more output directories of `wallslide run` "
                    "or `montecarlo --replay`")
@@ -203,6 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=_out_path, help="output directory (default: a new out/compare[-k])")
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
 
+
+def _add_crosscheck(sub: Any) -> None:
     p = sub.add_parser("crosscheck", help="run a scenario in MuJoCo and in the engine and compare them (extra "
                        "'mujoco'; docs/crosscheck.md)")
     p.add_argument("scenario", metavar="SCENARIO_OR_FILE", help=f"a built-in ({', '.join(BUILTIN)}) or a TOML file")
@@ -216,22 +221,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=_out_path, help="output directory (default: a new out/NAME-crosscheck-MODE[-k])")
     p.add_argument("--force", action="store_true", help="replace an existing non-empty --out")
 
-    from .codegen.command import add_parser as _add_codegen
 
-    _add_codegen(sub, _add_common, ", ".join(ALL_BUILTIN))
-    sub.add_parser("scenarios", help="list the built-in scenarios")
+def _add_show(sub: Any) -> None:
     p = sub.add_parser("show", help="print a built-in scenario's TOML file, or with --plugin a plug-in's Python file "
                        "(copy it to start your own)")
     p.add_argument("name", metavar="NAME", nargs="?", help=", ".join(ALL_BUILTIN))
     p.add_argument("--plugin", choices=PLUGIN_TEMPLATES, help="instead of a scenario: a plug-in that runs as it is "
                    "(controller: a PD law with its own gains; docs/controllers.md)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="wallslide", description="Wall-contact sliding control of a 2D caged quadrotor "
+                     "(Bai et al.): simulate the paper's scenarios, check its claims, explore.")
+    from ._version import __version__
+
+    parser.add_argument("--version", action="version", version=f"wallslide {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    for add in (_add_run, _add_certify, _add_reproduce, _add_montecarlo, _add_animate, _add_compare,
+                _add_crosscheck):
+        add(sub)
+    from .codegen.command import add_parser as _add_codegen
+
+    _add_codegen(sub, _add_common, ", ".join(ALL_BUILTIN))
+    sub.add_parser("scenarios", help="list the built-in scenarios")
+    _add_show(sub)
     p = sub.add_parser("check", help="compile one plug-in with the built-in other parts and run it for 1 s: what it "
                        "is, whether numba compiles it, how the run ends")
     p.add_argument("spec", metavar="PLUGIN_SPEC", help="file.py:Class or module:Class (a controller, friction law or "
                    "actuator), or a built-in part's name")
     return parser
-
-
 
 
 def _fail(message: str) -> NoReturn:
@@ -805,14 +824,9 @@ def _main(argv: Sequence[str] | None, guard: _GuardedStdout) -> int:
             warnings.simplefilter("default", PythonFallbackWarning)  # shown even under PYTHONWARNINGS=ignore
             with _compile_notices():
                 return COMMANDS[args.command](args)
-    except ConfigError as err:
+    except (InputError, PluginError, OutputError) as err:  # the file, the argument, the plug-in, the disk
         _fail(str(err))
-    except PluginError as err:
-        _fail(str(err))
-    except Exception as err:  # a run that would not stop within its wall-clock budget: one line
-        stop = sys.modules.get("wallslide.engine.stop")
-        if stop is None or not isinstance(err, stop.KernelStuck):
-            raise
+    except SolverError as err:  # a run that would not stop within its wall-clock budget: one line
         sys.stderr.write(f"wallslide: error: {err}\n")
         return EXIT_FAILED
     except Terminated:
