@@ -19,8 +19,7 @@ _spec.loader.exec_module(code_size)
 #: "path:qualified.name" -> why it is still long. The engine's kernels and the hybrid supervisor are
 #: being rewritten as one engine (issue "One hybrid engine"): they are split there, not here.
 KNOWN_LONG = {
-    "engine/continuous.py:integrate": "the hybrid engine's rewrite",
-    "flight.py:fly_runs": "the hybrid engine's rewrite",
+    "engine/continuous.py:integrate": "Radau IIA's step loop, a flight's guards in it: its step attempt to go",
 }
 
 

@@ -269,7 +269,7 @@ def test_a_compile_is_announced_once_before_it_and_a_cache_load_is_not(tmp_path:
     assert first.returncode == 0, first.stderr
     expected = notices.MEASURED_SECONDS["run_continuous"]
     assert first.stdout.splitlines() == [
-        f"wallslide.kernels|compiling kernels for controller test, wall test (first time, about {expected:.0f} s)",
+        f"wallslide.engine.kernels|compiling kernels for controller test, wall test (first time, about {expected:.0f} s)",
         "45.0", "190.0"]
     measured = json.loads((tmp_path / "compile-seconds.json").read_text())["run_continuous"]
     assert 0 < measured < 120
@@ -283,7 +283,7 @@ def test_the_command_line_shows_the_compile_notice_on_a_terminal_only(monkeypatc
                                                                       capsys: pytest.CaptureFixture[str]) -> None:
     from wallslide import cli
 
-    logger = logging.getLogger("wallslide.kernels")
+    logger = logging.getLogger("wallslide.engine.kernels")
     for setting, tty, shown in (("", False, False), ("", True, True), ("1", False, True), ("0", True, False)):
         monkeypatch.setenv("WALLSLIDE_COMPILE_NOTICE", setting)
         monkeypatch.setattr(cli, "_isatty", lambda stream, tty=tty: tty)

@@ -667,7 +667,7 @@ COMPILE_NOTICE_ENV = "WALLSLIDE_COMPILE_NOTICE"
 @contextlib.contextmanager
 def _compile_notices() -> Any:
     """For one command: the engine's "compiling kernels for ... (first time, about N s)" (the logger
-    ``wallslide.kernels``) as a line on stderr, when stderr is a terminal (or ``WALLSLIDE_COMPILE_NOTICE=1``),
+    ``wallslide.engine.kernels``) as a line on stderr, when stderr is a terminal (or ``WALLSLIDE_COMPILE_NOTICE=1``),
     so that a first run does not look hung; not in pipes and logs, whose lines scripts read."""
     import logging
 
@@ -676,7 +676,7 @@ def _compile_notices() -> Any:
     if not show:
         yield
         return
-    logger = logging.getLogger("wallslide.kernels")
+    logger = logging.getLogger("wallslide.engine.kernels")
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("wallslide: %(message)s"))
     level = logger.level

@@ -847,9 +847,9 @@ def run_mujoco_flight(scenario: Scenario, mode: str, options: MujocoOptions, z0:
     its impacts); the command is held over the sample."""
     mujoco = require_mujoco()
     from .engine.inputs import solver_settings
-    from .engine.kernels import Parts, compile_error, fall_back, kernels_for
+    from .engine.kernels import Parts, kernels_for
     from .flight import _log_rows, engine_state, pack_flights
-    from .layout import MODE_CONTACT, MODE_FREE, PHASE_APPROACH
+    from .layout import MODE_CONTACT, MODE_FREE
 
     s = scenario
     layout = s.layout
@@ -876,13 +876,7 @@ def run_mujoco_flight(scenario: Scenario, mode: str, options: MujocoOptions, z0:
     n_out = n_samples + 1
     states = np.full((n_out, layout.size), np.nan)
     xs, vxs, u1s, u2s, gaps, normals, tangentials, modes, phase_kinds = (np.full(n_out, np.nan) for _ in range(9))
-    f6 = np.zeros(6)
-    law, shape, mu0 = s.plant.law, type(s.plant.law).shape, s.plant.mu0
-    drag = float(s.flight.drag)
-    body = m.body("cage").id
-    xfrc = d.xfrc_applied[body]
     model_mode = mode == "model"
-    friction_geoms = [m.geom("wall").id, m.geom("cage").id]
     impacts: list[dict[str, Any]] = []
     touching_before = start_contact
     vx_last = float(qvel[0])
@@ -898,64 +892,104 @@ def run_mujoco_flight(scenario: Scenario, mode: str, options: MujocoOptions, z0:
         x, vx = float(z[xi]), float(z[xi + 1])
         touching = gap <= FLIGHT_CONTACT_GAP
         if k > 0:  # the flight starts (its supervisor's record) at the first sample
-            sv["mode"][0] = MODE_CONTACT if touching else MODE_FREE
-            if touching and not touching_before:  # an arrival on the wall: an impact
-                impacts.append({"t": t, "y": float(z[Y]), "vx_before": vx_last})
-                sv["contact_since"][0] = t
-                if int(sv["kind"][0]) == PHASE_APPROACH:
-                    sv["pressed"][0] = 1.0  # as the engine's impact does: the approach now presses on
-            elif touching_before and not touching and impacts and "vx_after" not in impacts[-1]:
-                impacts[-1]["vx_after"] = vx  # it left the wall again: a rebound (or a detachment)
+            _mujoco_contact(sv, t, touching, touching_before, float(z[Y]), vx, vx_last, impacts)
         touching_before = touching
         vx_last = vx
         states[k] = np.concatenate([z[:xi], z[xi + 2:]])
-        try:
-            ks.flight_control_sample(batch, 0, plan, phases, gains, sv, log, info, z, k, settings, out)
-        except compile_error() as err:  # a part numba cannot compile (at the first call): plain Python
-            if not ks.compiled or k > 0:
-                raise
-            ks = fall_back(ks.parts, err)
-            packed = pack_flights([s], state, False)
-            batch, plan, phases, gains, sv, log, info = packed
-            ks.flight_control_sample(batch, 0, plan, phases, gains, sv, log, info, z, k, settings, out)
+        ks, packed = _flight_control(ks, packed, s, state, z, k, settings, out)
+        sv = packed[4]
         u1, u2 = float(out[0]), float(out[1])
         xs[k], vxs[k], gaps[k] = x, vx, gap
         modes[k], phase_kinds[k] = (MODE_CONTACT if touching else MODE_FREE), float(sv["kind"][0])
         u1s[k], u2s[k] = u1, u2
-        if d.ncon:
-            mujoco.mj_contactForce(m, d, 0, f6)
-            frame = d.contact.frame[0]
-            normals[k] = f6[0]
-            tangentials[k] = f6[0] * frame[2] + f6[1] * frame[5] + f6[2] * frame[8]
-        else:
-            normals[k] = tangentials[k] = 0.0
+        normals[k], tangentials[k] = _contact_forces(mujoco, m, d)
         if not (abs(u1) < 1e8 and abs(u2) < 1e8 and np.all(np.abs(z) < 1e8)):
             stop_reason = "diverged"
             break
         if k == n_samples:
             break
         ctrl[0], ctrl[1] = u1, u2
-        for i in range(options.substeps):
-            ts = t + i * h
-            mu0_now = float(mu0(ts))
-            if not model_mode:
-                for g in friction_geoms:
-                    m.geom_friction[g, 0] = mu0_now
-            friction = 0.0
-            if model_mode and d.ncon:  # the law applied, N from MuJoCo's contact (impacts included)
-                mujoco.mj_contactForce(m, d, 0, f6)
-                friction = friction_wrench(mu0_now * float(shape(qvel[1] - r * qvel[2], law)), float(f6[0]), r)[0]
-            xfrc[0] = -drag * qvel[0]
-            xfrc[2] = friction - drag * qvel[1]
-            xfrc[4] = r * friction
-            mujoco.mj_step(m, d)
-            steps += 1
+        steps += _mujoco_flight_hold(mujoco, m, d, s, options, t, h, model_mode)
     seconds = time.perf_counter() - start
     warn = {str(mujoco.mjtWarning(i).name): int(w.number) for i, w in enumerate(d.warning) if w.number}
     t_out = np.arange(n_out) * dt
     log, info = packed[5], packed[6]
     return MujocoFlight(t_out, states, xs, vxs, u1s, u2s, gaps, normals, tangentials, modes, phase_kinds, impacts,
                         _log_rows(log[0], int(info[0, 0])), stop_reason, steps, seconds, warn)
+
+
+def _flight_control(ks: Any, packed: tuple[Any, ...], s: Scenario, state: NDArray[np.float64],
+                    z: NDArray[np.float64], k: int, settings: Any, out: NDArray[np.float64]) -> tuple[Any, tuple[Any, ...]]:
+    """The engine's ``flight_control_sample`` at sample ``k`` on ``z`` into ``out``; a part numba cannot compile
+    (at the first call) runs as plain Python, with the inputs packed for it. Returns the kernels and inputs."""
+    from .engine.kernels import compile_error, fall_back
+    from .flight import pack_flights
+
+    batch, plan, phases, gains, sv, log, info = packed
+    try:
+        ks.flight_control_sample(batch, 0, plan, phases, gains, sv, log, info, z, k, settings, out)
+    except compile_error() as err:
+        if not ks.compiled or k > 0:
+            raise
+        ks = fall_back(ks.parts, err)
+        packed = pack_flights([s], state, False)
+        batch, plan, phases, gains, sv, log, info = packed
+        ks.flight_control_sample(batch, 0, plan, phases, gains, sv, log, info, z, k, settings, out)
+    return ks, packed
+
+
+def _mujoco_contact(sv: Any, t: float, touching: bool, touching_before: bool, y: float, vx: float, vx_last: float,
+                    impacts: list[dict[str, Any]]) -> None:
+    """The engine's supervisor record told of MuJoCo's contact at sample time ``t``: its mode, and at an arrival
+    on the wall (an impact, logged in ``impacts``) its start and the approach's first touch, as the engine's
+    impact sets them; a departure completes the last impact's log (a rebound, or a detachment)."""
+    from .layout import MODE_CONTACT, MODE_FREE, PHASE_APPROACH
+
+    sv["mode"][0] = MODE_CONTACT if touching else MODE_FREE
+    if touching and not touching_before:
+        impacts.append({"t": t, "y": y, "vx_before": vx_last})
+        sv["contact_since"][0] = t
+        if int(sv["kind"][0]) == PHASE_APPROACH:
+            sv["pressed"][0] = 1.0
+    elif touching_before and not touching and impacts and "vx_after" not in impacts[-1]:
+        impacts[-1]["vx_after"] = vx
+
+
+def _contact_forces(mujoco: Any, m: Any, d: Any) -> tuple[float, float]:
+    """MuJoCo's normal and tangential (along y) contact force on the cage now (N), 0 without contact."""
+    if not d.ncon:
+        return 0.0, 0.0
+    f6 = np.zeros(6)
+    mujoco.mj_contactForce(m, d, 0, f6)
+    frame = d.contact.frame[0]
+    return float(f6[0]), float(f6[0] * frame[2] + f6[1] * frame[5] + f6[2] * frame[8])
+
+
+def _mujoco_flight_hold(mujoco: Any, m: Any, d: Any, s: Scenario, options: MujocoOptions, t: float, h: float,
+                        model_mode: bool) -> int:
+    """MuJoCo over one sample period from ``t`` with the command in ``d.ctrl`` held, in sub-steps of ``h`` (s):
+    the wall's mu0 at each (native mode: as the contact's friction; model mode: the scenario's law applied as a
+    force, with N from MuJoCo's contact, impacts included) and the flight's drag. Returns the steps taken."""
+    r, drag = float(s.plant.vehicle.r), float(s.flight.drag)
+    law, shape, mu0 = s.plant.law, type(s.plant.law).shape, s.plant.mu0
+    xfrc = d.xfrc_applied[m.body("cage").id]
+    qvel = d.qvel
+    friction_geoms = [m.geom("wall").id, m.geom("cage").id]
+    f6 = np.zeros(6)
+    for i in range(options.substeps):
+        mu0_now = float(mu0(t + i * h))
+        if not model_mode:
+            for g in friction_geoms:
+                m.geom_friction[g, 0] = mu0_now
+        friction = 0.0
+        if model_mode and d.ncon:
+            mujoco.mj_contactForce(m, d, 0, f6)
+            friction = friction_wrench(mu0_now * float(shape(qvel[1] - r * qvel[2], law)), float(f6[0]), r)[0]
+        xfrc[0] = -drag * qvel[0]
+        xfrc[2] = friction - drag * qvel[1]
+        xfrc[4] = r * friction
+        mujoco.mj_step(m, d)
+    return int(options.substeps)
 
 
 _FLIGHT_UNITS = {"x": "m", "vx": "m/s", "y": "m", "vy": "m/s", "theta": "rad", "omega": "rad/s"}

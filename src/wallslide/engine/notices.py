@@ -11,7 +11,7 @@ Two jobs, both about the compile of :mod:`.kernels`:
   failed compile again; an edit of the plug-in's file gives a new name and a new attempt.
 - :func:`watch` announces a compile, once per combination of parts and process, before numba
   starts it: numba's ``numba:compile`` event fires only on a real compile, never when a kernel is
-  loaded from numba's cache. The announcement goes to the logger ``wallslide.kernels`` (level
+  loaded from numba's cache. The announcement goes to the logger ``wallslide.engine.kernels`` (level
   INFO: the library prints nothing; the command line shows it on a terminal, see
   :func:`wallslide.cli.main`) and says how long the compile took the last time on this machine,
   as measured by the same event and kept in ``compile-seconds.json`` in the kernel directory.
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-LOG = logging.getLogger("wallslide.kernels")
+LOG = logging.getLogger("wallslide.engine.kernels")
 
 #: ``WALLSLIDE_NUMBA_VERBOSE=1``: a fallback notice carries numba's full text after its first line
 VERBOSE_ENV = "WALLSLIDE_NUMBA_VERBOSE"
