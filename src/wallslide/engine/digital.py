@@ -22,7 +22,7 @@ from ..layout import (EV_INTERRUPTED, EV_WALL_TIME, MODE_CONTACT, MODE_FREE, N_P
 from ..sensors import read
 from ..trajectories import Reference, segment_reference
 from .hybrid import (EVENTS_PER_SUBSTEP, GAP_TOLERANCE, applied_thrust, body_flow, contact_switch, detach,
-                     detach_if_pulled,
+                     detach_if_pulled, free_flow,
                      flight_check, flight_sample_command, guard_value, impact, start_flight, supervise_at,
                      write_channels)
 from ..supervisor import illinois, is_wall_phase, narrow
@@ -47,9 +47,13 @@ def plant_rates(system, z, u1, u2, mu0p, params, dz, flight):  # type: ignore[no
     the parts' forces: with :func:`stage_total` of ``dz`` (their states' rates), not finite when one of them
     is not (see :func:`nonfinite_stage`)."""
     a1, a2, actuator_rates = system.actuate(z, u1, u2, params)
+    system.actuator_flow(actuator_rates, dz)
+    if flight is not None:
+        if int(flight.sv.mode) == MODE_FREE:  # off the wall: no friction to evaluate
+            free_flow(system, z, a1, a2, params, flight, dz)
+            return a1 + a2
     f, friction_rates = system.plant_friction(z, params)
     system.friction_flow(friction_rates, dz)
-    system.actuator_flow(actuator_rates, dz)
     body_flow(system, z, a1, a2, mu0p, f, params, flight, dz)
     return a1 + a2 + f
 

@@ -74,18 +74,20 @@ def wall_x(flight, params):  # type: ignore[no-untyped-def]
 
 @jitable
 def body_flow(system, z, a1, a2, mu0p, f, params, flight, dz):  # type: ignore[no-untyped-def]
-    """The rigid body's rates in the mode in force, into ``dz``, after the parts' own rates were written: in
-    contact eq. (1) with ``mu = mu0 f`` and x, v_x at rest; in free flight the planar free flight and the wall
-    law's states at rest. A slide (``flight is None``) is contact alone, eq. (1)."""
-    if flight is None:
-        plant_derivative(z, a1, a2, mu0p, f, params.vehicle, dz)
-        return
-    xi = x_index(system)
-    if int(flight.sv.mode) == MODE_CONTACT:
-        plant_derivative(z, a1, a2, mu0p, f, params.vehicle, dz)
+    """The rigid body's rates in contact, into ``dz``: eq. (1) with ``mu = mu0 f``, and a flight's x, v_x at rest
+    (a slide, ``flight is None``, is contact alone). Free flight is :func:`free_flow`."""
+    plant_derivative(z, a1, a2, mu0p, f, params.vehicle, dz)
+    if flight is not None:
+        xi = x_index(system)
         dz[xi] = 0.0
         dz[xi + 1] = 0.0
-        return
+
+
+@jitable
+def free_flow(system, z, a1, a2, params, flight, dz):  # type: ignore[no-untyped-def]
+    """The rigid body's rates in free flight, into ``dz``: planar free flight with the applied thrust and torque
+    and the flight's drag; the wall law's states at rest (no friction is evaluated off the wall)."""
+    xi = x_index(system)
     veh = params.vehicle
     d0, d1, d2, d3, d4, d5 = flight_dynamics(z[xi + 1], z[VY], z[THETA], z[OMEGA], a1, a2, veh.m, veh.J, veh.g,
                                              flight.plan.drag)
@@ -273,15 +275,18 @@ def closed_loop_derivative(system, t, z, params, iv, dz, aux, flight):  # type: 
     else:
         cmd, f_model, _, _, _ = phase_command(system, params, flight, t, z, estimates, iv.row, iv.mu0_model)
     u1, u2, actuator_rates = system.actuate(z, cmd.u1, cmd.u2, params)
+    f_plant = 0.0
     if flight is None:
         f_plant, friction_rates = system.loop_friction(z, f_model, params)
         plant_derivative(z, u1, u2, iv.mu0_plant, f_plant, params.vehicle, dz)
+        system.friction_flow(friction_rates, dz)
+    elif int(flight.sv.mode) == MODE_FREE:
+        free_flow(system, z, u1, u2, params, flight, dz)
     else:  # the wall's own law: in an approach pressed on the wall no model of it is evaluated
         f_plant, friction_rates = system.plant_friction(z, params)
-    system.friction_flow(friction_rates, dz)
-    system.actuator_flow(actuator_rates, dz)
-    if flight is not None:
+        system.friction_flow(friction_rates, dz)
         body_flow(system, z, u1, u2, iv.mu0_plant, f_plant, params, flight, dz)
+    system.actuator_flow(actuator_rates, dz)
     system.estimate_flow(cmd.estimate_rates, estimates, params.projection, dz)
     aux[0] = u1
     aux[1] = cmd.divisor
