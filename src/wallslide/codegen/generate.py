@@ -32,7 +32,7 @@ from ..controllers import controller_spec
 from ..controllers.tilt_guard import NO_GUARD
 from ..engine import closed_loop, digital
 from ..engine.inputs import _projection, _vehicle
-from ..engine.kernels import KERNELS, SYSTEM, Parts
+from ..engine.kernels import SYSTEM, Parts, kernel_namespace
 from ..layout import N_PLANT
 from ..trajectories import Reference
 from .translate import HELPER_SOURCE, CArray, CExpr, Record, Translator, UnsupportedConstruct, register_source
@@ -70,12 +70,7 @@ class Firmware:
 def _kernel_namespace(parts: Parts) -> dict[str, Any]:
     """The kernels' module for ``parts`` as plain Python (what :func:`wallslide.engine.kernels.python_kernels`
     runs), with its functions registered for translation."""
-    identity = lambda f=None, **_: f if f is not None else (lambda g: g)  # noqa: E731
-    ns: dict[str, Any] = {"_controller": parts.controller, "_plant": parts.plant_law, "_model": parts.model_law,
-                          "_actuator": parts.actuator, "CACHE": False, "as_jitable": lambda f: f,
-                          "jitable": lambda f: f, "compile_kernel": identity}
-    source = KERNELS.format(estimate_code=parts.estimate_code(), system=SYSTEM)
-    exec(compile(source, f"<wallslide firmware kernels for {parts.describe()}>", "exec"), ns)
+    ns, source = kernel_namespace(parts, False, "wallslide firmware kernels")
     register_source(ns, source)
     return ns
 

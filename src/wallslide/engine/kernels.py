@@ -339,9 +339,9 @@ def _kernels_from(namespace: dict[str, Any], parts: Parts, compiled: bool) -> Ke
                    namespace["flight_control_sample"])
 
 
-def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
-    """The kernels in a namespace of their own: compiled but not cached (parts a generated module cannot
-    import, e.g. classes defined in ``__main__``), or plain Python."""
+def kernel_namespace(parts: Parts, compiled: bool, title: str = "wallslide kernels") -> tuple[dict[str, Any], str]:
+    """The kernels' module of ``parts`` executed in a namespace of its own, and its source: compiled but not
+    cached, or (``compiled`` False) plain Python, as the firmware's translator reads it too."""
     identity = lambda f=None, **_: f if f is not None else (lambda g: g)  # noqa: E731
     namespace: dict[str, Any] = {
         "_controller": parts.controller, "_plant": parts.plant_law, "_model": parts.model_law,
@@ -350,8 +350,14 @@ def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
         "compile_kernel": compile_kernel if compiled else identity,
     }
     source = KERNELS.format(estimate_code=parts.estimate_code(), system=SYSTEM)
-    exec(compile(source, f"<wallslide kernels for {parts.describe()}>", "exec"), namespace)
-    return _kernels_from(namespace, parts, compiled)
+    exec(compile(source, f"<{title} for {parts.describe()}>", "exec"), namespace)
+    return namespace, source
+
+
+def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
+    """The kernels in a namespace of their own: compiled but not cached (parts a generated module cannot
+    import, e.g. classes defined in ``__main__``), or plain Python."""
+    return _kernels_from(kernel_namespace(parts, compiled)[0], parts, compiled)
 
 
 def python_kernels(parts: Parts) -> Kernels:
