@@ -48,14 +48,21 @@ def plant_rates(system, z, u1, u2, mu0p, params, dz, flight):  # type: ignore[no
     is not (see :func:`nonfinite_stage`)."""
     a1, a2, actuator_rates = system.actuate(z, u1, u2, params)
     system.actuator_flow(actuator_rates, dz)
+    return a1 + a2 + rigid_body_rates(system, z, a1, a2, mu0p, params, flight, dz)
+
+
+@jitable
+def rigid_body_rates(system, z, a1, a2, mu0p, params, flight, dz):  # type: ignore[no-untyped-def]
+    """The rigid body's and the wall law's rates in the mode in force, into ``dz``; returns the wall's friction
+    shape f (0 off the wall, where none is evaluated). Not inlined: ``flight is None`` is pruned per function."""
     if flight is not None:
-        if int(flight.sv.mode) == MODE_FREE:  # off the wall: no friction to evaluate
+        if int(flight.sv.mode) == MODE_FREE:
             free_flow(system, z, a1, a2, params, flight, dz)
-            return a1 + a2
+            return 0.0
     f, friction_rates = system.plant_friction(z, params)
     system.friction_flow(friction_rates, dz)
     body_flow(system, z, a1, a2, mu0p, f, params, flight, dz)
-    return a1 + a2 + f
+    return f
 
 
 @jitable
