@@ -28,6 +28,7 @@ clean-up is done), and an expired budget raises :class:`KernelStuck`.
 
 from __future__ import annotations
 
+import atexit
 import contextvars
 import os
 import queue
@@ -82,8 +83,17 @@ class _Pool:
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
-        self._tasks: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
+        self._tasks: queue.SimpleQueue[Callable[[], None] | None] = queue.SimpleQueue()
         self._idle = 0
+        self._started = 0
+
+    def close(self) -> None:
+        """At the interpreter's exit: every idle worker returns (a worker stuck in a part's call stays, as a
+        daemon), so that no idle thread is left waiting while the interpreter finalises."""
+        with self._lock:
+            n = self._started
+        for _ in range(n):
+            self._tasks.put(None)
 
     def submit(self, task: Callable[[], None]) -> None:
         """Run ``task`` (which must not raise) on an idle worker, or on a new one."""
@@ -93,6 +103,7 @@ class _Pool:
                 start = False
             else:
                 start = True
+                self._started += 1
         self._tasks.put(task)
         if start:
             threading.Thread(target=self._work, daemon=True, name="wallslide-kernel").start()
@@ -100,6 +111,8 @@ class _Pool:
     def _work(self) -> None:
         while True:
             task = self._tasks.get()
+            if task is None:
+                return
             task()
             with self._lock:
                 self._idle += 1
@@ -114,6 +127,7 @@ def _new_pool() -> None:  # a forked child has none of its parent's threads (mul
 
 
 os.register_at_fork(after_in_child=_new_pool)
+atexit.register(lambda: _POOL.close())
 
 
 def _run_tasks(tasks: Sequence[Callable[[], None]], workers: int, failures: list[BaseException],
