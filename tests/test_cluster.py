@@ -321,8 +321,11 @@ def test_a_law_numba_cannot_compile_runs_as_plain_python_on_the_workers_with_one
     def unaddressed(text: str) -> str:
         return re.sub(r"0x[0-9a-f]+", "0x", text)
 
-    # the same notice as a local run, but for the addresses of objects in numba's text
-    assert here.returncode == 0 and unaddressed(here.stderr.strip()) == unaddressed(lines[0])
+    # the same notice as a local run, but for the addresses of objects in numba's text; the local run
+    # comes second, so it says the rejection is remembered from the workers' processes
+    remembered = " [remembered from an earlier process: edit the file to compile it again]"
+    assert here.returncode == 0 and here.stderr.strip().endswith(remembered), here.stderr
+    assert unaddressed(here.stderr.strip()) == unaddressed(lines[0].removesuffix(remembered)) + remembered
     same_files(tmp_path / "cluster", tmp_path / "here")
 
 
