@@ -575,6 +575,7 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "", base_dir: Path 
     table makes it a flight (:mod:`wallslide.flightplan`)."""
     doc = dict(doc)
     flight = doc.pop("flight", None)
+    space = _space_table(doc)
     doc = drop_foreign_keys(doc, base_dir)
     validate_document(doc, base_dir)
     sec = {s: doc.get(s, {}) for s in SCHEMA}
@@ -608,9 +609,29 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "", base_dir: Path 
             plan = plan_from_table(flight)
         except ParameterError as err:
             raise ConfigError(str(err)) from None
-    return _build("", Scenario, name=name, description=scen.get("description", ""),
-                  duration=float(scen["duration"]), plant=plant, trajectory=_trajectory(sec["trajectory"]),
-                  controller=controller, initial=initial, engine=engine, sensors=sensors, flight=plan)
+    scenario = _build("", Scenario, name=name, description=scen.get("description", ""),
+                      duration=float(scen["duration"]), plant=plant, trajectory=_trajectory(sec["trajectory"]),
+                      controller=controller, initial=initial, engine=engine, sensors=sensors, flight=plan)
+    if space is not None:  # the caged quadrotor in space (wallslide.space): the path's b replaces [trajectory]
+        from .space import SpaceError, plan_from_table
+
+        try:
+            space_plan, trajectory = plan_from_table(space, scenario)
+            scenario = _build("", Scenario, **{**{f: getattr(scenario, f) for f in scenario.__dataclass_fields__},
+                                               "trajectory": trajectory, "space": space_plan})
+        except SpaceError as err:
+            raise ConfigError(str(err)) from None
+    return scenario
+
+
+def _space_table(doc: dict[str, Any]) -> dict[str, Any] | None:
+    """``[space]`` taken out of ``doc`` (:func:`wallslide.space.prepare_document`), one line on error."""
+    from .space import SpaceError, prepare_document
+
+    try:
+        return prepare_document(doc)
+    except SpaceError as err:
+        raise ConfigError(str(err)) from None
 
 
 def _sensors(table: dict[str, Any], engine: EngineSettings) -> Sensors:
@@ -644,11 +665,14 @@ def loads(text: str, *, source: str = "", base_dir: Path | None = None, **overri
     doc = _parse_toml(text, source)
     try:
         flight = doc.pop("flight", None)
+        space = _space_table(doc)
         doc = drop_foreign_keys(doc, base_dir)
         validate_document(doc, base_dir)
         doc = apply_overrides(doc, base_dir=base_dir, **overrides)
         if flight is not None:
             doc["flight"] = flight
+        if space is not None:
+            doc["space"] = space
         return scenario_from_dict(doc, source=source, base_dir=base_dir)
     except RecursionError:
         raise ConfigError(f"{source or 'the scenario'}: nested too deeply to check") from None
@@ -709,7 +733,9 @@ def apply_overrides(doc: dict[str, Any], *, controller: str | None = None, gains
 BUILTIN = ("sine", "piecewise", "texture", "tilt-guard", "rotor-limits")
 #: built-in flights (a [flight] table: free flight, impact, contact; wallslide.supervisor)
 FLIGHT_BUILTIN = ("approach", "bump")
-ALL_BUILTIN = BUILTIN + FLIGHT_BUILTIN
+#: built-in runs in space (a [space] table: the caged quadrotor on walls, ceilings, corners; wallslide.space)
+SPACE_BUILTIN = ("sine-3d", "wall-raster", "oblique-bump", "ceiling", "corner")
+ALL_BUILTIN = BUILTIN + FLIGHT_BUILTIN + SPACE_BUILTIN
 
 
 def builtin_text(name: str) -> str:

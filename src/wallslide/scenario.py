@@ -229,6 +229,8 @@ class Scenario:
     sensors: Sensors = Sensors()
     #: a :class:`~wallslide.flightplan.FlightPlan` (``[flight]``): fly to, along and away from the wall
     flight: Any = None
+    #: a :class:`~wallslide.space.SpacePlan` (``[space]``): the caged quadrotor in space (docs/space.md)
+    space: Any = None
 
     def __post_init__(self) -> None:
         require_positive("scenario.duration", self.duration)

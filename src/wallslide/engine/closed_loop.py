@@ -262,8 +262,8 @@ def command_at(system, t, z, estimates, ref, params, mu0_model):  # type: ignore
 def plant_derivative(z, u1, u2, mu0_plant, f_plant, vehicle, dz):  # type: ignore[no-untyped-def]
     """Eq. (1) with the true vehicle, mu = mu0 f; writes dz[Y:OMEGA+1]."""
     mu = mu0_plant * f_plant
-    dy, dvy, dth, dom = sliding_dynamics(z[VY], z[THETA], z[OMEGA], u1, u2, mu, vehicle.m, vehicle.J, vehicle.r,
-                                         vehicle.g)
+    dy, dvy, dth, dom = sliding_dynamics(z[VY], z[THETA], z[OMEGA], u1, planar_torque(u2), mu, vehicle.m, vehicle.J,
+                                         vehicle.r, vehicle.g)
     dz[Y] = dy
     dz[VY] = dvy
     dz[THETA] = dth
@@ -297,9 +297,9 @@ def nonfinite_part(system, z, f_model, cmd, u1, u2, f_plant, dz, params):  # typ
         return PART_NONE
     if not finite(f_model):
         return PART_PLANT_LAW if params.same_friction else PART_MODEL_LAW
-    if not finite(cmd.u1 + cmd.u2 + cmd.divisor):  # but at its divisor's zero the law is singular by design
+    if not finite(cmd.u1 + total(cmd.u2) + cmd.divisor):  # but at its divisor's zero the law is singular by design
         return PART_NONE if finite(cmd.divisor) and cmd.divisor < DIVISOR_SINGULAR else PART_CONTROLLER
-    if not finite(u1 + u2):
+    if not finite(u1 + total(u2)):
         return PART_ACTUATOR
     if not finite(f_plant):
         return PART_PLANT_LAW
@@ -352,11 +352,11 @@ def command_part(zc, cmd, f_model, u1, params):  # type: ignore[no-untyped-def]
     """Digital mode, at a sample: the PART_* code of the part whose output is not finite although what it
     read, ``zc``, is (the model's friction ``f_model``, the controller's command, the actuator's thrust
     ``u1``); 0 when all are finite (one sum checked) or ``zc`` is not."""
-    if finite(cmd.u1 + cmd.u2 + cmd.divisor + f_model + u1) or not state_is_finite(zc, 0, zc.shape[0]):
+    if finite(cmd.u1 + total(cmd.u2) + cmd.divisor + f_model + u1) or not state_is_finite(zc, 0, zc.shape[0]):
         return PART_NONE
     if not finite(f_model):
         return PART_PLANT_LAW if params.same_friction else PART_MODEL_LAW
-    if not finite(cmd.u1 + cmd.u2 + cmd.divisor):
+    if not finite(cmd.u1 + total(cmd.u2) + cmd.divisor):
         return PART_NONE if finite(cmd.divisor) and cmd.divisor < DIVISOR_SINGULAR else PART_CONTROLLER
     return PART_ACTUATOR
 
@@ -368,7 +368,7 @@ def plant_part(system, z, a1, a2, f, dz):  # type: ignore[no-untyped-def]
     the wall's friction ``f`` or its states' rates, in ``dz``); 0 if none is."""
     if not state_is_finite(z, 0, system.n_plant()):
         return PART_NONE
-    if not finite(a1 + a2):
+    if not finite(a1 + total(a2)):
         return PART_ACTUATOR
     if not finite(f):
         return PART_PLANT_LAW
@@ -489,5 +489,6 @@ def output_channels(system, params, tables, t, z, zc, sensed, out):  # type: ign
 
 # the flight's pieces (the supervisor's command, the rigid body's modes): imported last, since they build on the
 # functions above (a flight's command is a slide's, command_at, on the phase's reference)
-from ..supervisor import phase_command  # noqa: E402
-from .hybrid import body_flow  # noqa: E402
+# (through .hooks: the plane's or space's, by the kind of the flight's record, .kinds)
+from .hooks import body_flow, phase_command  # noqa: E402
+from .kinds import planar_torque, total  # noqa: E402

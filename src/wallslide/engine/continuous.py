@@ -31,8 +31,9 @@ from .._jit import jitable, read_flag
 from ..layout import (EV_DIVISOR, EV_INTERRUPTED, EV_MAX_STEPS, EV_NEWTON_FAILED, EV_STEP_COLLAPSED, EV_TILT,
                       EV_WALL_TIME, LOCATED, STOP_CHECK_INTERVAL, STOP_INTERRUPTED, STOP_NONE)
 from ..layout import DIVISOR_SINGULAR, MODE_CONTACT, MODE_FREE, TERMINATING, THETA
-from .hybrid import (EVENTS_PER_SUBSTEP, detach, flight_check, flight_interval, flight_outputs, guard_value, impact, polynomial_guard,
-                     start_flight, supervise_at)
+from .hybrid import EVENTS_PER_SUBSTEP, flight_check, flight_interval
+from .hooks import (detach, flight_outputs, guard_value, impact, polynomial_guard, release_if_pulled, settle_state,
+                    start_flight, supervise_at)
 from ..supervisor import next_supervisor_time
 from .closed_loop import (borrowed_tables, breakpoint_tolerance, closed_loop_derivative, interval_at, next_breakpoint,
                           record_events, record_nonfinite, tables_size)
@@ -153,8 +154,7 @@ def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, event
             t_b = min(t_b, next_supervisor_time(flight.sv, t, flight.plan, flight.traj))
             iv = flight_interval(flight, tables, t + breakpoint_tolerance(t))
             closed_loop_derivative(system, t, z, params, iv, f0, aux, flight)
-            if int(flight.sv.mode) == MODE_CONTACT and aux[0] * np.sin(z[THETA]) < 0.0:
-                detach(system, params, flight, t, z)
+            release_if_pulled(system, params, flight, t, z, aux)
         closed_loop_derivative(system, t, z, params, iv, f0, aux, flight)
         stats.rhs_evaluations += 1
         refresh_jacobian(system, t, z, f0, params, iv, jac, zs, fs, aux_s, stats, flight)
@@ -293,6 +293,8 @@ def integrate(system, params, tables, z0, t_out, t_final, settings, z_out, event
                 z_old[i] = z[i]
                 z[i] = z_new[i]
                 f0[i] = f_new[i]
+            if flight is not None:
+                settle_state(system, params, flight, z)
             t_prev = t
             h_prev = h
             have_poly = True

@@ -21,9 +21,10 @@ from ..layout import (EV_INTERRUPTED, EV_WALL_TIME, MODE_CONTACT, MODE_FREE, N_P
                       STOP_CHECK_INTERVAL, STOP_INTERRUPTED, STOP_NONE)
 from ..sensors import read
 from ..trajectories import Reference, segment_reference
-from .hybrid import (EVENTS_PER_SUBSTEP, GAP_TOLERANCE, applied_thrust, body_flow, detach, detach_if_pulled,
-                     flight_check, flight_sample_command, guard_value, impact, start_flight, supervise_at,
-                     write_channels)
+from .hybrid import EVENTS_PER_SUBSTEP, GAP_TOLERANCE, applied_thrust, flight_check
+from .hooks import (body_flow, detach, detach_if_pulled, flight_sample_command, guard_value, impact, sample_channels,
+                    settle_state, start_flight, supervise_at)
+from .kinds import total
 from ..supervisor import illinois, is_wall_phase, narrow
 from .closed_loop import (borrowed_copy, borrowed_tables, command_at, command_part, control, interval_at,
                           plant_part, record_events, record_nonfinite, schedule_value,
@@ -50,7 +51,7 @@ def plant_rates(system, z, u1, u2, mu0p, params, dz, flight):  # type: ignore[no
     system.friction_flow(friction_rates, dz)
     system.actuator_flow(actuator_rates, dz)
     body_flow(system, z, a1, a2, mu0p, f, params, flight, dz)
-    return a1 + a2 + f
+    return a1 + total(a2) + f
 
 
 @jitable
@@ -152,6 +153,7 @@ def hybrid_hold(system, params, tables, flight, z, u1, u2, t, t_next, plant_subs
             if fb >= 0.0 or (events >= EVENTS_PER_SUBSTEP and int(flight.sv.mode) == MODE_CONTACT):
                 for i in range(n):
                     z[i] = zt[i]
+                settle_state(system, params, flight, z)
                 rem = 0.0
                 continue
             # the guard crosses 0 inside: locate it (g(a) >= 0 > g(b))
@@ -326,7 +328,7 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
                 return
         else:
             if k % stride == 0:
-                write_channels(flight, k // stride, z, cmd.u1, cmd.u2, x_d, y_d, theta_ref, u1)
+                sample_channels(system, params, flight, k // stride, z, cmd, x_d, y_d, theta_ref, u1)
             if (record_nonfinite(t, command_part(zc, cmd, f_model, u1, params), events)
                     or flight_check(t, z, u1, cmd.divisor, flight, events) or k == n_samples):
                 return

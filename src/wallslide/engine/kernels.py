@@ -66,6 +66,8 @@ class Parts:
     actuator: type[Actuator] = Ideal
     #: a flight's kernels: the state vector carries x and v_x after the actuator's states (:mod:`.hybrid`)
     flight: bool = False
+    #: a run in space (:mod:`.spatial`): "" for the plane, "ideal" or "quadx" (the 3D vehicle's actuator)
+    spatial: str = ""
 
     @classmethod
     def of(cls, scenario: Any) -> "Parts":
@@ -102,6 +104,10 @@ class Parts:
         """``estimates_of``, ``estimate_flow`` and ``estimate_step`` for this controller, and
         ``plant_friction``, ``loop_friction``, ``friction_flow`` for the wall's law, written out state by
         state (see :mod:`.closed_loop`)."""
+        if self.spatial:
+            from .spatial import spatial_code
+
+            return spatial_code(len(self.controller.estimates), self.controller.projected, self.spatial == "quadx")
         n = len(self.controller.estimates)
         n_fric = len(self.plant_law.states)
         n_act = len(self.actuator.states)
@@ -143,6 +149,8 @@ class Parts:
 
     def describe(self) -> str:
         c, p, m, a = self.specs()
+        if self.spatial:
+            return f"space ({self.spatial} quad-X): wall law (W1)-(W8), wall {p}, model {m}"
         return (f"{'flight: ' if self.flight else ''}controller {c}{' with tilt saturation' if self.tilt_guard else ''}, "
                 f"wall {p}, model {m}, actuator {a}")
 
@@ -181,6 +189,11 @@ class Kernels:
     #: ``run_flight_continuous(batch, start, stop, plan, phases, sv, t_out, t_final, settings, z_out, events, stats,
     #: log, info, channels)``: flights in continuous mode (:func:`.continuous.integrate_run`)
     run_flight_continuous: Callable[..., None] | None = None
+    #: ``run_space(batch, start, stop, plan, surf, along, sv, settings, sensors, z_out, m_out, events, stats, sums,
+    #: log, info, channels)`` and ``run_space_continuous(batch, start, stop, plan, surf, along, sv, t_out, t_final,
+    #: settings, z_out, events, stats, log, info, channels)``: runs in space (:mod:`.spatial`; ``Parts.spatial``)
+    run_space: Callable[..., None] | None = None
+    run_space_continuous: Callable[..., None] | None = None
 
 
 # --- the kernels, written once: a generated module, an exec'd namespace, or plain Python ----------------
@@ -285,7 +298,7 @@ def control_sample(batch, i, z, k, settings, out):
 def _kernels_from(namespace: dict[str, Any], parts: Parts, compiled: bool) -> Kernels:
     return Kernels(namespace["run_continuous"], namespace["run_digital"], namespace["channels"], namespace["rhs"],
                    namespace["hold_sample"], compiled, parts, namespace["control_sample"], namespace["run_flight"],
-                   namespace["run_flight_continuous"])
+                   namespace["run_flight_continuous"], namespace.get("run_space"), namespace.get("run_space_continuous"))
 
 
 def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
@@ -298,9 +311,19 @@ def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
         "as_jitable": as_jitable if compiled else (lambda f: f), "jitable": jitable if compiled else (lambda f: f),
         "compile_kernel": compile_kernel if compiled else identity,
     }
-    source = KERNELS.format(estimate_code=parts.estimate_code(), system=SYSTEM)
+    source = kernel_source(parts)
     exec(compile(source, f"<wallslide kernels for {parts.describe()}>", "exec"), namespace)
     return _kernels_from(namespace, parts, compiled)
+
+
+def kernel_source(parts: Parts) -> str:
+    """The kernels' source for ``parts``: :data:`KERNELS`, and a run in space's (:data:`.spatial.SPATIAL_KERNELS`)."""
+    source = KERNELS.format(estimate_code=parts.estimate_code(), system=SYSTEM)
+    if parts.spatial:
+        from .spatial import SPATIAL_KERNELS
+
+        source += SPATIAL_KERNELS.format(system=SYSTEM)
+    return source
 
 
 def python_kernels(parts: Parts) -> Kernels:
@@ -351,7 +374,7 @@ def _module_source(parts: Parts) -> tuple[str, str]:
     c, p, m, a = parts.specs()
     estimate_code = parts.estimate_code()
     src = MODULE_HEADER.format(version=__version__, describe=parts.describe(), controller=c, plant=p,
-                               model=m, actuator=a) + KERNELS.format(estimate_code=estimate_code, system=SYSTEM)
+                               model=m, actuator=a) + kernel_source(parts)
     classes = (parts.controller, parts.plant_law, parts.model_law, parts.actuator)
     reached = reached_sources_digest(src, (__name__, *(k.__module__ for k in classes
                                                        if k.__module__.split(".")[0] == "wallslide")))

@@ -1,0 +1,724 @@
+"""The caged quadrotor in space as a kind of run of the one hybrid engine: its rigid body, contacts, guards and
+resets, its supervisor and its channels, as the hooks the engine's loops call (:mod:`.kinds`).
+
+A run in space passes a :class:`Space` record as the loops' ``flight`` argument; the loops
+(:func:`.digital.sample_loop` with :func:`.digital.hybrid_hold`'s RK4 sub-steps, :func:`.continuous.integrate`'s
+Radau IIA) are the plane's, unchanged: only the hooks differ. State vector (:data:`SPACE_STATES`)::
+
+    x, y, z (m), vx, vy, vz (m/s), qw, qx, qy, qz (unit quaternion, body to world), wx, wy, wz (rad/s, body)
+    <rotor forces f1..f4 (N, lagged)>    the quad-X actuator's states (none for the ideal vehicle)
+    mu1_hat, mu2_hat                     the wall law's estimates (W7)-(W8)
+
+Rates: (B1), (Q1), (B2) of :mod:`wallslide.spatial.body` with the thrust and moment the actuator applies and
+the contact wrench of the active planes (one or two), their normal forces solved exactly from (C1)
+(:mod:`wallslide.spatial.contact`), the friction of each along its contact point's slip (S5) with the
+scenario's law, the moment of the contacts about the centre (none for a gimballed cage). In contact the
+velocity and position rates are projected onto the active planes' tangent space (the constraint), so that
+the cage stays on them to rounding.
+
+After every step (an RK4 sub-step in digital mode, an accepted Radau step in continuous mode, each reset)
+:func:`settle_state` renormalises the quaternion (q / |q|: the same rotation, the drift of the integrator's
+error removed) and puts the cage exactly on its active planes (gap 0, no normal velocity).
+
+Guards (one function, :func:`guard_value`, the smallest of): the gap (S1) of every plane not in contact, the
+normal force of every plane in contact. Resets at a guard's zero (:func:`reset`): the impact map (I1)-(I5)
+of :func:`wallslide.spatial.impact.impact_map_3d` on a plane the cage reaches (it stays on after a plastic
+impact if that plane's normal force of (C1) is then positive), the release of a plane whose normal force
+reaches 0. Every impact and release is logged (:data:`SPACE_LOG_COLUMNS`).
+
+Phases: ``approach`` (free flight under the geometric SE(3) controller of Lee et al., :mod:`.geometric`,
+toward the path's start at the plan's approach velocity; after the first impact it presses on at
+``press_depth``), then, once in contact for ``blend_time``, ``slide``: the wall law (W1)-(W8) on the path.
+A run that starts in contact slides from t = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .._jit import jitable
+from ..controllers import Command
+from ..layout import (MODE_CONTACT, MODE_FREE, PHASE_APPROACH, PHASE_SLIDE, TR_CONTACT_LOST, TR_DETACH,
+                      TR_IMPACT_CONTACT, TR_IMPACT_PLASTIC_FREE, TR_IMPACT_REBOUND, TR_PHASE)
+from ..spatial.geometric import geometric_control
+from ..spatial.impact import impact_map_3d
+from ..spatial.quadx import allocate, split_forces
+from ..spatial.rotation import quaternion_to_matrix
+from ..spatial.surfaces import SLIP_FLOOR, tangential
+from ..spatial.wall_kernel import cross3, slip_of, slip_scale_of, wall_command
+from ..supervisor import log_row, slide_row
+from ..trajectories import segment_reference
+from .closed_loop import closed_loop_derivative, segment_index
+from .kinds import SPATIAL_RECORDS
+
+SPACE_STATES = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
+SPACE_UNITS = ("m", "m", "m", "m/s", "m/s", "m/s", "-", "-", "-", "-", "rad/s", "rad/s", "rad/s")
+N_BODY = len(SPACE_STATES)
+P0, V0, Q0, W0 = 0, 3, 6, 10
+ROTOR_STATES = ("f1", "f2", "f3", "f4")
+#: columns of a surface's row in :attr:`Space.surf`
+SURFACE_COLUMNS = ("nx", "ny", "nz", "offset", "mu0", "restitution", "plastic_speed")
+N_SURFACE_COLUMNS = len(SURFACE_COLUMNS)
+MAX_SURFACES = 6
+#: the supervisor's record in space
+SPACE_SV_DTYPE = np.dtype([(name, np.float64) for name in (
+    "phase", "kind", "t0", "duration", "t_end", "mode", "contact_since", "s0", "s1", "pressed", "slide_t0",
+    "xa", "ya", "za", "press_x", "press_y", "press_z", "u1", "mx", "my", "mz", "n0", "n1", "ft0", "ft1",
+    "f1", "f2", "f3", "f4")])
+#: a transition of a run in space (the log's 13 columns)
+SPACE_LOG_COLUMNS = ("t", "kind", "surface", "vn_before", "vn_after", "slip_before", "slip_after",
+                     "energy_before", "energy_after", "p_n", "p_t", "stick", "z")
+#: the channels written beside the states at each output sample
+SPACE_CHANNELS = ("mode", "surface_0", "surface_1", "thrust_cmd", "mx_cmd", "my_cmd", "mz_cmd", "path_a", "path_b",
+                  "press_ref", "normal_force_0", "normal_force_1", "friction_force_0", "friction_force_1",
+                  "rotor_f1", "rotor_f2", "rotor_f3", "rotor_f4", "divisor")
+N_SPACE_CHANNELS = len(SPACE_CHANNELS)
+
+
+class Space(NamedTuple):
+    """What a run in space passes to the engine's loops as their ``flight`` argument (:mod:`.kinds` picks this
+    module's hooks for it): the plan's record, the surfaces (S, :data:`SURFACE_COLUMNS`), the path's two
+    coordinate tables (``traj``: b, which carries the press reference; ``along``: a), the supervisor's record,
+    the transition log and its count, the output channels and the wall's friction shape (the kernel's
+    ``plant_shape``)."""
+
+    plan: Any
+    surf: Any
+    traj: Any
+    along: Any
+    sv: Any
+    log: Any
+    info: Any
+    channels: Any
+    shape: Any
+
+
+SPATIAL_RECORDS.append(Space)
+
+
+# --- geometry -------------------------------------------------------------------------------------------------
+@jitable
+def normal_of(space, j):  # type: ignore[no-untyped-def]
+    return np.array([space.surf[j, 0], space.surf[j, 1], space.surf[j, 2]])
+
+
+@jitable
+def gap_of(space, j, z, r):  # type: ignore[no-untyped-def]
+    """(S1) of plane j at the state z, m."""
+    s = space.surf[j]
+    return s[0] * z[0] + s[1] * z[1] + s[2] * z[2] - s[3] - r
+
+
+@jitable
+def attitude(z):  # type: ignore[no-untyped-def]
+    """R(q) of the state's quaternion (normalised first)."""
+    return quaternion_to_matrix(z[Q0:Q0 + 4])
+
+
+@jitable
+def inertia(veh):  # type: ignore[no-untyped-def]
+    return np.array([veh.Jx, veh.Jy, veh.Jz])
+
+
+@jitable
+def friction_terms(space, j, z, R, params):  # type: ignore[no-untyped-def]
+    """``T_j = -mu0_j phi_j v_t,j`` of (C1) for plane j and its lever ``-r n_j``."""
+    r = params.vehicle.r
+    n = normal_of(space, j)
+    w, s = slip_of(z[V0:V0 + 3], R, z[W0:W0 + 3], r, n)
+    phi = slip_scale_of(space.shape(max(s, SLIP_FLOOR), params.friction), s)
+    return -space.surf[j, 4] * phi * w, -r * n
+
+
+@jitable
+def contact_forces(z, thrust, params, space, s0, s1):  # type: ignore[no-untyped-def]
+    """The force of the thrust, drag and gravity plus the active planes' contact forces (N, world), the
+    contacts' moment about the centre (N m, world), the normal forces N0, N1 of (C1) and the friction forces'
+    sizes, for the active planes ``s0``, ``s1`` (-1: none)."""
+    veh = params.vehicle
+    R = attitude(z)
+    F0 = thrust * R[:, 2] - veh.drag * z[V0:V0 + 3]
+    F0[2] -= veh.m * veh.g
+    force = F0.copy()
+    moment = np.zeros(3)
+    N0, N1, ft0, ft1 = 0.0, 0.0, 0.0, 0.0
+    if s0 >= 0:
+        n0 = normal_of(space, s0)
+        T0, l0 = friction_terms(space, s0, z, R, params)
+        if s1 >= 0:
+            n1 = normal_of(space, s1)
+            T1, l1 = friction_terms(space, s1, z, R, params)
+            a11 = n0 @ (n0 + T0)
+            a12 = n0 @ (n1 + T1)
+            a21 = n1 @ (n0 + T0)
+            a22 = n1 @ (n1 + T1)
+            b1 = -(n0 @ F0)
+            b2 = -(n1 @ F0)
+            det = a11 * a22 - a12 * a21
+            N0 = (b1 * a22 - a12 * b2) / det
+            N1 = (a11 * b2 - a21 * b1) / det
+            force += N1 * (n1 + T1)
+            moment += cross3(l1, N1 * T1)
+            ft1 = N1 * math.sqrt(T1 @ T1)
+        else:
+            N0 = -(n0 @ F0) / (n0 @ (n0 + T0))
+        force += N0 * (n0 + T0)
+        moment += cross3(l0, N0 * T0)
+        ft0 = N0 * math.sqrt(T0 @ T0)
+    return force, moment, N0, N1, ft0, ft1
+
+
+@jitable
+def constrain(x, space, s0, s1):  # type: ignore[no-untyped-def]
+    """``x`` (a 3-vector, in place) projected onto the tangent space of the active planes."""
+    if s0 >= 0 and s1 >= 0:
+        e = cross3(normal_of(space, s0), normal_of(space, s1))
+        e = e / math.sqrt(e @ e)
+        k = e @ x
+        for i in range(3):
+            x[i] = k * e[i]
+    elif s0 >= 0:
+        n = normal_of(space, s0)
+        k = n @ x
+        for i in range(3):
+            x[i] -= k * n[i]
+
+
+@jitable
+def active(sv):  # type: ignore[no-untyped-def]
+    return int(sv.s0), int(sv.s1)
+
+
+# --- the hooks: rates, guards, resets --------------------------------------------------------------------------
+@jitable
+def body_flow(system, z, a1, a2, mu0p, f, params, flight, dz):  # type: ignore[no-untyped-def]
+    """(B1), (Q1), (B2) with the applied thrust ``a1`` (N) and moment ``a2`` (3, N m, body), the active planes'
+    contact wrench; the actuator's rates were written by the caller."""
+    veh = params.vehicle
+    s0, s1 = active(flight.sv)
+    force, moment_w, _, _, _, _ = contact_forces(z, a1, params, flight, s0, s1)
+    R = attitude(z)
+    vel = z[V0:V0 + 3].copy()
+    acc = force / veh.m
+    constrain(vel, flight, s0, s1)
+    constrain(acc, flight, s0, s1)
+    q = z[Q0:Q0 + 4]
+    om = z[W0:W0 + 3]
+    J = inertia(veh)
+    mc = np.zeros(3) if flight.plan.gimballed > 0.5 else R.T @ moment_w
+    Jw = J * om
+    gyro = cross3(om, Jw)
+    for i in range(3):
+        dz[P0 + i] = vel[i]
+        dz[V0 + i] = acc[i]
+        dz[W0 + i] = (a2[i] + mc[i] - gyro[i]) / J[i]
+    dz[Q0] = 0.5 * (-q[1] * om[0] - q[2] * om[1] - q[3] * om[2])
+    dz[Q0 + 1] = 0.5 * (q[0] * om[0] + q[2] * om[2] - q[3] * om[1])
+    dz[Q0 + 2] = 0.5 * (q[0] * om[1] - q[1] * om[2] + q[3] * om[0])
+    dz[Q0 + 3] = 0.5 * (q[0] * om[2] + q[1] * om[1] - q[2] * om[0])
+
+
+@jitable
+def guard_value(system, params, flight, z, u1):  # type: ignore[no-untyped-def]
+    """The smallest of the gaps (m) of the planes not in contact and the normal forces (N) of those in contact
+    (thrust ``u1`` applied); a guard is crossed where this reaches 0 downward."""
+    s0, s1 = active(flight.sv)
+    g = math.inf
+    if s0 >= 0:
+        _, _, N0, N1, _, _ = contact_forces(z, u1, params, flight, s0, s1)
+        g = N0
+        if s1 >= 0:
+            g = min(g, N1)
+    for j in range(int(flight.plan.n_surf)):
+        if j != s0 and j != s1:
+            g = min(g, gap_of(flight, j, z, params.vehicle.r))
+    return g
+
+
+@jitable
+def kinetic_energy(z, veh):  # type: ignore[no-untyped-def]
+    v = z[V0:V0 + 3]
+    om = z[W0:W0 + 3]
+    return 0.5 * veh.m * (v @ v) + 0.5 * (veh.Jx * om[0] ** 2 + veh.Jy * om[1] ** 2 + veh.Jz * om[2] ** 2)
+
+
+@jitable
+def settle_state(system, params, flight, z):  # type: ignore[no-untyped-def]
+    """After a step: q / |q| (the same rotation, the integrator's drift of |q| removed) and the cage exactly on
+    its active planes (gap 0, the normal velocity 0)."""
+    s = math.sqrt(z[Q0] ** 2 + z[Q0 + 1] ** 2 + z[Q0 + 2] ** 2 + z[Q0 + 3] ** 2)
+    for i in range(4):
+        z[Q0 + i] /= s
+    s0, s1 = active(flight.sv)
+    r = params.vehicle.r
+    for j in (s0, s1):
+        if j >= 0:
+            g = gap_of(flight, j, z, r)
+            n = normal_of(flight, j)
+            for i in range(3):
+                z[P0 + i] -= g * n[i]
+    vel = z[V0:V0 + 3].copy()
+    constrain(vel, flight, s0, s1)
+    for i in range(3):
+        z[V0 + i] = vel[i]
+
+
+@jitable
+def current_thrust(system, params, flight, z):  # type: ignore[no-untyped-def]
+    """The thrust applied at ``z`` under the command in force (the supervisor's record holds it), N."""
+    sv = flight.sv
+    a1, _, _ = system.actuate(z, sv.u1, (sv.mx, sv.my, sv.mz), params)
+    return a1
+
+
+@jitable
+def _set_active(sv, s0, s1):  # type: ignore[no-untyped-def]
+    if s0 < 0 and s1 >= 0:
+        s0, s1 = s1, -1
+    sv.s0 = s0
+    sv.s1 = s1
+    sv.mode = MODE_CONTACT if s0 >= 0 else MODE_FREE
+
+
+@jitable
+def reset(system, params, tables, flight, t, z, a1, force_contact, log_free):  # type: ignore[no-untyped-def]
+    """The reset at a guard's zero: the plane whose guard is the smallest there is released (its normal force
+    reached 0) or met (its gap reached 0: the impact map (I1)-(I5); the cage stays on after a plastic impact
+    when that plane's normal force of (C1) is then positive, or ``force_contact``). Logged."""
+    sv = flight.sv
+    veh = params.vehicle
+    r = veh.r
+    s0, s1 = active(sv)
+    a1 = current_thrust(system, params, flight, z)
+    best, which = math.inf, -1
+    if s0 >= 0:
+        _, _, N0, N1, _, _ = contact_forces(z, a1, params, flight, s0, s1)
+        best, which = N0, s0
+        if s1 >= 0 and N1 < best:
+            best, which = N1, s1
+    hit = False
+    for j in range(int(flight.plan.n_surf)):
+        if j != s0 and j != s1:
+            gj = gap_of(flight, j, z, r)
+            if gj < best:
+                best, which, hit = gj, j, True
+    if which < 0:
+        return
+    R = attitude(z)
+    n = normal_of(flight, which)
+    if not hit:  # released
+        _set_active(sv, -1 if which == s0 else s0, -1 if which == s1 else s1)
+        w, slip = slip_of(z[V0:V0 + 3], R, z[W0:W0 + 3], r, n)
+        e = kinetic_energy(z, veh)
+        log_row(flight.log, flight.info, t, TR_DETACH, which, 0.0, 0.0, slip, slip, e, e, 0.0, 0.0, 0.0, z[2])
+        settle_state(system, params, flight, z)
+        return
+    g = gap_of(flight, which, z, r)
+    for i in range(3):
+        z[P0 + i] -= g * n[i]
+    v = z[V0:V0 + 3].copy()
+    om = z[W0:W0 + 3].copy()
+    q = z[Q0:Q0 + 4].copy()
+    w0 = R @ om
+    vn0 = n @ (v + cross3(w0, -r * n))
+    _, slip0 = slip_of(v, R, om, r, n)
+    e0 = kinetic_energy(z, veh)
+    row = flight.surf[which]
+    v1, om1, p_n, p_t, stick, plastic = impact_map_3d(v, q, om, veh.m, inertia(veh), r, n, row[5], row[4], row[6])
+    for i in range(3):
+        z[V0 + i] = v1[i]
+        z[W0 + i] = om1[i]
+    vn1 = n @ (v1 + cross3(R @ om1, -r * n))
+    _, slip1 = slip_of(v1, R, om1, r, n)
+    e1 = kinetic_energy(z, veh)
+    code = TR_IMPACT_REBOUND
+    if plastic:
+        code = TR_IMPACT_PLASTIC_FREE
+        t0, t1 = (s0, which) if s0 >= 0 else (which, -1)
+        _, _, M0, M1, _, _ = contact_forces(z, a1, params, flight, t0, t1)
+        pressing = (M1 if s0 >= 0 else M0) > 0.0
+        if s1 < 0 and (pressing or force_contact):
+            code = TR_IMPACT_CONTACT
+            _set_active(sv, t0, t1)
+            sv.contact_since = t
+    if code != TR_IMPACT_PLASTIC_FREE or log_free:
+        log_row(flight.log, flight.info, t, code, which, vn0, vn1, slip0, slip1, e0, e1, p_n,
+                math.sqrt(p_t @ p_t), 1.0 if stick else 0.0, z[2])
+    if int(sv.kind) == PHASE_APPROACH and sv.pressed < 0.5:
+        sv.pressed = 1.0
+        sv.press_x = z[0] - flight.plan.press_depth * n[0]
+        sv.press_y = z[1] - flight.plan.press_depth * n[1]
+        sv.press_z = z[2] - flight.plan.press_depth * n[2]
+    settle_state(system, params, flight, z)
+
+
+@jitable
+def impact(system, params, tables, flight, t, z, a1, force_contact, log_free):  # type: ignore[no-untyped-def]
+    """:func:`reset` (the loops call it in free flight)."""
+    reset(system, params, tables, flight, t, z, a1, force_contact, log_free)
+
+
+@jitable
+def detach(system, params, flight, t, z):  # type: ignore[no-untyped-def]
+    """:func:`reset` (the loops call it in contact: a plane released, or another one met)."""
+    reset(system, params, None, flight, t, z, 0.0, False, True)
+
+
+@jitable
+def release_pulled(system, params, flight, t, z, a1):  # type: ignore[no-untyped-def]
+    """At a command's change: the planes whose normal force of (C1) is negative under the thrust ``a1`` (N) are
+    released at once (logged); True if one was."""
+    released = False
+    for _ in range(2):
+        s0, s1 = active(flight.sv)
+        if s0 < 0:
+            break
+        _, _, N0, N1, _, _ = contact_forces(z, a1, params, flight, s0, s1)
+        which = -1
+        if N0 < 0.0:
+            which = s0
+        if s1 >= 0 and N1 < min(N0, 0.0):
+            which = s1
+        if which < 0:
+            break
+        _set_active(flight.sv, -1 if which == s0 else s0, -1 if which == s1 else s1)
+        e = kinetic_energy(z, params.vehicle)
+        log_row(flight.log, flight.info, t, TR_DETACH, which, 0.0, 0.0, 0.0, 0.0, e, e, 0.0, 0.0, 0.0, z[2])
+        released = True
+    return released
+
+
+@jitable
+def detach_if_pulled(system, params, flight, t, z, u1, u2):  # type: ignore[no-untyped-def]
+    """Digital mode, at a command's change: :func:`release_pulled` with the thrust of the new command."""
+    a1, _, _ = system.actuate(z, u1, u2, params)
+    return release_pulled(system, params, flight, t, z, a1)
+
+
+@jitable
+def release_if_pulled(system, params, flight, t, z, aux):  # type: ignore[no-untyped-def]
+    """Continuous mode, at an interval's start: :func:`release_pulled` with the applied thrust ``aux[0]``."""
+    release_pulled(system, params, flight, t, z, aux[0])
+
+
+# --- the supervisor ----------------------------------------------------------------------------------------------
+@jitable
+def start_flight(system, params, flight, z):  # type: ignore[no-untyped-def]
+    """At t = 0: in contact with the plan's first planes (a slide from t = 0) or free (an approach)."""
+    sv = flight.sv
+    plan = flight.plan
+    sv.phase = 0.0
+    sv.t0 = 0.0
+    sv.duration = 0.0
+    sv.t_end = math.inf
+    sv.contact_since = 0.0
+    sv.pressed = 0.0
+    sv.slide_t0 = 0.0
+    sv.xa = z[0]
+    sv.ya = z[1]
+    sv.za = z[2]
+    sv.u1 = params.vehicle.m * params.vehicle.g
+    sv.mx = 0.0
+    sv.my = 0.0
+    sv.mz = 0.0
+    flight.info[0] = 0.0
+    if plan.start_contact > 0.5:
+        _set_active(sv, int(plan.c0), int(plan.c1))
+        sv.kind = PHASE_SLIDE
+        settle_state(system, params, flight, z)
+    else:
+        _set_active(sv, -1, -1)
+        sv.kind = PHASE_APPROACH
+
+
+@jitable
+def supervise_at(system, params, tables, flight, t, tol, z):  # type: ignore[no-untyped-def]
+    """The supervisor at ``t``: an approach in contact for ``blend_time`` hands over to the slide (its time from
+    its first start); a slide that lost every contact approaches again. True if the phase changed."""
+    sv = flight.sv
+    kind = int(sv.kind)
+    mode = int(sv.mode)
+    switched = False
+    if kind == PHASE_APPROACH and mode == MODE_CONTACT and t >= sv.contact_since + flight.plan.blend_time - tol:
+        sv.kind = PHASE_SLIDE
+        sv.t0 = t if sv.slide_t0 == 0.0 else sv.slide_t0
+        sv.slide_t0 = sv.t0
+        switched = True
+    elif kind == PHASE_SLIDE and mode == MODE_FREE:
+        log_row(flight.log, flight.info, t, TR_CONTACT_LOST, -1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, z[2])
+        sv.kind = PHASE_APPROACH
+        sv.slide_t0 = sv.t0
+        sv.pressed = 1.0
+        sv.press_x = z[0]
+        sv.press_y = z[1]
+        sv.press_z = z[2]
+        switched = True
+    if switched:
+        sv.phase = sv.phase + 1.0
+        log_row(flight.log, flight.info, t, TR_PHASE, sv.phase, sv.kind, sv.mode, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                z[2])
+    return switched
+
+
+@jitable
+def path_point(flight, params, tau, row):  # type: ignore[no-untyped-def]
+    """The path at ``tau`` s into the slide: ``(p_d, v_d, a_d, a, b, press)`` (world; the coordinates (a, b) along
+    the plan's axes t_a, t_b from its origin; ``row`` the b-table's segment in force)."""
+    plan = flight.plan
+    b, vb, ab, press = segment_reference(tau, row)
+    a, va, aa, _ = segment_reference(tau, flight.along[segment_index(flight.along, tau)])
+    ta = np.array([plan.ta_x, plan.ta_y, plan.ta_z])
+    tb = np.array([plan.tb_x, plan.tb_y, plan.tb_z])
+    o = np.array([plan.o_x, plan.o_y, plan.o_z])
+    return o + a * ta + b * tb, va * ta + vb * tb, aa * ta + ab * tb, a, b, press
+
+
+@jitable
+def phase_command(system, params, flight, t, zc, estimates, row, mu0_model):  # type: ignore[no-untyped-def]
+    """The command in force: ``(command, f_model, a_d, b_d, press)``; the command's u2 is the moment (3, N m, body).
+
+    In the slide the wall law (W1)-(W8) on the path (:func:`wallslide.spatial.wall_kernel.wall_command`, the
+    controller's model of the vehicle and of the wall's law, its gains); in an approach the geometric
+    controller (L1)-(L2) toward the path's start at the approach velocity, pressing after the first impact."""
+    sv = flight.sv
+    plan = flight.plan
+    mv = params.model_vehicle
+    g = params.gains
+    R = attitude(zc)
+    p = zc[P0:P0 + 3]
+    v = zc[V0:V0 + 3]
+    om = zc[W0:W0 + 3]
+    J = inertia(mv)
+    b1 = np.array([plan.h_x, plan.h_y, plan.h_z])
+    if int(sv.kind) == PHASE_SLIDE:
+        p_d, v_d, a_d, a, b, press = path_point(flight, params, t - sv.t0, row)
+        j = int(plan.path_surface)
+        n = normal_of(flight, j)
+        w, s = slip_of(v, R, om, mv.r, n)
+        f_model = system.model_shape(max(s, SLIP_FLOOR), params.model_friction)
+        phi = slip_scale_of(f_model, s)
+        u1, moment, x1, x2, divisor, _ = wall_command(
+            p, v, R, om, estimates[0], estimates[1], p_d, v_d, a_d, b1, press, plan.force_press > 0.5, n, mv.r,
+            mv.m, J, mv.g, mv.drag, phi, w, plan.gimballed > 0.5, g.k2, g.k4, g.kp, g.kv, g.k_theta, g.k_omega,
+            g.ke1, g.ke2)
+        cmd = Command(u1, (moment[0], moment[1], moment[2]), divisor, (x1, x2))
+    else:
+        tau = t - sv.t0
+        if sv.pressed > 0.5:
+            p_d = np.array([sv.press_x, sv.press_y, sv.press_z])
+            v_d = np.zeros(3)
+            psi = plan.yaw0
+        else:
+            v_d = np.array([plan.va_x, plan.va_y, plan.va_z])
+            p_d = np.array([sv.xa, sv.ya, sv.za]) + tau * v_d
+            psi = plan.yaw0 + plan.yaw_rate * tau
+        b1 = np.array([math.cos(psi), math.sin(psi), 0.0])
+        u1, moment, _ = geometric_control(p, v, zc[Q0:Q0 + 4], om, p_d, v_d, np.zeros(3), b1, mv.m, J, mv.g,
+                                          plan.k_x, plan.k_v, plan.k_R, plan.k_Omega)
+        cmd = Command(u1, (moment[0], moment[1], moment[2]), 1.0, system.resting_rates())
+        f_model, a, b, press = 0.0, p_d[1], p_d[2], 0.0
+    sv.u1 = cmd.u1
+    sv.mx = cmd.u2[0]
+    sv.my = cmd.u2[1]
+    sv.mz = cmd.u2[2]
+    return cmd, f_model, a, b, press
+
+
+@jitable
+def flight_sample_command(system, params, tables, flight, t, zc, estimates):  # type: ignore[no-untyped-def]
+    """Digital mode: the command of the phase in force at sample time ``t``."""
+    return phase_command(system, params, flight, t, zc, estimates, slide_row(flight.sv, t, flight.traj), 0.0)
+
+
+# --- outputs ----------------------------------------------------------------------------------------------------
+@jitable
+def record_forces(system, params, flight, z, cmd_u1, cmd_u2):  # type: ignore[no-untyped-def]
+    """The contact forces and rotor forces at ``z`` under the command, into the supervisor's record (read by
+    :func:`write_channels`)."""
+    sv = flight.sv
+    a1, _, _ = system.actuate(z, cmd_u1, cmd_u2, params)
+    s0, s1 = active(sv)
+    _, _, N0, N1, ft0, ft1 = contact_forces(z, a1, params, flight, s0, s1)
+    sv.n0 = N0
+    sv.n1 = N1
+    sv.ft0 = ft0
+    sv.ft1 = ft1
+    f1, f2, f3, f4, _ = system.rotor_forces(z, cmd_u1, cmd_u2, params)
+    sv.f1 = f1
+    sv.f2 = f2
+    sv.f3 = f3
+    sv.f4 = f4
+
+
+@jitable
+def write_channels(flight, row, z, cmd_u1, cmd_u2, x_d, y_d, theta_ref, u1_applied):  # type: ignore[no-untyped-def]
+    """The channels at one output sample (:data:`SPACE_CHANNELS`); the forces as :func:`record_forces` left them."""
+    sv = flight.sv
+    out = flight.channels[row]
+    out[0] = sv.mode
+    out[1] = sv.s0
+    out[2] = sv.s1
+    out[3] = cmd_u1
+    out[4] = cmd_u2[0]
+    out[5] = cmd_u2[1]
+    out[6] = cmd_u2[2]
+    out[7] = x_d
+    out[8] = y_d
+    out[9] = theta_ref
+    out[10] = sv.n0
+    out[11] = sv.n1
+    out[12] = sv.ft0
+    out[13] = sv.ft1
+    out[14] = sv.f1
+    out[15] = sv.f2
+    out[16] = sv.f3
+    out[17] = sv.f4
+
+
+@jitable
+def sample_channels(system, params, flight, row, z, cmd, x_d, y_d, theta_ref, u1):  # type: ignore[no-untyped-def]
+    """Digital mode's channels at an output sample: :func:`record_forces`, :func:`write_channels` and the divisor."""
+    record_forces(system, params, flight, z, cmd.u1, cmd.u2)
+    write_channels(flight, row, z, cmd.u1, cmd.u2, x_d, y_d, theta_ref, u1)
+    flight.channels[row, N_SPACE_CHANNELS - 1] = cmd.divisor
+
+
+@jitable
+def flight_outputs(system, params, flight, iv, t_out, z_out, k_from, k_to):  # type: ignore[no-untyped-def]
+    """Continuous mode: the output samples ``k_from`` to ``k_to - 1`` just written from a step's polynomial, put
+    on the active planes (:func:`settle_state`) and their channels from the command there (the command in
+    force is kept in the supervisor's record)."""
+    sv = flight.sv
+    u1, mx, my, mz = sv.u1, sv.mx, sv.my, sv.mz
+    for k in range(k_from, k_to):
+        row = z_out[k]
+        settle_state(system, params, flight, row)
+        cmd, _, a, b, press = phase_command(system, params, flight, t_out[k], row, system.estimates_of(row), iv.row,
+                                            iv.mu0_model)
+        sample_channels(system, params, flight, k, row, cmd, a, b, press, 0.0)
+    sv.u1, sv.mx, sv.my, sv.mz = u1, mx, my, mz
+
+
+@jitable
+def polynomial_guard(system, params, flight, iv, t0, h, z0, Q, zs, aux_s, fs):  # type: ignore[no-untyped-def]
+    """Continuous mode: :func:`.hybrid.polynomial_guard` with this module's guard (bisection on the step's
+    collocation polynomial to 1e-12 of the step, the state on the side where the guard still holds)."""
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        for i in range(z0.shape[0]):
+            zs[i] = z0[i] + mid * (Q[i, 0] + mid * (Q[i, 1] + mid * Q[i, 2]))
+        closed_loop_derivative(system, t0 + mid * h, zs, params, iv, fs, aux_s, flight)
+        if guard_value(system, params, flight, zs, aux_s[0]) >= 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-12:
+            break
+    for i in range(z0.shape[0]):
+        zs[i] = z0[i] + lo * (Q[i, 0] + lo * (Q[i, 1] + lo * Q[i, 2]))
+    closed_loop_derivative(system, t0 + lo * h, zs, params, iv, fs, aux_s, flight)
+    return lo
+
+
+# --- the quad-X actuator (the kernels' System.actuate in space, :func:`spatial_code`) ---------------------------
+@jitable
+def quadx_wrench(f1, f2, f3, f4, veh):  # type: ignore[no-untyped-def]
+    """(X1): the thrust (N) and body moment (N m) of four rotor forces."""
+    d = veh.l / math.sqrt(2.0)
+    k = veh.kappa
+    return f1 + f2 + f3 + f4, (d * (f1 + f2 - f3 - f4), d * (-f1 + f2 + f3 - f4), k * (f1 - f2 + f3 - f4))
+
+
+@jitable
+def quadx_actuate(u1, u2, states, veh):  # type: ignore[no-untyped-def]
+    """The lagged quad-X: the commanded wrench allocated inside the rotors' limits (PX4's airmode desaturation,
+    :func:`wallslide.spatial.quadx.allocate`), each rotor's force lagging it by ``tau_m``; returns the applied
+    thrust, moment and the four states' rates."""
+    fc, _ = allocate(u1, u2[0], u2[1], u2[2], veh.l, veh.kappa, veh.f_min, veh.f_max)
+    thrust, moment = quadx_wrench(states[0], states[1], states[2], states[3], veh)
+    tau = veh.tau_m
+    return thrust, moment, ((fc[0] - states[0]) / tau, (fc[1] - states[1]) / tau, (fc[2] - states[2]) / tau,
+                            (fc[3] - states[3]) / tau)
+
+
+@jitable
+def quadx_rotor_forces(u1, u2, states, veh):  # type: ignore[no-untyped-def]
+    """The applied rotor forces (the states) and 1.0 when the command was desaturated."""
+    _, saturated = allocate(u1, u2[0], u2[1], u2[2], veh.l, veh.kappa, veh.f_min, veh.f_max)
+    return states[0], states[1], states[2], states[3], saturated
+
+
+@jitable
+def ideal_rotor_forces(u1, u2, veh):  # type: ignore[no-untyped-def]
+    """The ideal vehicle's rotor forces of (X2) (no limits, no lag), for the outputs."""
+    c, rp, yaw = split_forces(u1, u2[0], u2[1], u2[2], veh.l, veh.kappa)
+    return c + rp[0] + yaw[0], c + rp[1] + yaw[1], c + rp[2] + yaw[2], c + rp[3] + yaw[3], 0.0
+
+
+def spatial_code(n_estimates: int, projected: bool, lagged: bool) -> str:
+    """The generated kernel module's System functions for a run in space (:mod:`.kernels`): the estimates after
+    the body's 13 states and the rotors' (4 when ``lagged``), no friction states (static laws), the quad-X
+    actuator (``lagged``) or the ideal vehicle's wrench as it is."""
+    n_rot = len(ROTOR_STATES) if lagged else 0
+    n_plant = N_BODY + n_rot
+    idx = [n_plant + k for k in range(n_estimates)]
+    rate, update = ("projected_rate", "projected_update") if projected else ("plain_rate", "plain_update")
+    rot = "(" + "".join(f"z[{N_BODY + k}], " for k in range(n_rot)) + ")"
+    nan = "_np.nan"
+    lines = ["@jitable", "def law(t, state, estimates, ref, model, gains):  # the plane's slide branches, typed only",
+             f"    return _spatial.Command({nan}, ({nan}, {nan}, {nan}), {nan}, (" + f"{nan}, " * n_estimates + "))",
+             "", "", "@jitable", "def estimates_of(z):", "    return (" + "".join(f"z[{i}], " for i in idx) + ")", "", "",
+             "@jitable", "def resting_rates():", "    return (" + "0.0, " * n_estimates + ")", "", "",
+             "@jitable", "def estimate_flow(rates, estimates, projection, dz):"]
+    lines += [f"    dz[{i}] = _cl.{rate}(rates[{k}], estimates[{k}], projection)" for k, i in enumerate(idx)]
+    lines += ["    return None", "", "", "@jitable", "def estimate_step(z, rates, dt, projection):"]
+    lines += [f"    z[{i}] = _cl.{update}(z[{i}], rates[{k}], dt, projection)" for k, i in enumerate(idx)]
+    lines += ["    return None", "", "", "@jitable", "def n_plant():", f"    return {n_plant}", "", "",
+              "@jitable", "def n_states():", f"    return {n_plant + n_estimates}", "", "",
+              "@jitable", "def n_friction():", "    return 0", "", "", "tilt = _cl.unguarded", "",
+              "@jitable", "def plant_friction(z, params):", "    return 0.0, ()", "", "",
+              "@jitable", "def loop_friction(z, f_model, params):", "    return 0.0, ()", "", "",
+              "@jitable", "def friction_flow(rates, dz):", "    return None", "", ""]
+    if lagged:
+        lines += ["@jitable", "def actuate(z, u1, u2, params):",
+                  f"    return _spatial.quadx_actuate(u1, u2, {rot}, params.actuator)", "", "",
+                  "@jitable", "def actuator_flow(rates, dz):"]
+        lines += [f"    dz[{N_BODY + k}] = rates[{k}]" for k in range(n_rot)]
+        lines += ["    return None", "", "", "@jitable", "def rotor_forces(z, u1, u2, params):",
+                  f"    return _spatial.quadx_rotor_forces(u1, u2, {rot}, params.actuator)", ""]
+    else:
+        lines += ["@jitable", "def actuate(z, u1, u2, params):", "    return u1, u2, ()", "", "",
+                  "@jitable", "def actuator_flow(rates, dz):", "    return None", "", "",
+                  "@jitable", "def rotor_forces(z, u1, u2, params):",
+                  "    return _spatial.ideal_rotor_forces(u1, u2, params.actuator)", ""]
+    return "from wallslide.engine import spatial as _spatial\n\n\n" + "\n".join(lines)
+
+
+#: the kernels of a run in space, appended to the generated module (:data:`.kernels.KERNELS`)
+SPATIAL_KERNELS = '''
+
+@compile_kernel(cache=CACHE)
+def run_space(batch, start, stop, plan, surf, along, sv, settings, sensors, z_out, m_out, events, stats, sums, log,
+              info, channels):
+    for i in range(start, stop):
+        system = {system}
+        space = _spatial.Space(plan[i], surf[i], batch.traj[i], along[i], sv[i], log[i], info[i], channels[i],
+                               plant_shape)
+        _cl.with_run(_digital.sample_run, system, batch, i, batch.z0[i], settings, sensors.noise[i], sensors.delay[i],
+                     sensors.step[i], z_out[i], m_out[i], events[i], stats[i], sums[i], space)
+
+
+@compile_kernel(cache=CACHE)
+def run_space_continuous(batch, start, stop, plan, surf, along, sv, t_out, t_final, settings, z_out, events, stats,
+                         log, info, channels):
+    for i in range(start, stop):
+        system = {system}
+        space = _spatial.Space(plan[i], surf[i], batch.traj[i], along[i], sv[i], log[i], info[i], channels[i],
+                               plant_shape)
+        _cl.with_run(_continuous.integrate_run, system, batch, i, batch.z0[i], t_out, t_final, settings, z_out[i],
+                     events[i], stats[i], space)
+'''

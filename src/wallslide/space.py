@@ -1,0 +1,601 @@
+"""The caged quadrotor in space: a scenario's ``[space]`` table, validated once, and :func:`fly_space`.
+
+A scenario in space is a plane's scenario (its ``[vehicle]``, ``[friction]``, ``[controller]``, ``[gains]``,
+``[initial]``, ``[engine]`` and ``[trajectory]``, which is the path's coordinate ``b``, up the wall) with a
+``[space]`` table (docs/space.md)::
+
+    [space]
+    start = "contact"                 # or "free" (an approach under the geometric controller, [space.approach])
+    contacts = [0]                    # contact start: the surfaces touched at t = 0 (one or two)
+    press = "tilt"                    # the wall law's press reference (W3): "tilt" (theta_d) or "force" (N_d)
+    press_force = 3.0                 # N, N_d of press = "force"
+    heading = [1.0, 0.0, 0.0]         # b1_d of (W4)
+    blend_time = 0.3                  # s: an approach in contact this long hands over to the slide
+    press_depth = 0.05                # m: after the first impact the approach aims this far inside the surface
+    [space.vehicle]                   # the 3D body beside [vehicle]'s m, r, g (and J = J_yy, the pitch axis)
+    J = [0.02, 0.02, 0.04]            # kg m^2, principal moments (the middle one is [vehicle].J)
+    drag = 0.0                        # N s/m
+    actuator = "ideal"                # or "quadx": four rotors with lag (wallslide.spatial.quadx.REALISTIC)
+    gimballed = false                 # the cage turns freely: contact forces reach the body, their moments not
+    [[space.surface]]                 # planes n . x = offset, n toward the free side
+    normal = [1.0, 0.0, 0.0]
+    offset = 0.0                      # m
+    law = "magic_formula"             # the wall's law: [friction]'s (one law per scenario)
+    mu0 = 0.3                         # default [friction].mu0
+    restitution = 0.3
+    plastic_speed = 0.02              # m/s
+    [space.path]
+    surface = 0                       # the surface the path lies on (the wall law's plane)
+    type = "trajectory"               # b = [trajectory] (up the surface), a = a0 (along it); or "raster"
+    a0 = 0.0                          # m
+
+The plane's ``sine`` is ``sine-3d``'s special case: a wall of normal +x at 0, the path a = 0 and b = the sine,
+the heading +x: the run stays in the vertical plane y = 0 and its z(t) is the plane's y(t).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validate import ParameterError, require_range
+from .impact import PLASTIC_SPEED, check_restitution
+from .layout import MODE_NAMES, N_EVENTS, N_INFO, INFO_COUNT, MAX_TRANSITIONS, N_LOG_COLUMNS, TRANSITION_NAMES
+from .layout import N_PLANT as _N_PLANT_2D
+
+SPACE_KEYS = ("start", "contacts", "press", "press_force", "heading", "blend_time", "press_depth", "vehicle",
+              "surface", "path", "approach")
+VEHICLE_KEYS = ("J", "drag", "actuator", "gimballed", "l", "kappa", "f_min", "f_max", "tau_m")
+SURFACE_KEYS = ("normal", "offset", "law", "mu0", "restitution", "plastic_speed")
+PATH_KEYS = ("surface", "type", "a0", "rows", "row_length", "spacing", "speed", "blend", "theta_d", "start")
+APPROACH_KEYS = ("start", "velocity", "yaw", "yaw_rate", "k_x", "k_v", "k_R", "k_Omega")
+
+
+class SpaceError(ValueError):
+    """A ``[space]`` key with a value that cannot be used (one line: the key and the value)."""
+
+
+def _fail(key: str, value: Any, why: str) -> SpaceError:
+    return SpaceError(f"space.{key} = {value!r}: {why}")
+
+
+def _vector(key: str, value: Any, size: int) -> tuple[float, ...]:
+    if (not isinstance(value, (list, tuple)) or len(value) != size
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise _fail(key, value, f"must be a list of {size} numbers")
+    out = tuple(float(v) for v in value)
+    if not all(math.isfinite(v) for v in out):
+        raise _fail(key, value, "must be finite")
+    return out
+
+
+def _number(key: str, value: Any, lo: float, hi: float) -> float:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise _fail(key, value, "must be a finite number")
+    if not lo <= value <= hi:
+        raise _fail(key, value, f"must be in [{lo:g}, {hi:g}]")
+    return float(value)
+
+
+def _check_keys(prefix: str, table: Any, keys: tuple[str, ...]) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise SpaceError(f"space{prefix} = {table!r}: must be a table")
+    for k in table:
+        if k not in keys:
+            raise SpaceError(f"space{prefix}.{k} = {table[k]!r}: unknown key (known: {', '.join(keys)})")
+    return table
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A plane ``n . x = offset`` (n unit, toward the free side) with its wall: mu0, restitution e, plastic speed (m/s)."""
+
+    normal: tuple[float, float, float]
+    offset: float
+    mu0: float
+    restitution: float = 0.3
+    plastic_speed: float = PLASTIC_SPEED
+
+    @property
+    def n(self) -> NDArray[np.float64]:
+        return np.asarray(self.normal)
+
+    def gap(self, p: Any, r: float) -> float:
+        return float(self.n @ np.asarray(p)) - self.offset - r
+
+
+@dataclass(frozen=True)
+class Vehicle3D:
+    """The 3D body beside the plane's vehicle (m, r, g there): principal moments J (kg m^2), drag (N s/m), the
+    actuator ("ideal" or "quadx": rotors at l (m), yaw ratio kappa (m), forces in [f_min, f_max] (N), lag tau_m (s))
+    and the cage (rigid or gimballed)."""
+
+    J: tuple[float, float, float] = (0.02, 0.02, 0.04)
+    drag: float = 0.0
+    actuator: str = "ideal"
+    gimballed: bool = False
+    l: float = 0.17
+    kappa: float = 0.0244
+    f_min: float = 0.0
+    f_max: float = 4.905
+    tau_m: float = 0.02
+
+
+@dataclass(frozen=True)
+class SpacePlan:
+    """A validated ``[space]`` table (module docstring)."""
+
+    vehicle: Vehicle3D
+    surfaces: tuple[Surface, ...]
+    path_surface: int = 0
+    path_type: str = "trajectory"
+    a0: float = 0.0
+    along: Any = None  #: the path's coordinate a (a Trajectory), b being the scenario's [trajectory]
+    start: str = "contact"
+    contacts: tuple[int, ...] = (0,)
+    press: str = "tilt"
+    press_force: float = 3.0
+    heading: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    blend_time: float = 0.3
+    press_depth: float = 0.05
+    approach_start: tuple[float, float, float] = (1.0, 0.0, 2.0)
+    approach_velocity: tuple[float, float, float] = (-1.0, 0.5, 0.0)
+    yaw: float = 0.0
+    yaw_rate: float = 0.0
+    geometric: tuple[float, float, float, float] = (4.0, 4.0, 6.0, 0.8)
+    table: dict[str, Any] = field(default_factory=dict, compare=False)  #: the table as given (outputs)
+
+    def frame(self, r: float) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The path's origin (the cage centre at a = b = 0, gap 0) and axes t_a (along), t_b (up), world."""
+        from .spatial.wall_control import surface_frame
+
+        s = self.surfaces[self.path_surface]
+        t_a, t_b = surface_frame(s.n)
+        return (s.offset + r) * s.n, np.asarray(t_a), np.asarray(t_b)
+
+
+def _surface(i: int, table: Any, friction_law: str, mu0: float) -> Surface:
+    t = _check_keys(f".surface[{i}]", table, SURFACE_KEYS)
+    if "normal" not in t:
+        raise SpaceError(f"space.surface[{i}].normal is missing (required)")
+    normal = _vector(f"surface[{i}].normal", t["normal"], 3)
+    size = math.sqrt(sum(c * c for c in normal))
+    if not size > 1e-12:
+        raise _fail(f"surface[{i}].normal", list(t["normal"]), "must not be zero (a plane needs a direction)")
+    law = t.get("law", friction_law)
+    if not isinstance(law, str):
+        raise _fail(f"surface[{i}].law", law, "must be a string")
+    from .friction import BUILTIN_LAWS
+
+    if law != friction_law:
+        if law not in BUILTIN_LAWS:
+            raise _fail(f"surface[{i}].law", law, f"unknown friction law (built-ins: {', '.join(BUILTIN_LAWS)})")
+        raise _fail(f"surface[{i}].law", law, f"must be [friction].law = {friction_law!r}: one law per scenario in "
+                                               "space for now (mu0 may differ per surface)")
+    e = _number(f"surface[{i}].restitution", t.get("restitution", 0.3), 0.0, 1.0)
+    check_restitution(f"space.surface[{i}].restitution", e)
+    return Surface(tuple(c / size for c in normal), _number(f"surface[{i}].offset", t.get("offset", 0.0), -1e6, 1e6),
+                   _number(f"surface[{i}].mu0", t.get("mu0", mu0), 0.0, 10.0), e,
+                   _number(f"surface[{i}].plastic_speed", t.get("plastic_speed", PLASTIC_SPEED), 0.0, 100.0))
+
+
+def prepare_document(doc: dict[str, Any]) -> dict[str, Any] | None:
+    """Take ``[space]`` out of a scenario document (it is checked by :func:`plan_from_table`); a raster path
+    needs no ``[trajectory]``: a placeholder is put in for the plane's checks (the raster replaces it)."""
+    table = doc.pop("space", None)
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise SpaceError(f"space = {table!r}: must be a table ([space])")
+    path = table.get("path", {})
+    if isinstance(path, dict) and path.get("type") == "raster" and "trajectory" not in doc:
+        doc["trajectory"] = {"type": "constant_velocity", "y0": 0.0, "vy": 0.0,
+                             "theta_d": float(path.get("theta_d", 0.3))}
+    return table
+
+
+def plan_from_table(table: dict[str, Any], scenario: Any) -> tuple[SpacePlan, Any]:
+    """``(plan, trajectory)``: the validated ``[space]`` of ``scenario`` and the path's coordinate b (the scenario's
+    [trajectory], or the raster's). Raises :class:`SpaceError` naming the key and the value."""
+    from .controllers.adaptive import AdaptiveController
+    from .friction import law_spec as law_name
+
+    t = _check_keys("", table, SPACE_KEYS)
+    if type(scenario.controller) is not AdaptiveController:
+        raise SpaceError(f"controller.type = {type(scenario.controller).__name__!r}: a run in space flies the "
+                         "adaptive wall law (W1)-(W8) (controller.type = \"adaptive\")")
+    if scenario.plant.law.states:
+        raise SpaceError(f"friction.law = {law_name(scenario.plant.law)!r}: runs in space take static laws for now")
+    if len(scenario.plant.mu0.values) > 1:
+        raise SpaceError("friction.switch_times: a run in space has one mu0 per surface ([[space.surface]] mu0)")
+    if scenario.sensors.enabled:
+        raise SpaceError("sensors.enabled = true: runs in space read the true state for now")
+    if scenario.flight is not None:
+        raise SpaceError("flight: a scenario has [flight] (the plane) or [space], not both")
+    veh = _check_keys(".vehicle", t.get("vehicle", {}), VEHICLE_KEYS)
+    J = _vector("vehicle.J", veh.get("J", [0.02, scenario.plant.vehicle.J, 0.04]), 3)
+    for k, v in zip("xyz", J):
+        if not 1e-9 <= v <= 1e6:
+            raise _fail("vehicle.J", list(J), f"J{k}{k} = {v:g} must be in [1e-9, 1e6] kg m^2")
+    if abs(J[1] - scenario.plant.vehicle.J) > 1e-12 * J[1]:
+        raise _fail("vehicle.J", list(J), f"the pitch moment J[1] must be [vehicle].J = {scenario.plant.vehicle.J:g}")
+    actuator = veh.get("actuator", "ideal")
+    if actuator not in ("ideal", "quadx"):
+        raise _fail("vehicle.actuator", actuator, "must be \"ideal\" or \"quadx\"")
+    gimballed = veh.get("gimballed", False)
+    if not isinstance(gimballed, bool):
+        raise _fail("vehicle.gimballed", gimballed, "must be true or false")
+    from .spatial.quadx import REALISTIC, QuadX
+
+    try:
+        rotors = QuadX(**{k: float(veh.get(k, getattr(REALISTIC, k))) for k in ("l", "kappa", "f_min", "f_max", "tau_m")})
+    except (ParameterError, TypeError, ValueError) as err:
+        raise SpaceError(f"space.vehicle.{err}") from None
+    if actuator == "quadx" and not rotors.tau_m > 0.0:
+        raise _fail("vehicle.tau_m", rotors.tau_m, "must be > 0 for the quadx actuator (its lag states)")
+    vehicle = Vehicle3D(J, _number("vehicle.drag", veh.get("drag", 0.0), 0.0, 1e6), actuator, gimballed,
+                        rotors.l, rotors.kappa, rotors.f_min, rotors.f_max, rotors.tau_m)
+    surfaces_in = t.get("surface", [])
+    if not isinstance(surfaces_in, list) or not 1 <= len(surfaces_in) <= 6:
+        raise _fail("surface", surfaces_in, "must be 1 to 6 [[space.surface]] tables")
+    surfaces = tuple(_surface(i, s, law_name(scenario.plant.law), scenario.plant.mu0.values[0])
+                     for i, s in enumerate(surfaces_in))
+    for i, s in enumerate(surfaces):
+        if s.mu0 > scenario.controller.projection.B:
+            raise _fail(f"surface[{i}].mu0", s.mu0, f"exceeds the projection's B = {scenario.controller.projection.B:g}")
+    path = _check_keys(".path", t.get("path", {}), PATH_KEYS)
+    n_s = len(surfaces)
+    ps = path.get("surface", 0)
+    if not isinstance(ps, int) or isinstance(ps, bool) or not 0 <= ps < n_s:
+        raise _fail("path.surface", ps, f"must be a surface index in [0, {n_s - 1}]")
+    ptype = path.get("type", "trajectory")
+    trajectory = scenario.trajectory
+    from .trajectories import ConstantVelocityTrajectory
+
+    if ptype == "trajectory":
+        for k in ("rows", "row_length", "spacing", "speed", "blend", "start"):
+            if k in path:
+                raise _fail(f"path.{k}", path[k], "applies to path.type = \"raster\"")
+        a0 = _number("path.a0", path.get("a0", 0.0), -1e6, 1e6)
+        along = ConstantVelocityTrajectory(y0=a0, v=0.0, theta_d=0.3)  # its tilt unused
+    elif ptype == "raster":
+        from .spatial.paths import wall_raster
+
+        args: dict[str, Any] = {}
+        for k in ("rows", "row_length", "spacing", "speed", "blend", "theta_d"):
+            if k in path:
+                args[k] = path[k]
+        if "start" in path:
+            args["start"] = _vector("path.start", path["start"], 2)
+        try:
+            raster = wall_raster(**args)
+        except (ParameterError, TypeError) as err:
+            raise SpaceError(f"space.path.{err}") from None
+        along, trajectory, a0 = raster.along, raster.up, float(args.get("start", (0.0, 1.0))[0])
+    else:
+        raise _fail("path.type", ptype, "must be \"trajectory\" or \"raster\"")
+    start = t.get("start", "contact")
+    if start not in ("contact", "free"):
+        raise _fail("start", start, "must be \"contact\" or \"free\"")
+    contacts = t.get("contacts", [ps])
+    if (not isinstance(contacts, list) or not 1 <= len(contacts) <= 2 or len(set(contacts)) != len(contacts)
+            or not all(isinstance(c, int) and not isinstance(c, bool) and 0 <= c < n_s for c in contacts)):
+        raise _fail("contacts", contacts, f"must list one or two distinct surface indices in [0, {n_s - 1}]")
+    if ps not in contacts:
+        raise _fail("contacts", contacts, f"must include path.surface = {ps}")
+    contacts = [ps] + [c for c in contacts if c != ps]
+    press = t.get("press", "tilt")
+    if press not in ("tilt", "force"):
+        raise _fail("press", press, "must be \"tilt\" (theta_d) or \"force\" (N_d)")
+    heading = _vector("heading", t.get("heading", [1.0, 0.0, 0.0]), 3)
+    if not math.sqrt(sum(c * c for c in heading)) > 1e-12:
+        raise _fail("heading", list(heading), "must not be zero")
+    ap = _check_keys(".approach", t.get("approach", {}), APPROACH_KEYS)
+    if start == "free" and "start" not in ap:
+        raise SpaceError("space.approach.start is missing (required with space.start = \"free\")")
+    gains = tuple(_number(f"approach.{k}", ap.get(k, d), 1e-9, 1e6) for k, d in
+                  (("k_x", 4.0), ("k_v", 4.0), ("k_R", 6.0), ("k_Omega", 0.8)))
+    plan = SpacePlan(vehicle, surfaces, ps, ptype, a0, along, start, tuple(contacts), press,
+                     _number("press_force", t.get("press_force", 3.0), 1e-6, 1e6), heading,
+                     _number("blend_time", t.get("blend_time", 0.3), 0.0, 1e3),
+                     _number("press_depth", t.get("press_depth", 0.05), 0.0, 10.0),
+                     _vector("approach.start", ap.get("start", [1.0, 0.0, 2.0]), 3),
+                     _vector("approach.velocity", ap.get("velocity", [-1.0, 0.5, 0.0]), 3),
+                     _number("approach.yaw", ap.get("yaw", 0.0), -10.0, 10.0),
+                     _number("approach.yaw_rate", ap.get("yaw_rate", 0.0), -100.0, 100.0), gains,  # type: ignore[arg-type]
+                     table)
+    _check_path_on_surface(plan, scenario, trajectory)
+    return plan, trajectory
+
+
+def _check_path_on_surface(plan: SpacePlan, scenario: Any, trajectory: Any) -> None:
+    """The path must stay on the free side of every other surface (gap >= 0 there, for the cage's centre on the
+    path), sampled every 10 ms over the run."""
+    r = scenario.plant.vehicle.r
+    o, ta, tb = plan.frame(r)
+    ts = np.linspace(0.0, scenario.duration, max(2, int(scenario.duration / 0.01) + 1))
+    a = np.asarray(plan.along.reference(ts).y_d)
+    b = np.asarray(trajectory.reference(ts).y_d)
+    pts = o[None, :] + a[:, None] * ta[None, :] + b[:, None] * tb[None, :]
+    for j, s in enumerate(plan.surfaces):
+        if j == plan.path_surface:
+            continue
+        gaps = pts @ s.n - s.offset - r
+        k = int(np.argmin(gaps))
+        if gaps[k] < -0.2 - 1e-9:  # a corner's path may press 0.2 m at most into the other wall
+            raise SpaceError(f"space.path = {plan.path_type!r}: leaves the free side of surface {j} at t = {ts[k]:g} s "
+                             f"(the cage centre {gaps[k]:.3g} m inside it)")
+
+
+# --- the run ------------------------------------------------------------------------------------------------------
+def _rotation_to_quaternion(R: NDArray[np.float64]) -> NDArray[np.float64]:
+    w = math.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
+    if w > 1e-6:
+        return np.array([w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)])
+    i = int(np.argmax(np.diag(R)))
+    j, k = (i + 1) % 3, (i + 2) % 3
+    s = math.sqrt(max(0.0, 1.0 + R[i, i] - R[j, j] - R[k, k])) * 2.0
+    q = np.zeros(4)
+    q[0] = (R[k, j] - R[j, k]) / s
+    q[1 + i] = s / 4
+    q[1 + j] = (R[j, i] + R[i, j]) / s
+    q[1 + k] = (R[k, i] + R[i, k]) / s
+    return q / np.linalg.norm(q)
+
+
+def tilt_quaternion(theta: float, n: Any, t_a: Any, t_b: Any) -> NDArray[np.float64]:
+    """The attitude tilted by ``theta`` (rad) into the surface from its tangent t_b, heading ``-n``... exactly the
+    rotation by ``-theta`` about ``t_a`` applied to the surface's frame (for the wall of normal +x: the rotation
+    by -theta about +y, the plane's theta)."""
+    from .spatial.rotation import axis_angle_quaternion, quaternion_multiply
+
+    base = np.column_stack([np.cross(np.asarray(t_a), np.asarray(t_b)), np.asarray(t_a), np.asarray(t_b)])
+    q_base = _rotation_to_quaternion(base)
+    return np.asarray(quaternion_multiply(axis_angle_quaternion(np.asarray(t_a, float), -theta), q_base))
+
+
+def draw_space_state(scenario: Any, rng: np.random.Generator) -> NDArray[np.float64]:
+    """The engine's state in space (:data:`wallslide.engine.spatial.SPACE_STATES`, rotors, estimates), drawn with
+    ``rng`` exactly as the plane's (:meth:`Scenario.initial_state_from`): in contact, the plane's (y, v_y, theta,
+    omega) become (b, v_b, the tilt into the surface, the rate about -t_a) on the path's surface at a = a0."""
+    plan = scenario.space
+    z2 = scenario.initial_state_from(rng)
+    r = scenario.plant.vehicle.r
+    n_rot = 4 if plan.vehicle.actuator == "quadx" else 0
+    z = np.zeros(13 + n_rot + 2)
+    z[13 + n_rot:] = z2[_N_PLANT_2D:_N_PLANT_2D + 2]
+    veh = scenario.plant.vehicle
+    if plan.start == "contact":
+        o, ta, tb = plan.frame(r)
+        a = float(plan.along.reference(0.0).y_d)
+        va = float(plan.along.reference(0.0).v_d)
+        z[0:3] = o + a * ta + z2[0] * tb
+        z[3:6] = va * ta + z2[1] * tb
+        s = plan.surfaces[plan.path_surface]
+        if plan.press == "tilt":
+            q = tilt_quaternion(float(z2[2]), s.n, ta, tb)
+        else:  # a ceiling or a floor: level, the drawn tilt offset about t_a
+            from .spatial.rotation import axis_angle_quaternion
+
+            q = np.asarray(axis_angle_quaternion(np.asarray(ta, float),
+                                                 -(float(z2[2]) - float(scenario.reference0().theta_d))))
+        z[6:10] = q
+        from .spatial.rotation import quaternion_to_matrix
+
+        R = quaternion_to_matrix(q)
+        z[10:13] = R.T @ (-float(z2[3]) * np.asarray(ta))
+    else:
+        from .spatial.rotation import axis_angle_quaternion
+
+        z[0:3] = plan.approach_start
+        z[3:6] = plan.approach_velocity
+        z[6:10] = axis_angle_quaternion(np.array([0.0, 0.0, 1.0]), plan.yaw)
+        z[10:13] = (0.0, 0.0, plan.yaw_rate)
+    if n_rot:
+        from .spatial.quadx import allocate
+
+        f, _ = allocate(veh.m * veh.g, 0.0, 0.0, 0.0, plan.vehicle.l, plan.vehicle.kappa, plan.vehicle.f_min,
+                        plan.vehicle.f_max)
+        z[13:17] = f
+    return z
+
+
+def check_space_start(scenario: Any, z0: NDArray[np.float64]) -> None:
+    """A start must be finite (its quaternion nonzero) and outside every surface (gap >= 0; in contact 0 on the
+    touched ones); a ValueError naming the key and the value."""
+    plan = scenario.space
+    if not np.all(np.isfinite(z0)):
+        bad = [k for k, v in zip(("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz"), z0)
+               if not math.isfinite(v)]
+        raise SpaceError(f"initial state: {', '.join(bad) or 'a state'} = {[float(v) for v in z0[:13]]!r}: must be "
+                         "finite (the quaternion too)")
+    if not np.linalg.norm(z0[6:10]) > 1e-12:
+        raise SpaceError(f"initial quaternion = {z0[6:10].tolist()!r}: must not be zero")
+    r = scenario.plant.vehicle.r
+    for j, s in enumerate(plan.surfaces):
+        g = s.gap(z0[0:3], r)
+        if g < -1e-9:
+            raise SpaceError(f"space.surface[{j}] = normal {list(s.normal)}, offset {s.offset:g}: the start "
+                             f"{z0[0:3].round(6).tolist()} is inside it (gap {g:.4g} m)")
+
+
+@dataclass(frozen=True)
+class SpaceResult:
+    """One run in space: ``t`` (T,), ``rows`` (T, C) of ``columns`` (the states, then the channels), the transitions
+    (impacts, releases, phase switches), ``stop_reason``, ``t_stop`` (NaN: completed), the scenario, compute time."""
+
+    t: NDArray[np.float64]
+    rows: NDArray[np.float64]
+    columns: tuple[str, ...]
+    transitions: list[dict[str, Any]]
+    transitions_dropped: int
+    stop_reason: str
+    t_stop: float
+    scenario: Any
+    compute_seconds: float
+    stats: dict[str, int]
+
+    def column(self, name: str) -> NDArray[np.float64]:
+        try:
+            return self.rows[:, self.columns.index(name)]
+        except ValueError:
+            raise KeyError(f"no column '{name}' (columns: {', '.join(self.columns)})") from None
+
+
+def _records(rows: list[dict[str, Any]], compiled: bool) -> Any:
+    from .engine.inputs import records
+
+    return records(rows, compiled)
+
+
+def pack_space(scenario: Any, z0: NDArray[np.float64], compiled: bool) -> tuple[Any, ...]:
+    """The engine's batch of one run in space, the plan's record, the surfaces and the path's a-table."""
+    from .controllers.tilt_guard import NO_GUARD
+    from .engine.inputs import Batch, _pad_schedules, _projection, same_friction
+
+    plan = scenario.space
+    ctl = scenario.controller
+    pv, mv3 = scenario.plant.vehicle, plan.vehicle
+
+    def vehicle(v: Any) -> dict[str, float]:
+        return {"m": float(v.m), "J": mv3.J[1], "Jx": mv3.J[0], "Jy": mv3.J[1], "Jz": mv3.J[2], "r": float(v.r), "g": float(v.g),
+                "drag": mv3.drag, "l": mv3.l, "kappa": mv3.kappa, "f_min": mv3.f_min, "f_max": mv3.f_max,
+                "tau_m": mv3.tau_m}
+
+    mp_t, mp_v = _pad_schedules([(scenario.plant.mu0.switch_times, scenario.plant.mu0.values)])
+    mc_t, mc_v = _pad_schedules([(ctl.model.mu0.switch_times, ctl.model.mu0.values)])
+    traj = scenario.trajectory.table()[None, :, :]
+    batch = Batch(z0=np.ascontiguousarray(z0[None, :]), vehicle=_records([vehicle(pv)], compiled),
+                  friction=_records([scenario.plant.law.parameters()], compiled),
+                  model_vehicle=_records([vehicle(ctl.model.vehicle)], compiled),
+                  model_friction=_records([ctl.model.law.parameters()], compiled),
+                  gains=_records([ctl.parameters()], compiled), projection=_records([_projection(ctl.projection)], compiled),
+                  same_friction=np.array([same_friction(scenario)]), tilt=_records([NO_GUARD], compiled),
+                  traj=np.ascontiguousarray(traj), mu0p_times=mp_t, mu0p_values=mp_v, mu0c_times=mc_t, mu0c_values=mc_v)
+    r = float(pv.r)
+    o, ta, tb = plan.frame(r)
+    c = list(plan.contacts) + [-1]
+    h = np.asarray(plan.heading) / np.linalg.norm(plan.heading)
+    kx, kv, kR, kO = plan.geometric
+    rec = {"n_surf": float(len(plan.surfaces)), "gimballed": float(mv3.gimballed),
+           "start_contact": float(plan.start == "contact"), "c0": float(c[0]), "c1": float(c[1]),
+           "blend_time": plan.blend_time, "press_depth": plan.press_depth, "h_x": h[0], "h_y": h[1], "h_z": h[2],
+           "force_press": float(plan.press == "force"), "press_n": plan.press_force,
+           "path_surface": float(plan.path_surface), "ta_x": ta[0], "ta_y": ta[1], "ta_z": ta[2], "tb_x": tb[0],
+           "tb_y": tb[1], "tb_z": tb[2], "o_x": o[0], "o_y": o[1], "o_z": o[2], "va_x": plan.approach_velocity[0],
+           "va_y": plan.approach_velocity[1], "va_z": plan.approach_velocity[2], "yaw0": plan.yaw,
+           "yaw_rate": plan.yaw_rate, "k_x": kx, "k_v": kv, "k_R": kR, "k_Omega": kO}
+    surf = np.array([[*s.normal, s.offset, s.mu0, s.restitution, s.plastic_speed] for s in plan.surfaces])[None]
+    along = plan.along.table()[None, :, :]
+    return batch, _records([{k: float(v) for k, v in rec.items()}], compiled), np.ascontiguousarray(surf), \
+        np.ascontiguousarray(along)
+
+
+def space_parts(scenario: Any) -> Any:
+    from .actuators import Ideal
+    from .engine.kernels import Parts
+
+    return Parts(type(scenario.controller), type(scenario.plant.law), type(scenario.controller.model.law), False,
+                 Ideal, False, scenario.space.vehicle.actuator)
+
+
+def state_names(scenario: Any) -> tuple[str, ...]:
+    from .engine.spatial import ROTOR_STATES, SPACE_STATES
+
+    rot = ROTOR_STATES if scenario.space.vehicle.actuator == "quadx" else ()
+    return SPACE_STATES + rot + tuple(type(scenario.controller).estimates)
+
+
+def fly_space(scenario: Any, *, seed: int | None = None, z0: Any = None) -> SpaceResult:
+    """Fly a scenario with a ``[space]`` table once, its start drawn with ``seed`` (default ``initial.seed``) or
+    given as ``z0`` (:func:`state_names`), in the engine's mode (digital or continuous) of its ``[engine]``."""
+    from .engine.inputs import new_stats, solver_settings
+    from .engine.kernels import compile_error, fall_back, kernels_for, run_guarded, run_in_threads
+    from .engine.spatial import N_SPACE_CHANNELS, SPACE_CHANNELS, SPACE_LOG_COLUMNS, SPACE_SV_DTYPE
+    from .flight import _stop_of
+    from .scenario import Mode
+    from .sensors import pack_sensors
+
+    if getattr(scenario, "space", None) is None:
+        raise ValueError(f"scenario {scenario.name!r} has no [space] table: use wallslide.simulate or wallslide.fly")
+    if z0 is None:
+        if seed is not None:
+            scenario = replace(scenario, initial=replace(scenario.initial, seed=seed))
+        z0 = draw_space_state(scenario, np.random.default_rng(scenario.initial.seed))
+    z0 = np.asarray(z0, dtype=float)
+    names = state_names(scenario)
+    if z0.shape != (len(names),):
+        raise ValueError(f"z0 must have shape ({len(names)},) ({', '.join(names)}), got {z0.shape}")
+    check_space_start(scenario, z0)
+    parts = space_parts(scenario)
+    settings = solver_settings(scenario)
+    continuous = scenario.engine.mode is Mode.CONTINUOUS
+    if continuous:
+        t = scenario.output_times()
+    else:
+        n_out = settings.n_samples // settings.stride + 1
+        t = np.round(np.arange(n_out) * settings.stride / settings.rate, 12)
+    n_out = t.shape[0]
+    start = time.perf_counter()
+    ks = kernels_for(parts)
+
+    def run(ks: Any) -> tuple[Any, ...]:
+        batch, plan, surf, along = pack_space(scenario, z0, ks.compiled)
+        sv = np.zeros(1, dtype=SPACE_SV_DTYPE)
+        sv = sv if ks.compiled else sv.view(np.recarray)
+        z_out = np.full((1, n_out, len(names)), np.nan)
+        events = np.full((1, N_EVENTS), np.nan)
+        stats = new_stats(1, ks.compiled)
+        log = np.zeros((1, MAX_TRANSITIONS, N_LOG_COLUMNS))
+        info = np.zeros((1, N_INFO))
+        channels = np.full((1, n_out, N_SPACE_CHANNELS), np.nan)
+        limits = {"stop": settings.stop, "max_wall_seconds": scenario.engine.max_wall_seconds,
+                  "label": ks.parts.describe()}
+        with np.errstate(all="ignore"):
+            if continuous:
+                run_in_threads(ks.run_space_continuous, 1, batch, plan, surf, along, sv, t, float(scenario.duration),
+                               settings, z_out, events, stats, log, info, channels, **limits)
+            else:
+                sensors = pack_sensors([scenario], settings.n_samples)
+                m_out = np.full((1, 0, _N_PLANT_2D), np.nan)
+                sums = np.zeros((1, n_out, 4))
+                run_in_threads(ks.run_space, 1, batch, plan, surf, along, sv, settings, sensors, z_out, m_out, events,
+                               stats, sums, log, info, channels, **limits)
+        return z_out, events, log, info, channels, stats
+
+    if ks.compiled:
+        try:
+            out = run_guarded(parts, lambda: run(ks))
+        except compile_error() as err:
+            ks = fall_back(parts, err)
+    if not ks.compiled:
+        out = run_guarded(parts, lambda: run(ks))
+    z_out, events, log, info, channels, stats = out
+    elapsed = time.perf_counter() - start
+    reason, t_stop = _stop_of(events[0])
+    rows = np.concatenate([z_out[0], channels[0]], axis=1)
+    if reason != "completed":
+        rows[t > t_stop + 1e-12] = np.nan
+    count = int(info[0, INFO_COUNT])
+    transitions = []
+    for row in log[0, : min(count, MAX_TRANSITIONS)]:
+        d: dict[str, Any] = dict(zip(SPACE_LOG_COLUMNS, (float(v) for v in row)))
+        d["kind"] = TRANSITION_NAMES.get(int(d["kind"]), str(int(d["kind"])))
+        if d["kind"] == "phase":
+            d = {"t": d["t"], "kind": "phase", "phase": int(row[2]), "phase_kind": ("approach" if int(row[3]) == 1
+                                                                                   else "slide"),
+                 "mode": MODE_NAMES[int(row[4])]}
+        else:
+            d["surface"] = int(d["surface"])
+            d["stick"] = bool(d["stick"])
+        transitions.append(d)
+    st = {k: int(stats[0][k]) for k in stats.dtype.names}
+    return SpaceResult(t, rows, names + SPACE_CHANNELS, transitions, max(0, count - MAX_TRANSITIONS), reason,
+                       t_stop, scenario, elapsed, st)
