@@ -259,6 +259,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .outputs import write_run
 
     scenario = _load(args)
+    if scenario.space is not None:
+        return _run_space(args, scenario)
     firmware = None
     if args.firmware is not None:
         from .codegen.command import firmware_run
@@ -303,6 +305,52 @@ def cmd_run(args: argparse.Namespace) -> int:
     for k, v in rows:
         print(f"{k:<{width}}  {v}")
     return 0
+
+
+def _run_space(args: argparse.Namespace, scenario: Any) -> int:
+    """``wallslide run`` of a scenario with a [space] table (wallslide.space): the caged quadrotor in space."""
+    from .metrics import format_value
+    from .space import fly_space
+    from .space_report import write_space
+
+    if args.firmware is not None:
+        raise ConfigError(f"--firmware: not available for runs in space ([space] scenario {scenario.name!r}) yet")
+    with _reserve_out(args, scenario.name) as res:
+        result = fly_space(scenario)
+        summary = write_space(res.path, result, figures=not args.no_figures, reservation=res)
+    m = summary["metrics"]
+    rows = [("scenario", f"{scenario.name} (space: {len(scenario.space.surfaces)} surface(s), "
+                         f"{scenario.space.vehicle.actuator} quad-X, {scenario.engine.mode.value} mode, "
+                         f"seed {scenario.initial.seed})"),
+            ("status", summary["message"]),
+            ("impacts", f"{m['impacts']} ({m['rebounds']} rebounds), releases {m['releases']}"),
+            ("time in contact", format_value(m["time_in_contact"], "s")),
+            ("max path error settled", format_value(m["max_path_error_settled"], "m", missing="-")),
+            ("simulation time", f"{result.compute_seconds * 1e3:.1f} ms, kernel loading included"),
+            ("written to", str(res.path))]
+    width = max(len(k) for k, _ in rows)
+    for k, v in rows:
+        print(f"{k:<{width}}  {v}")
+    return 0
+
+
+def _refuse_space(scenario: Any, tool: str) -> None:
+    """The tools that take a run follow runs in space in the next issue; until then one line."""
+    if getattr(scenario, "space", None) is not None:
+        raise ConfigError(f"{tool}: scenario {scenario.name!r} is a run in space ([space]); {tool} takes the plane's "
+                          "runs only for now (wallslide run flies it)")
+
+
+def _refuse_space_dir(directory: Any, tool: str) -> None:
+    import json
+
+    summary = Path(directory) / "summary.json"
+    try:
+        kind = json.loads(summary.read_text(encoding="utf-8")).get("kind")
+    except (OSError, ValueError, AttributeError):
+        return
+    if kind == "space":
+        raise ConfigError(f"{tool}: '{directory}' holds a run in space; {tool} takes the plane's runs only for now")
 
 
 def _run_flight(args: argparse.Namespace, scenario: Any) -> int:
@@ -479,6 +527,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     cluster = cluster_options(args.scheduler, args.cluster, args.workers, args.scheduler_timeout, args.replay)
     scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, rate=args.rate,
                            sensors=args.sensors or None)
+    _refuse_space(scenario, "montecarlo")
     if scenario.flight is not None:
         return _montecarlo_flight(args, scenario)
     seed = scenario.initial.seed if args.seed is None else args.seed
@@ -544,6 +593,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     from . import animate
     from .rundir import read_run_dir
 
+    _refuse_space_dir(args.outdir, "animate")
     run = read_run_dir(args.outdir)
     found = animate.ffmpeg_available()
     out = args.out if args.out is not None else Path(args.outdir) / f"animation.{'mp4' if found else 'gif'}"
@@ -564,6 +614,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         raise ConfigError(f"compare needs at least 2 output directories, got {len(args.dirs)}")
     if args.label is not None and len(args.label) != len(args.dirs):
         raise ConfigError(f"--label is given {len(args.label)} times for {len(args.dirs)} directories: once per DIR")
+    for d in args.dirs:
+        _refuse_space_dir(d, "compare")
     runs = [read_run_dir(d, "DIR") for d in args.dirs]
     inputs = tuple(Path(d) / "trajectory.csv" for d in args.dirs)
     with (reserve_default(Path("out") / "compare") if args.out is None
@@ -580,6 +632,7 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
 
     require_mujoco()
     scenario = config.load(args.scenario, seed=args.seed)
+    _refuse_space(scenario, "crosscheck")
     options = options_for(args.cone, args.solref)
     model_xml(scenario, args.mode, options)  # its checks (e.g. solref against the time step), before --out
     with _reserve_out(args, scenario.name, f"-crosscheck-{args.mode}") as res:

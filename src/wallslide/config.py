@@ -977,6 +977,8 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         from .flightplan import plan_to_table
 
         out["flight"] = plan_to_table(s.flight)
+    if getattr(s, "space", None) is not None:  # as given (wallslide.space validates it on loading)
+        out["space"] = s.space.table
     return out
 
 

@@ -378,6 +378,11 @@ def draw_space_state(scenario: Any, rng: np.random.Generator) -> NDArray[np.floa
         va = float(plan.along.reference(0.0).v_d)
         z[0:3] = o + a * ta + z2[0] * tb
         z[3:6] = va * ta + z2[1] * tb
+        for j in plan.contacts[1:]:  # a second contact (a corner): the start on its plane too
+            sj = plan.surfaces[j]
+            g = sj.gap(z[0:3], r)
+            z[0:3] -= g * sj.n
+            z[3:6] -= float(sj.n @ z[3:6]) * sj.n
         s = plan.surfaces[plan.path_surface]
         if plan.press == "tilt":
             q = tilt_quaternion(float(z2[2]), s.n, ta, tb)

@@ -66,7 +66,7 @@ MAX_SURFACES = 6
 #: the supervisor's record in space
 SPACE_SV_DTYPE = np.dtype([(name, np.float64) for name in (
     "phase", "kind", "t0", "duration", "t_end", "mode", "contact_since", "s0", "s1", "pressed", "slide_t0",
-    "xa", "ya", "za", "press_x", "press_y", "press_z", "u1", "mx", "my", "mz", "n0", "n1", "ft0", "ft1",
+    "xa", "ya", "za", "psi", "press_x", "press_y", "press_z", "u1", "mx", "my", "mz", "n0", "n1", "ft0", "ft1",
     "f1", "f2", "f3", "f4")])
 #: a transition of a run in space (the log's 13 columns)
 SPACE_LOG_COLUMNS = ("t", "kind", "surface", "vn_before", "vn_after", "slip_before", "slip_after",
@@ -124,67 +124,110 @@ def inertia(veh):  # type: ignore[no-untyped-def]
 
 
 @jitable
+def rotation9(z):  # type: ignore[no-untyped-def]
+    """R(q) of the state's quaternion (normalised first) as nine scalars, row by row (the hot loops' form of
+    :func:`wallslide.spatial.rotation.quaternion_to_matrix`)."""
+    s = 1.0 / math.sqrt(z[Q0] * z[Q0] + z[Q0 + 1] * z[Q0 + 1] + z[Q0 + 2] * z[Q0 + 2] + z[Q0 + 3] * z[Q0 + 3])
+    w, x, y, q = z[Q0] * s, z[Q0 + 1] * s, z[Q0 + 2] * s, z[Q0 + 3] * s
+    return (1.0 - 2.0 * (y * y + q * q), 2.0 * (x * y - w * q), 2.0 * (x * q + w * y),
+            2.0 * (x * y + w * q), 1.0 - 2.0 * (x * x + q * q), 2.0 * (y * q - w * x),
+            2.0 * (x * q - w * y), 2.0 * (y * q + w * x), 1.0 - 2.0 * (x * x + y * y))
+
+
+@jitable
 def friction_terms(space, j, z, R, params):  # type: ignore[no-untyped-def]
-    """``T_j = -mu0_j phi_j v_t,j`` of (C1) for plane j and its lever ``-r n_j``."""
+    """``T_j = -mu0_j phi_j v_t,j`` of (C1) for plane j (three scalars, world): (S3)-(S5) at the contact point
+    ``r_c = -r n_j`` (``R`` from :func:`rotation9`)."""
     r = params.vehicle.r
-    n = normal_of(space, j)
-    w, s = slip_of(z[V0:V0 + 3], R, z[W0:W0 + 3], r, n)
+    row = space.surf[j]
+    nx, ny, nz = row[0], row[1], row[2]
+    ox, oy, oz = z[W0], z[W0 + 1], z[W0 + 2]
+    wx = R[0] * ox + R[1] * oy + R[2] * oz
+    wy = R[3] * ox + R[4] * oy + R[5] * oz
+    wz = R[6] * ox + R[7] * oy + R[8] * oz
+    lx, ly, lz = -r * nx, -r * ny, -r * nz
+    cx = z[V0] + wy * lz - wz * ly
+    cy = z[V0 + 1] + wz * lx - wx * lz
+    cz = z[V0 + 2] + wx * ly - wy * lx
+    for _ in range(2):  # (S4), projected twice (see surfaces.tangential)
+        k = nx * cx + ny * cy + nz * cz
+        cx -= k * nx
+        cy -= k * ny
+        cz -= k * nz
+    s = math.sqrt(cx * cx + cy * cy + cz * cz)
     phi = slip_scale_of(space.shape(max(s, SLIP_FLOOR), params.friction), s)
-    return -space.surf[j, 4] * phi * w, -r * n
+    c = -row[4] * phi
+    return c * cx, c * cy, c * cz
 
 
 @jitable
 def contact_forces(z, thrust, params, space, s0, s1):  # type: ignore[no-untyped-def]
     """The force of the thrust, drag and gravity plus the active planes' contact forces (N, world), the
     contacts' moment about the centre (N m, world), the normal forces N0, N1 of (C1) and the friction forces'
-    sizes, for the active planes ``s0``, ``s1`` (-1: none)."""
+    sizes, for the active planes ``s0``, ``s1`` (-1: none); all as scalars:
+    ``(Fx, Fy, Fz, Mx, My, Mz, N0, N1, ft0, ft1)``."""
     veh = params.vehicle
-    R = attitude(z)
-    F0 = thrust * R[:, 2] - veh.drag * z[V0:V0 + 3]
-    F0[2] -= veh.m * veh.g
-    force = F0.copy()
-    moment = np.zeros(3)
+    R = rotation9(z)
+    fx = thrust * R[2] - veh.drag * z[V0]
+    fy = thrust * R[5] - veh.drag * z[V0 + 1]
+    fz = thrust * R[8] - veh.drag * z[V0 + 2] - veh.m * veh.g
+    mx, my, mz = 0.0, 0.0, 0.0
     N0, N1, ft0, ft1 = 0.0, 0.0, 0.0, 0.0
     if s0 >= 0:
-        n0 = normal_of(space, s0)
-        T0, l0 = friction_terms(space, s0, z, R, params)
+        r = veh.r
+        a = space.surf[s0]
+        n0x, n0y, n0z = a[0], a[1], a[2]
+        t0x, t0y, t0z = friction_terms(space, s0, z, R, params)
+        b1 = -(n0x * fx + n0y * fy + n0z * fz)
+        a11 = n0x * (n0x + t0x) + n0y * (n0y + t0y) + n0z * (n0z + t0z)
         if s1 >= 0:
-            n1 = normal_of(space, s1)
-            T1, l1 = friction_terms(space, s1, z, R, params)
-            a11 = n0 @ (n0 + T0)
-            a12 = n0 @ (n1 + T1)
-            a21 = n1 @ (n0 + T0)
-            a22 = n1 @ (n1 + T1)
-            b1 = -(n0 @ F0)
-            b2 = -(n1 @ F0)
+            b = space.surf[s1]
+            n1x, n1y, n1z = b[0], b[1], b[2]
+            t1x, t1y, t1z = friction_terms(space, s1, z, R, params)
+            a12 = n0x * (n1x + t1x) + n0y * (n1y + t1y) + n0z * (n1z + t1z)
+            a21 = n1x * (n0x + t0x) + n1y * (n0y + t0y) + n1z * (n0z + t0z)
+            a22 = n1x * (n1x + t1x) + n1y * (n1y + t1y) + n1z * (n1z + t1z)
+            b2 = -(n1x * fx + n1y * fy + n1z * fz)
             det = a11 * a22 - a12 * a21
             N0 = (b1 * a22 - a12 * b2) / det
             N1 = (a11 * b2 - a21 * b1) / det
-            force += N1 * (n1 + T1)
-            moment += cross3(l1, N1 * T1)
-            ft1 = N1 * math.sqrt(T1 @ T1)
+            fx += N1 * (n1x + t1x)
+            fy += N1 * (n1y + t1y)
+            fz += N1 * (n1z + t1z)
+            lx, ly, lz = -r * n1x, -r * n1y, -r * n1z  # r_c x N T
+            mx += N1 * (ly * t1z - lz * t1y)
+            my += N1 * (lz * t1x - lx * t1z)
+            mz += N1 * (lx * t1y - ly * t1x)
+            ft1 = N1 * math.sqrt(t1x * t1x + t1y * t1y + t1z * t1z)
         else:
-            N0 = -(n0 @ F0) / (n0 @ (n0 + T0))
-        force += N0 * (n0 + T0)
-        moment += cross3(l0, N0 * T0)
-        ft0 = N0 * math.sqrt(T0 @ T0)
-    return force, moment, N0, N1, ft0, ft1
+            N0 = b1 / a11
+        fx += N0 * (n0x + t0x)
+        fy += N0 * (n0y + t0y)
+        fz += N0 * (n0z + t0z)
+        lx, ly, lz = -r * n0x, -r * n0y, -r * n0z
+        mx += N0 * (ly * t0z - lz * t0y)
+        my += N0 * (lz * t0x - lx * t0z)
+        mz += N0 * (lx * t0y - ly * t0x)
+        ft0 = N0 * math.sqrt(t0x * t0x + t0y * t0y + t0z * t0z)
+    return fx, fy, fz, mx, my, mz, N0, N1, ft0, ft1
 
 
 @jitable
-def constrain(x, space, s0, s1):  # type: ignore[no-untyped-def]
-    """``x`` (a 3-vector, in place) projected onto the tangent space of the active planes."""
+def constrained(x, y, z, space, s0, s1):  # type: ignore[no-untyped-def]
+    """The 3-vector (x, y, z) projected onto the tangent space of the active planes."""
     if s0 >= 0 and s1 >= 0:
-        e = cross3(normal_of(space, s0), normal_of(space, s1))
-        e = e / math.sqrt(e @ e)
-        k = e @ x
-        for i in range(3):
-            x[i] = k * e[i]
-    elif s0 >= 0:
-        n = normal_of(space, s0)
-        k = n @ x
-        for i in range(3):
-            x[i] -= k * n[i]
+        a = space.surf[s0]
+        b = space.surf[s1]
+        ex = a[1] * b[2] - a[2] * b[1]
+        ey = a[2] * b[0] - a[0] * b[2]
+        ez = a[0] * b[1] - a[1] * b[0]
+        k = (ex * x + ey * y + ez * z) / (ex * ex + ey * ey + ez * ez)
+        return k * ex, k * ey, k * ez
+    if s0 >= 0:
+        a = space.surf[s0]
+        k = a[0] * x + a[1] * y + a[2] * z
+        return x - k * a[0], y - k * a[1], z - k * a[2]
+    return x, y, z
 
 
 @jitable
@@ -199,26 +242,32 @@ def body_flow(system, z, a1, a2, mu0p, f, params, flight, dz):  # type: ignore[n
     contact wrench; the actuator's rates were written by the caller."""
     veh = params.vehicle
     s0, s1 = active(flight.sv)
-    force, moment_w, _, _, _, _ = contact_forces(z, a1, params, flight, s0, s1)
-    R = attitude(z)
-    vel = z[V0:V0 + 3].copy()
-    acc = force / veh.m
-    constrain(vel, flight, s0, s1)
-    constrain(acc, flight, s0, s1)
-    q = z[Q0:Q0 + 4]
-    om = z[W0:W0 + 3]
-    J = inertia(veh)
-    mc = np.zeros(3) if flight.plan.gimballed > 0.5 else R.T @ moment_w
-    Jw = J * om
-    gyro = cross3(om, Jw)
-    for i in range(3):
-        dz[P0 + i] = vel[i]
-        dz[V0 + i] = acc[i]
-        dz[W0 + i] = (a2[i] + mc[i] - gyro[i]) / J[i]
-    dz[Q0] = 0.5 * (-q[1] * om[0] - q[2] * om[1] - q[3] * om[2])
-    dz[Q0 + 1] = 0.5 * (q[0] * om[0] + q[2] * om[2] - q[3] * om[1])
-    dz[Q0 + 2] = 0.5 * (q[0] * om[1] - q[1] * om[2] + q[3] * om[0])
-    dz[Q0 + 3] = 0.5 * (q[0] * om[2] + q[1] * om[1] - q[2] * om[0])
+    fx, fy, fz, mx, my, mz, _, _, _, _ = contact_forces(z, a1, params, flight, s0, s1)
+    vx, vy, vz = constrained(z[V0], z[V0 + 1], z[V0 + 2], flight, s0, s1)
+    ax, ay, az = constrained(fx / veh.m, fy / veh.m, fz / veh.m, flight, s0, s1)
+    dz[P0] = vx
+    dz[P0 + 1] = vy
+    dz[P0 + 2] = vz
+    dz[V0] = ax
+    dz[V0 + 1] = ay
+    dz[V0 + 2] = az
+    q0, q1, q2, q3 = z[Q0], z[Q0 + 1], z[Q0 + 2], z[Q0 + 3]
+    o0, o1, o2 = z[W0], z[W0 + 1], z[W0 + 2]
+    dz[Q0] = 0.5 * (-q1 * o0 - q2 * o1 - q3 * o2)
+    dz[Q0 + 1] = 0.5 * (q0 * o0 + q2 * o2 - q3 * o1)
+    dz[Q0 + 2] = 0.5 * (q0 * o1 - q1 * o2 + q3 * o0)
+    dz[Q0 + 3] = 0.5 * (q0 * o2 + q1 * o1 - q2 * o0)
+    if flight.plan.gimballed > 0.5:
+        cx, cy, cz = 0.0, 0.0, 0.0
+    else:  # the contacts' moment in the body frame, R^T M_w
+        R = rotation9(z)
+        cx = R[0] * mx + R[3] * my + R[6] * mz
+        cy = R[1] * mx + R[4] * my + R[7] * mz
+        cz = R[2] * mx + R[5] * my + R[8] * mz
+    jx, jy, jz = veh.Jx, veh.Jy, veh.Jz
+    dz[W0] = (a2[0] + cx - (o1 * jz * o2 - o2 * jy * o1)) / jx
+    dz[W0 + 1] = (a2[1] + cy - (o2 * jx * o0 - o0 * jz * o2)) / jy
+    dz[W0 + 2] = (a2[2] + cz - (o0 * jy * o1 - o1 * jx * o0)) / jz
 
 
 @jitable
@@ -228,7 +277,7 @@ def guard_value(system, params, flight, z, u1):  # type: ignore[no-untyped-def]
     s0, s1 = active(flight.sv)
     g = math.inf
     if s0 >= 0:
-        _, _, N0, N1, _, _ = contact_forces(z, u1, params, flight, s0, s1)
+        _, _, _, _, _, _, N0, N1, _, _ = contact_forces(z, u1, params, flight, s0, s1)
         g = N0
         if s1 >= 0:
             g = min(g, N1)
@@ -260,10 +309,7 @@ def settle_state(system, params, flight, z):  # type: ignore[no-untyped-def]
             n = normal_of(flight, j)
             for i in range(3):
                 z[P0 + i] -= g * n[i]
-    vel = z[V0:V0 + 3].copy()
-    constrain(vel, flight, s0, s1)
-    for i in range(3):
-        z[V0 + i] = vel[i]
+    z[V0], z[V0 + 1], z[V0 + 2] = constrained(z[V0], z[V0 + 1], z[V0 + 2], flight, s0, s1)
 
 
 @jitable
@@ -295,7 +341,7 @@ def reset(system, params, tables, flight, t, z, a1, force_contact, log_free):  #
     a1 = current_thrust(system, params, flight, z)
     best, which = math.inf, -1
     if s0 >= 0:
-        _, _, N0, N1, _, _ = contact_forces(z, a1, params, flight, s0, s1)
+        _, _, _, _, _, _, N0, N1, _, _ = contact_forces(z, a1, params, flight, s0, s1)
         best, which = N0, s0
         if s1 >= 0 and N1 < best:
             best, which = N1, s1
@@ -338,7 +384,7 @@ def reset(system, params, tables, flight, t, z, a1, force_contact, log_free):  #
     if plastic:
         code = TR_IMPACT_PLASTIC_FREE
         t0, t1 = (s0, which) if s0 >= 0 else (which, -1)
-        _, _, M0, M1, _, _ = contact_forces(z, a1, params, flight, t0, t1)
+        _, _, _, _, _, _, M0, M1, _, _ = contact_forces(z, a1, params, flight, t0, t1)
         pressing = (M1 if s0 >= 0 else M0) > 0.0
         if s1 < 0 and (pressing or force_contact):
             code = TR_IMPACT_CONTACT
@@ -352,6 +398,7 @@ def reset(system, params, tables, flight, t, z, a1, force_contact, log_free):  #
         sv.press_x = z[0] - flight.plan.press_depth * n[0]
         sv.press_y = z[1] - flight.plan.press_depth * n[1]
         sv.press_z = z[2] - flight.plan.press_depth * n[2]
+        sv.psi = flight.plan.yaw0 + flight.plan.yaw_rate * (t - sv.t0)
     settle_state(system, params, flight, z)
 
 
@@ -376,7 +423,7 @@ def release_pulled(system, params, flight, t, z, a1):  # type: ignore[no-untyped
         s0, s1 = active(flight.sv)
         if s0 < 0:
             break
-        _, _, N0, N1, _, _ = contact_forces(z, a1, params, flight, s0, s1)
+        _, _, _, _, _, _, N0, N1, _, _ = contact_forces(z, a1, params, flight, s0, s1)
         which = -1
         if N0 < 0.0:
             which = s0
@@ -510,7 +557,7 @@ def phase_command(system, params, flight, t, zc, estimates, row, mu0_model):  # 
         if sv.pressed > 0.5:
             p_d = np.array([sv.press_x, sv.press_y, sv.press_z])
             v_d = np.zeros(3)
-            psi = plan.yaw0
+            psi = sv.psi
         else:
             v_d = np.array([plan.va_x, plan.va_y, plan.va_z])
             p_d = np.array([sv.xa, sv.ya, sv.za]) + tau * v_d
@@ -541,7 +588,7 @@ def record_forces(system, params, flight, z, cmd_u1, cmd_u2):  # type: ignore[no
     sv = flight.sv
     a1, _, _ = system.actuate(z, cmd_u1, cmd_u2, params)
     s0, s1 = active(sv)
-    _, _, N0, N1, ft0, ft1 = contact_forces(z, a1, params, flight, s0, s1)
+    _, _, _, _, _, _, N0, N1, ft0, ft1 = contact_forces(z, a1, params, flight, s0, s1)
     sv.n0 = N0
     sv.n1 = N1
     sv.ft0 = ft0

@@ -38,4 +38,7 @@ def scenario_of(scenario: Any, bridge: str) -> Any:
     if scenario.flight is not None:
         raise ValueError(f"scenario {scenario.name!r}: flight: {bridge} models the wall slide only, not a [flight] "
                          "(free flight, impact, contact); remove the [flight] table or fly it with `wallslide run`")
+    if getattr(scenario, "space", None) is not None:
+        raise ValueError(f"scenario {scenario.name!r}: space: {bridge} models the plane only, not a run in space "
+                         "([space]); fly it with `wallslide run`")
     return scenario
