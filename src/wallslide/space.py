@@ -386,11 +386,15 @@ def draw_space_state(scenario: Any, rng: np.random.Generator) -> NDArray[np.floa
         s = plan.surfaces[plan.path_surface]
         if plan.press == "tilt":
             q = tilt_quaternion(float(z2[2]), s.n, ta, tb)
-        else:  # a ceiling or a floor: level, the drawn tilt offset about t_a
-            from .spatial.rotation import axis_angle_quaternion
+        else:  # a ceiling or a floor: the wall law's desired attitude R_d at the start (W3)-(W4), N = N_d there,
+            # turned by the drawn tilt offset about t_a
+            from .spatial.rotation import axis_angle_quaternion, quaternion_multiply
 
-            q = np.asarray(axis_angle_quaternion(np.asarray(ta, float),
-                                                 -(float(z2[2]) - float(scenario.reference0().theta_d))))
+            z[6:10] = (1.0, 0.0, 0.0, 0.0)
+            R_d = first_command(scenario, z, terms=True)
+            q = np.asarray(quaternion_multiply(axis_angle_quaternion(
+                np.asarray(ta, float), -(float(z2[2]) - float(scenario.reference0().theta_d))),
+                _rotation_to_quaternion(R_d)))
         z[6:10] = q
         from .spatial.rotation import quaternion_to_matrix
 
@@ -403,13 +407,40 @@ def draw_space_state(scenario: Any, rng: np.random.Generator) -> NDArray[np.floa
         z[3:6] = plan.approach_velocity
         z[6:10] = axis_angle_quaternion(np.array([0.0, 0.0, 1.0]), plan.yaw)
         z[10:13] = (0.0, 0.0, plan.yaw_rate)
-    if n_rot:
+    if n_rot:  # the rotors trimmed: at the wall law's first command in contact, for hover in free flight
         from .spatial.quadx import allocate
 
-        f, _ = allocate(veh.m * veh.g, 0.0, 0.0, 0.0, plan.vehicle.l, plan.vehicle.kappa, plan.vehicle.f_min,
-                        plan.vehicle.f_max)
+        thrust, moment = veh.m * veh.g, np.zeros(3)
+        if plan.start == "contact":
+            thrust, moment = first_command(scenario, z)
+        f, _ = allocate(thrust, moment[0], moment[1], moment[2], plan.vehicle.l, plan.vehicle.kappa,
+                        plan.vehicle.f_min, plan.vehicle.f_max)
         z[13:17] = f
     return z
+
+
+def first_command(scenario: Any, z: NDArray[np.float64], terms: bool = False) -> Any:
+    """The wall law's (W1)-(W8) thrust (N) and moment (N m, body) at the start ``z`` (the numpy law,
+    :class:`wallslide.spatial.WallControl`, with the controller's model and gains); its R_d with ``terms``."""
+    from .spatial import Plane, RigidBody, WallControl, WallReference
+
+    plan = scenario.space
+    ctl = scenario.controller
+    mv = ctl.model.vehicle
+    s = plan.surfaces[plan.path_surface]
+    wc = WallControl(body=RigidBody(m=mv.m, J=plan.vehicle.J, g=mv.g, drag=plan.vehicle.drag),
+                     plane=Plane(s.normal, s.offset), r=mv.r, gains=ctl.gains, projection=ctl.projection,
+                     press=plan.press, law=ctl.model.law, gimballed=plan.vehicle.gimballed)
+    o, ta, tb = plan.frame(mv.r)
+    ra, rb = plan.along.reference(0.0), scenario.trajectory.reference(0.0)
+    ref = WallReference(o + float(ra.y_d) * ta + float(rb.y_d) * tb, float(ra.v_d) * ta + float(rb.v_d) * tb,
+                        float(ra.a_d) * ta + float(rb.a_d) * tb, np.asarray(plan.heading),
+                        float(rb.theta_d) if plan.press == "tilt" else plan.press_force)
+    n_rot = 4 if plan.vehicle.actuator == "quadx" else 0
+    cmd = wc.command(z[0:3], z[3:6], z[6:10], z[10:13], z[13 + n_rot:15 + n_rot], ref)
+    if terms:
+        return np.asarray(cmd.terms.R_d)
+    return float(cmd.thrust), np.asarray(cmd.moment)
 
 
 def check_space_start(scenario: Any, z0: NDArray[np.float64]) -> None:
