@@ -25,6 +25,7 @@ nav:
       - Where the paper is wrong: paper-errata.md
       - The vehicle in space (3D): spatial.md
       - Sliding control in space: controller-3d.md
+      - Flying in space (runs, scenarios, outputs): space.md
       - Architecture: architecture.md
   - API reference: api.md
 plugins:

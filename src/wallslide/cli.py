@@ -653,6 +653,10 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
         print(f"{name:<13} {builtin_summary(name)}")
     for name in FLIGHT_BUILTIN:  # flights: free flight, impact, contact (docs/flight.md)
         print(f"{name:<13} (flight) {builtin_summary(name)}")
+    from .config import SPACE_BUILTIN
+
+    for name in SPACE_BUILTIN:  # the caged quadrotor in space (docs/space.md)
+        print(f"{name:<13} (space) {builtin_summary(name)}")
     return 0
 
 
