@@ -25,6 +25,7 @@ LAYER_OF = {
     "trajectories": "model", "sensors": "model", "gains": "model", "friction": "model", "controllers": "model",
     "actuators": "model", "spatial": "model",
     "scenario": "scenario", "scenarios": "scenario", "config": "scenario", "flightplan": "scenario",
+    "spaceplan": "scenario", "space": "engine", "space_report": "studies",
     "engine": "engine", "supervisor": "engine", "flight": "engine", "result": "engine",
     "metrics": "analysis", "certify": "analysis", "sampling": "analysis", "claims": "analysis",
     "_outdir": "io", "outputs": "io", "rundir": "io", "plotting": "io", "animate": "io", "compare": "io",

@@ -613,7 +613,7 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "", base_dir: Path 
                       duration=float(scen["duration"]), plant=plant, trajectory=_trajectory(sec["trajectory"]),
                       controller=controller, initial=initial, engine=engine, sensors=sensors, flight=plan)
     if space is not None:  # the caged quadrotor in space (wallslide.space): the path's b replaces [trajectory]
-        from .space import SpaceError, plan_from_table
+        from .spaceplan import SpaceError, plan_from_table
 
         try:
             space_plan, trajectory = plan_from_table(space, scenario)
@@ -626,7 +626,7 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "", base_dir: Path 
 
 def _space_table(doc: dict[str, Any]) -> dict[str, Any] | None:
     """``[space]`` taken out of ``doc`` (:func:`wallslide.space.prepare_document`), one line on error."""
-    from .space import SpaceError, prepare_document
+    from .spaceplan import SpaceError, prepare_document
 
     try:
         return prepare_document(doc)

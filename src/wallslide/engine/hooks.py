@@ -15,14 +15,23 @@ import numpy as np
 from .._jit import jitable
 from ..layout import MODE_CONTACT, THETA
 from ..supervisor import phase_command as _planar_phase_command
-from . import hybrid as _h
-from . import spatial as _s
+from .hybrid import body_flow as _h_body_flow, detach as _h_detach, detach_if_pulled as _h_detach_if_pulled
+from .hybrid import flight_outputs as _h_flight_outputs, flight_sample_command as _h_flight_sample_command
+from .hybrid import guard_value as _h_guard_value, impact as _h_impact, polynomial_guard as _h_polynomial_guard
+from .hybrid import start_flight as _h_start_flight, supervise_at as _h_supervise_at
+from .hybrid import write_channels as _h_write_channels
 from .kinds import by_flight
+from .spatial import body_flow as _s_body_flow, detach as _s_detach, detach_if_pulled as _s_detach_if_pulled
+from .spatial import flight_outputs as _s_flight_outputs, flight_sample_command as _s_flight_sample_command
+from .spatial import guard_value as _s_guard_value, impact as _s_impact, phase_command as _s_phase_command
+from .spatial import polynomial_guard as _s_polynomial_guard, release_if_pulled as _s_release_if_pulled
+from .spatial import sample_channels as _s_sample_channels, settle_state as _s_settle_state
+from .spatial import start_flight as _s_start_flight, supervise_at as _s_supervise_at
 
 
 @jitable
 def _planar_sample_channels(system, params, flight, row, z, cmd, x_d, y_d, theta_ref, u1):  # type: ignore[no-untyped-def]
-    _h.write_channels(flight, row, z, cmd.u1, cmd.u2, x_d, y_d, theta_ref, u1)
+    _h_write_channels(flight, row, z, cmd.u1, cmd.u2, x_d, y_d, theta_ref, u1)
 
 
 @jitable
@@ -33,20 +42,20 @@ def _planar_settle_state(system, params, flight, z):  # type: ignore[no-untyped-
 @jitable
 def _planar_release_if_pulled(system, params, flight, t, z, aux):  # type: ignore[no-untyped-def]
     if int(flight.sv.mode) == MODE_CONTACT and aux[0] * np.sin(z[THETA]) < 0.0:
-        _h.detach(system, params, flight, t, z)
+        _h_detach(system, params, flight, t, z)
 
 
-body_flow = by_flight(_h.body_flow, _s.body_flow, 7)
-guard_value = by_flight(_h.guard_value, _s.guard_value, 2)
-impact = by_flight(_h.impact, _s.impact, 3)
-detach = by_flight(_h.detach, _s.detach, 2)
-detach_if_pulled = by_flight(_h.detach_if_pulled, _s.detach_if_pulled, 2)
-start_flight = by_flight(_h.start_flight, _s.start_flight, 2)
-supervise_at = by_flight(_h.supervise_at, _s.supervise_at, 3)
-flight_sample_command = by_flight(_h.flight_sample_command, _s.flight_sample_command, 3)
-phase_command = by_flight(_planar_phase_command, _s.phase_command, 2)
-flight_outputs = by_flight(_h.flight_outputs, _s.flight_outputs, 2)
-polynomial_guard = by_flight(_h.polynomial_guard, _s.polynomial_guard, 2)
-sample_channels = by_flight(_planar_sample_channels, _s.sample_channels, 2)
-settle_state = by_flight(_planar_settle_state, _s.settle_state, 2)
-release_if_pulled = by_flight(_planar_release_if_pulled, _s.release_if_pulled, 2)
+body_flow = by_flight(_h_body_flow, _s_body_flow, 7)
+guard_value = by_flight(_h_guard_value, _s_guard_value, 2)
+impact = by_flight(_h_impact, _s_impact, 3)
+detach = by_flight(_h_detach, _s_detach, 2)
+detach_if_pulled = by_flight(_h_detach_if_pulled, _s_detach_if_pulled, 2)
+start_flight = by_flight(_h_start_flight, _s_start_flight, 2)
+supervise_at = by_flight(_h_supervise_at, _s_supervise_at, 3)
+flight_sample_command = by_flight(_h_flight_sample_command, _s_flight_sample_command, 3)
+phase_command = by_flight(_planar_phase_command, _s_phase_command, 2)
+flight_outputs = by_flight(_h_flight_outputs, _s_flight_outputs, 2)
+polynomial_guard = by_flight(_h_polynomial_guard, _s_polynomial_guard, 2)
+sample_channels = by_flight(_planar_sample_channels, _s_sample_channels, 2)
+settle_state = by_flight(_planar_settle_state, _s_settle_state, 2)
+release_if_pulled = by_flight(_planar_release_if_pulled, _s_release_if_pulled, 2)

@@ -47,7 +47,7 @@ from ..spatial.geometric import geometric_control
 from ..spatial.impact import impact_map_3d
 from ..spatial.quadx import allocate, split_forces
 from ..spatial.rotation import quaternion_to_matrix
-from ..spatial.surfaces import SLIP_FLOOR, tangential
+from ..spatial.surfaces import SLIP_FLOOR
 from ..spatial.wall_kernel import cross3, slip_of, slip_scale_of, wall_command
 from ..supervisor import log_row, slide_row
 from ..trajectories import segment_reference
