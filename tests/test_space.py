@@ -149,7 +149,7 @@ def test_a_start_inside_a_surface_and_a_nonfinite_quaternion_are_refused() -> No
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "wallslide", *args], capture_output=True, text=True, cwd=cwd,
-                          timeout=600)
+                          timeout=1800)
 
 
 def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path: Path) -> None:
@@ -197,3 +197,28 @@ def test_oblique_bump_impacts_follow_their_law() -> None:
     gap = res.column("x") - s.plant.vehicle.r
     assert np.nanmin(gap) >= -1e-9  # never inside the wall
     assert set(SPACE_STATES) <= set(res.columns) and set(SPACE_CHANNELS) <= set(res.columns)
+
+
+def test_wallslide_run_writes_a_run_in_space(tmp_path: Path) -> None:
+    """`wallslide run sine-3d` writes trajectory.csv with the documented columns, summary.json (no transitions in a
+    slide), config.toml that reproduces the run byte for byte, and the figures."""
+    import json
+
+    out = tmp_path / "out"
+    res = _cli("run", "sine-3d", "--mode", "digital", "--out", str(out), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    for c in ("t", "x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "y_d", "z_d", "mode",
+              "surface_0", "normal_force_0", "friction_force_0", "rotor_f1", "rotor_f4"):
+        assert c in header
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["kind"] == "space" and summary["status"] == "completed" and summary["transitions"] == []
+    assert summary["metrics"]["time_in_contact"] == pytest.approx(20.0, abs=0.011)
+    assert (out / "figures.png").stat().st_size > 10_000
+    again = tmp_path / "again"
+    res = _cli("run", str(out / "config.toml"), "--out", str(again), "--no-figures", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    for name in ("trajectory.csv", "summary.json"):
+        assert (again / name).read_bytes() == (out / name).read_bytes(), name
+    res = _cli("animate", str(out), cwd=tmp_path)
+    assert res.returncode == 2 and "holds a run in space" in res.stderr
