@@ -14,7 +14,6 @@ import math
 import numpy as np
 
 from .._jit import jitable
-from .geometric import desired_attitude
 from .surfaces import SLIP_FLOOR, tangential
 
 #: WallStatus codes (:class:`.wall_control.WallStatus`), as floats in the kernels
@@ -34,17 +33,6 @@ def project_out(x, n):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def rotation_log_jit(E):  # type: ignore[no-untyped-def]
-    """``log(E)^vee`` (rad), as :func:`.wall_control.rotation_log`."""
-    a = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
-    s = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-    c = 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0)
-    if s == 0.0:
-        return np.zeros(3)
-    return (math.atan2(s, c) / s) * a
-
-
-@jitable
 def slip_of(v, R, omega, r, n):  # type: ignore[no-untyped-def]
     """``w = P (v + (R Omega) x r_c)``, the contact point's slip (m/s, world), and its speed |w|."""
     w = tangential(v + cross3(R @ omega, -r * n), n)
@@ -52,85 +40,138 @@ def slip_of(v, R, omega, r, n):  # type: ignore[no-untyped-def]
 
 
 @jitable
+def _dot(ax, ay, az, bx, by, bz):  # type: ignore[no-untyped-def]
+    return ax * bx + ay * by + az * bz
+
+
+@jitable
 def wall_command(p, v, R, omega, mu1, mu2, p_d, v_d, a_d, b1_d, press, force_mode, n, r, m, J, g, c, phi, w,  # type: ignore[no-untyped-def]
                  gimballed, k2, k4, kp, kv, k_theta, k_omega, ke1, ke2):
-    """(W1)-(W8): ``(u1, moment (3,), x1, x2, divisor, status)``.
+    """(W1)-(W8): ``(u1, moment (3-tuple), x1, x2, divisor, status)``, in scalars (no temporary arrays: the kernels
+    call it at every sample or right-hand side).
 
     ``p``, ``v`` (m, m/s, world), ``R`` the attitude, ``omega`` (rad/s, body), the estimates ``mu1``, ``mu2``,
     the path's ``p_d``, ``v_d``, ``a_d`` and heading ``b1_d`` (world), ``press`` (theta_d in rad, or N_d in N with
     ``force_mode``), the plane's unit normal ``n``, the cage radius ``r`` (m), the model's ``m`` (kg), principal
     moments ``J`` (3, kg m^2), ``g`` (m/s^2), drag ``c`` (N s/m), the slip scale ``phi`` (s/m) at the slip ``w``
-    (m/s), and the gains of :class:`wallslide.Gains`."""
-    b3 = R[:, 2]
-    e = project_out(p - p_d, n)
-    de = project_out(v - v_d, n)
-    ad = project_out(a_d, n)
-    slip = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-    N_g = m * g * n[2]
-    e3 = np.array([0.0, 0.0, 1.0])
-    G = m * (ad - kp * e - kv * de) + m * g * project_out(e3, n) + c * project_out(v, n)  # (W1) without friction
-    F_star = G + mu1 * phi * N_g * w
-    nu = -(n[0] * b3[0] + n[1] * b3[1] + n[2] * b3[2])
-    d_hat = project_out(b3, n) - mu1 * phi * nu * w
-    dd = d_hat[0] * d_hat[0] + d_hat[1] * d_hat[1] + d_hat[2] * d_hat[2]
+    (m/s), and the gains of :class:`wallslide.Gains`. (W4) is :func:`.geometric.desired_attitude`'s R_d and (W5)
+    :func:`.wall_control.rotation_log`, written out; the status codes are :class:`.wall_control.WallStatus`'s."""
+    nx, ny, nz = n[0], n[1], n[2]
+    wx, wy, wz = w[0], w[1], w[2]
+    b3x, b3y, b3z = R[0, 2], R[1, 2], R[2, 2]
+    # e, de, ad = P(.)
+    ex, ey, ez = p[0] - p_d[0], p[1] - p_d[1], p[2] - p_d[2]
+    k = _dot(nx, ny, nz, ex, ey, ez)
+    ex, ey, ez = ex - k * nx, ey - k * ny, ez - k * nz
+    dx, dy, dzz = v[0] - v_d[0], v[1] - v_d[1], v[2] - v_d[2]
+    k = _dot(nx, ny, nz, dx, dy, dzz)
+    dx, dy, dzz = dx - k * nx, dy - k * ny, dzz - k * nz
+    k = _dot(nx, ny, nz, a_d[0], a_d[1], a_d[2])
+    aax, aay, aaz = a_d[0] - k * nx, a_d[1] - k * ny, a_d[2] - k * nz
+    slip = math.sqrt(wx * wx + wy * wy + wz * wz)
+    N_g = m * g * nz
+    gx, gy, gz = -nz * nx, -nz * ny, 1.0 - nz * nz  # P e3
+    k = _dot(nx, ny, nz, v[0], v[1], v[2])
+    pvx, pvy, pvz = v[0] - k * nx, v[1] - k * ny, v[2] - k * nz
+    Gx = m * (aax - kp * ex - kv * dx) + m * g * gx + c * pvx
+    Gy = m * (aay - kp * ey - kv * dy) + m * g * gy + c * pvy
+    Gz = m * (aaz - kp * ez - kv * dzz) + m * g * gz + c * pvz
+    cf = mu1 * phi * N_g
+    Fx, Fy, Fz = Gx + cf * wx, Gy + cf * wy, Gz + cf * wz
+    nu = -_dot(nx, ny, nz, b3x, b3y, b3z)
+    k = _dot(nx, ny, nz, b3x, b3y, b3z)
+    cd = mu1 * phi * nu
+    hx, hy, hz = b3x - k * nx - cd * wx, b3y - k * ny - cd * wy, b3z - k * nz - cd * wz
+    dd = hx * hx + hy * hy + hz * hz
     divisor = math.sqrt(dd)
     status = OK
     if dd > 0.0:
-        u1 = (d_hat[0] * F_star[0] + d_hat[1] * F_star[1] + d_hat[2] * F_star[2]) / dd
+        u1 = _dot(hx, hy, hz, Fx, Fy, Fz) / dd
     else:
         u1 = math.nan
         status = DIVISOR
     N = u1 * nu + N_g
-    # (W3): the desired thrust vector u1_d b3_d
-    T_d = np.full(3, math.nan)
-    u1_d = math.nan
+    Tx, Ty, Tz, u1_d = math.nan, math.nan, math.nan, math.nan
     if not force_mode:
         st, ct = math.sin(press), math.cos(press)
         k_c = mu1 * phi * st
-        k = ct * ct - k_c * k_c * slip * slip
-        a = F_star[0] * F_star[0] + F_star[1] * F_star[1] + F_star[2] * F_star[2]
-        b = k_c * (F_star[0] * w[0] + F_star[1] * w[1] + F_star[2] * w[2])
-        if not k > 0.0:
+        kk = ct * ct - k_c * k_c * slip * slip
+        a = Fx * Fx + Fy * Fy + Fz * Fz
+        b = k_c * _dot(Fx, Fy, Fz, wx, wy, wz)
+        if not kk > 0.0:
             status = PRESS_INFEASIBLE
         elif not a > 0.0:
             status = DEGENERATE
         else:
-            root = math.sqrt(b * b + a * k)
-            u1_d = (b + root) / k if b >= 0.0 else a / (root - b)
-            T_d = F_star + u1_d * (k_c * w - st * n)
+            root = math.sqrt(b * b + a * kk)
+            u1_d = (b + root) / kk if b >= 0.0 else a / (root - b)
+            Tx = Fx + u1_d * (k_c * wx - st * nx)
+            Ty = Fy + u1_d * (k_c * wy - st * ny)
+            Tz = Fz + u1_d * (k_c * wz - st * nz)
     else:
-        T_d = G + mu1 * phi * press * w - (press - N_g) * n
-        u1_d = math.sqrt(T_d[0] * T_d[0] + T_d[1] * T_d[1] + T_d[2] * T_d[2])
+        cp = mu1 * phi * press
+        Tx = Gx + cp * wx - (press - N_g) * nx
+        Ty = Gy + cp * wy - (press - N_g) * ny
+        Tz = Gz + cp * wz - (press - N_g) * nz
+        u1_d = math.sqrt(Tx * Tx + Ty * Ty + Tz * Tz)
         if not u1_d > 0.0:
             status = DEGENERATE
     hn = math.sqrt(b1_d[0] * b1_d[0] + b1_d[1] * b1_d[1] + b1_d[2] * b1_d[2])
-    heading = b1_d / hn
-    e_R = np.full(3, math.nan)
+    h1x, h1y, h1z = b1_d[0] / hn, b1_d[1] / hn, b1_d[2] / hn
+    erx, ery, erz = math.nan, math.nan, math.nan
     if status == OK:
-        side = cross3(T_d / u1_d, heading)
-        if not math.sqrt(side[0] * side[0] + side[1] * side[1] + side[2] * side[2]) > 1e-9:
+        bx, by, bz = Tx / u1_d, Ty / u1_d, Tz / u1_d
+        sx, sy, sz = by * h1z - bz * h1y, bz * h1x - bx * h1z, bx * h1y - by * h1x
+        if not math.sqrt(sx * sx + sy * sy + sz * sz) > 1e-9:
             status = HEADING_SINGULAR
     if status == OK:
-        R_d = desired_attitude(T_d, heading)  # (W4)
-        e_R = rotation_log_jit(R_d.T @ R)  # (W5)
-        if math.sqrt(e_R[0] * e_R[0] + e_R[1] * e_R[1] + e_R[2] * e_R[2]) > math.pi - 1e-6:
+        # R_d = [b2 x b3, b2, b3] of (W4) (geometric.desired_attitude): b3 = T/|T|, b2 = b3 x b1 / |.|
+        tn = math.sqrt(Tx * Tx + Ty * Ty + Tz * Tz)
+        c3x, c3y, c3z = Tx / tn, Ty / tn, Tz / tn
+        c2x, c2y, c2z = c3y * h1z - c3z * h1y, c3z * h1x - c3x * h1z, c3x * h1y - c3y * h1x
+        s2 = math.sqrt(c2x * c2x + c2y * c2y + c2z * c2z)
+        c2x, c2y, c2z = c2x / s2, c2y / s2, c2z / s2
+        c1x, c1y, c1z = c2y * c3z - c2z * c3y, c2z * c3x - c2x * c3z, c2x * c3y - c2y * c3x
+        # E = R_d^T R, its skew part and trace (rotation_log)
+        E = ((c1x * R[0, 0] + c1y * R[1, 0] + c1z * R[2, 0], c1x * R[0, 1] + c1y * R[1, 1] + c1z * R[2, 1],
+              c1x * R[0, 2] + c1y * R[1, 2] + c1z * R[2, 2]),
+             (c2x * R[0, 0] + c2y * R[1, 0] + c2z * R[2, 0], c2x * R[0, 1] + c2y * R[1, 1] + c2z * R[2, 1],
+              c2x * R[0, 2] + c2y * R[1, 2] + c2z * R[2, 2]),
+             (c3x * R[0, 0] + c3y * R[1, 0] + c3z * R[2, 0], c3x * R[0, 1] + c3y * R[1, 1] + c3z * R[2, 1],
+              c3x * R[0, 2] + c3y * R[1, 2] + c3z * R[2, 2]))
+        ax_ = 0.5 * (E[2][1] - E[1][2])
+        ay_ = 0.5 * (E[0][2] - E[2][0])
+        az_ = 0.5 * (E[1][0] - E[0][1])
+        s = math.sqrt(ax_ * ax_ + ay_ * ay_ + az_ * az_)
+        cc = 0.5 * (E[0][0] + E[1][1] + E[2][2] - 1.0)
+        if s == 0.0:
+            erx, ery, erz = 0.0, 0.0, 0.0
+        else:
+            f = math.atan2(s, cc) / s
+            erx, ery, erz = f * ax_, f * ay_, f * az_
+        if math.sqrt(erx * erx + ery * ery + erz * erz) > math.pi - 1e-6:
             status = ATTITUDE_AT_PI
-    # (W6)
     if gimballed:
-        M_f = np.zeros(3)
+        mfx, mfy, mfz = 0.0, 0.0, 0.0
     else:
-        M_f = R.T @ (r * N * phi * cross3(n, w))
-    Jw = J * omega
-    moment = J * (-k_theta * e_R - k_omega * omega) + cross3(omega, Jw) - mu2 * M_f
-    # (W7)-(W8), unprojected
-    zpos = de + k2 * e
-    x1 = -(phi * N * (zpos[0] * w[0] + zpos[1] * w[1] + zpos[2] * w[2])) / (m * ke1)
-    y = omega + k4 * e_R
-    x2 = (y[0] * M_f[0] / J[0] + y[1] * M_f[1] / J[1] + y[2] * M_f[2] / J[2]) / ke2
-    if status == OK and not (math.isfinite(u1) and math.isfinite(moment[0] + moment[1] + moment[2])
-                             and math.isfinite(x1) and math.isfinite(x2)):
+        cq = r * N * phi
+        qx, qy, qz = cq * (ny * wz - nz * wy), cq * (nz * wx - nx * wz), cq * (nx * wy - ny * wx)
+        mfx = R[0, 0] * qx + R[1, 0] * qy + R[2, 0] * qz
+        mfy = R[0, 1] * qx + R[1, 1] * qy + R[2, 1] * qz
+        mfz = R[0, 2] * qx + R[1, 2] * qy + R[2, 2] * qz
+    o0, o1, o2 = omega[0], omega[1], omega[2]
+    j0, j1, j2 = J[0], J[1], J[2]
+    m0 = j0 * (-k_theta * erx - k_omega * o0) + (o1 * j2 * o2 - o2 * j1 * o1) - mu2 * mfx
+    m1 = j1 * (-k_theta * ery - k_omega * o1) + (o2 * j0 * o0 - o0 * j2 * o2) - mu2 * mfy
+    m2 = j2 * (-k_theta * erz - k_omega * o2) + (o0 * j1 * o1 - o1 * j0 * o0) - mu2 * mfz
+    zx, zy, zz = dx + k2 * ex, dy + k2 * ey, dzz + k2 * ez
+    x1 = -(phi * N * _dot(zx, zy, zz, wx, wy, wz)) / (m * ke1)
+    yx, yy, yz = o0 + k4 * erx, o1 + k4 * ery, o2 + k4 * erz
+    x2 = (yx * mfx / j0 + yy * mfy / j1 + yz * mfz / j2) / ke2
+    if status == OK and not (math.isfinite(u1) and math.isfinite(m0 + m1 + m2) and math.isfinite(x1)
+                            and math.isfinite(x2)):
         status = NOT_FINITE
-    return u1, moment, x1, x2, divisor, status
+    return u1, (m0, m1, m2), x1, x2, divisor, status
 
 
 @jitable
