@@ -20,6 +20,8 @@ _spec.loader.exec_module(code_size)
 #: being rewritten as one engine (issue "One hybrid engine"): they are split there, not here.
 KNOWN_LONG = {
     "engine/continuous.py:integrate": "Radau IIA's step loop, a flight's guards in it: its step attempt to go",
+    "spaceplan.py:plan_from_table": "the [space] table's checks in one pass: its surfaces' and its path's to go",
+    "spatial/wall_kernel.py:wall_command": "the wall law (W1)-(W8) in scalars, compiled: its slip and press terms to go",
 }
 
 

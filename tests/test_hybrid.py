@@ -257,3 +257,24 @@ def test_contact_delay_is_a_sensors_key():
     assert config.loads(text).sensors.contact_delay == 20
     with pytest.raises(config.ConfigError, match=r"sensors\.contact_delay = -1: must be a whole number of samples"):
         config.loads(text.replace("contact_delay = 20", "contact_delay = -1"))
+
+
+@pytest.mark.parametrize("name", ["approach", "sine-3d"])
+@pytest.mark.parametrize("mode", ["digital", "continuous"])
+def test_the_built_in_flights_compile_in_both_modes(name, mode):
+    """A flight in the plane and a run in space compile in both modes: a kernel that numba rejects runs as plain
+    Python (a PythonFallbackWarning, kept by the process), slower and not the compiled numbers; for the engine's
+    own parts that is a bug of the engine (a hook numba cannot type), so it is an error here."""
+    import warnings
+
+    from wallslide.engine.kernels import PythonFallbackWarning
+    from wallslide.space import fly_space
+
+    text = config.builtin_text(name)
+    s = config.loads(text.replace('mode = "continuous"', f'mode = "{mode}"').replace(
+        'mode = "digital"', f'mode = "{mode}"'))
+    assert s.engine.mode.value == mode
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PythonFallbackWarning)
+        r = fly_space(s) if s.space is not None else fly(s)
+    assert (r.stop_reason if s.space is not None else r.stop_reason[0]) == "completed"

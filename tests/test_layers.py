@@ -29,6 +29,7 @@ LAYER_OF = {
     "scenario_schema": "scenario", "scenario_validate": "scenario", "scenario_build": "scenario",
     "scenario_overrides": "scenario", "scenario_toml": "scenario", "scenario_files": "scenario",
     "scenario_gains": "scenario",
+    "spaceplan": "scenario", "space": "engine", "space_report": "studies",
     "engine": "engine", "supervisor": "engine", "flight": "engine", "result": "engine",
     "metrics": "analysis", "certify": "analysis", "sampling": "analysis", "claims": "analysis",
     "_outdir": "io", "outputs": "io", "rundir": "io", "plotting": "io", "animate": "io", "compare": "io",

@@ -9,6 +9,7 @@ kernel compiled with :func:`compile_kernel` they are compiled into it. With numb
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 from collections.abc import Callable
@@ -45,7 +46,13 @@ def _package_module_file(name: str, root: Path = PACKAGE_DIR) -> Path | None:
 
 
 def _package_imports(name: str, source: str, is_package: bool = False, root: Path = PACKAGE_DIR) -> set[str]:
-    """The modules of this package that ``source`` (module ``name``) imports, absolute or relative."""
+    """The modules of this package that ``source`` (module ``name``) imports, absolute or relative (parsed once
+    per process for each text: the kernel cache's key reads every module a kernel reaches, at every lookup)."""
+    return set(_package_imports_of(name, source, is_package, root))
+
+
+@functools.lru_cache(maxsize=1024)
+def _package_imports_of(name: str, source: str, is_package: bool, root: Path) -> frozenset[str]:
     import ast
 
     here = name if is_package else name.rpartition(".")[0]
@@ -65,7 +72,7 @@ def _package_imports(name: str, source: str, is_package: bool = False, root: Pat
             found.update(submodules)
             if len(submodules) < len(node.names):  # names defined (or re-exported) by the module itself
                 found.add(module)
-    return found
+    return frozenset(found)
 
 
 def reached_sources(source: str, modules: tuple[str, ...] = (), root: Path = PACKAGE_DIR) -> dict[str, Path]:
@@ -228,6 +235,14 @@ def borrowed(buffer, start, shape):  # type: ignore[no-untyped-def]
     return buffer[start:start + size].reshape(shape)
 
 
+def borrowed_view(array):  # type: ignore[no-untyped-def]
+    """``array`` itself (C-contiguous) as a view the compiled code does not reference-count (see
+    :func:`borrowed`), for the arrays a run's inner functions take at every step whose owner outlives the
+    run (an argument of the kernel, or a local array the kernel names after the run). From Python it is
+    ``array``."""
+    return array
+
+
 if _numba is not None and HAVE_NUMBA:
     from numba.core import types as _types
     from numba.extending import intrinsic as _intrinsic, overload as _overload
@@ -263,5 +278,12 @@ if _numba is not None and HAVE_NUMBA:
     def _borrowed_compiled(buffer, start, shape):  # type: ignore[no-untyped-def]
         def impl(buffer, start, shape):  # type: ignore[no-untyped-def]
             return _numba.carray(_element_pointer(buffer, start), shape)
+
+        return impl
+
+    @_overload(borrowed_view)
+    def _borrowed_view_compiled(array):  # type: ignore[no-untyped-def]
+        def impl(array):  # type: ignore[no-untyped-def]
+            return _numba.carray(_element_pointer(array, 0), array.shape)
 
         return impl

@@ -23,7 +23,8 @@ from __future__ import annotations
 
 from .errors import ConfigError, ConfigWarning
 from .scenario_build import builtin_summary, load, loads, scenario_from_dict, with_overrides
-from .scenario_files import ALL_BUILTIN, BUILTIN, FLIGHT_BUILTIN, MAX_FILE_BYTES, builtin_text, read_source
+from .scenario_files import (ALL_BUILTIN, BUILTIN, FLIGHT_BUILTIN, MAX_FILE_BYTES, SPACE_BUILTIN, builtin_text,
+                             read_source)
 from .scenario_gains import load_gains
 from .scenario_overrides import apply_overrides
 from .scenario_schema import (BASE_CONTROLLER_FIELDS, BOOLEAN, CHOICES, ENGINE_KEYS, INITIAL_KEYS, INTEGER, LIST,
@@ -36,7 +37,7 @@ from .scenario_validate import drop_foreign_keys, validate_document
 __all__ = [
     "ALL_BUILTIN", "BASE_CONTROLLER_FIELDS", "BOOLEAN", "BUILTIN", "CHOICES", "ENGINE_KEYS", "FLIGHT_BUILTIN",
     "INITIAL_KEYS", "INTEGER", "LIST", "MAX_FILE_BYTES", "NUMBER", "NUMBER_OR_LIST", "PROJECTION_KEYS", "RANGE",
-    "REQUIRED", "SCHEDULE_KEYS", "SCHEMA", "SEGMENT_KEYS", "SENSOR_KEYS", "STRING", "TABLE", "TABLES", "TILT_KEYS",
+    "REQUIRED", "SCHEDULE_KEYS", "SCHEMA", "SEGMENT_KEYS", "SENSOR_KEYS", "SPACE_BUILTIN", "STRING", "TABLE", "TABLES", "TILT_KEYS",
     "TRAJECTORY_KEYS", "VEHICLE_KEYS", "ConfigError", "ConfigWarning", "all_keys", "apply_overrides",
     "builtin_summary", "builtin_text", "drop_foreign_keys", "dumps", "load", "load_gains", "loads", "plugin_keys",
     "read_source", "scenario_from_dict", "scenario_to_dict", "validate_document", "with_overrides",

@@ -193,6 +193,7 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "", base_dir: Path 
     table makes it a flight (:mod:`wallslide.flightplan`)."""
     doc = dict(doc)
     flight = doc.pop("flight", None)
+    space = _space_table(doc)
     doc = drop_foreign_keys(doc, base_dir)
     validate_document(doc, base_dir)
     sec = {s: doc.get(s, {}) for s in SCHEMA}
@@ -226,9 +227,29 @@ def scenario_from_dict(doc: dict[str, Any], *, source: str = "", base_dir: Path 
             plan = plan_from_table(flight, base_dir)
         except ParameterError as err:
             raise ConfigError(str(err)) from None
-    return _build("", Scenario, name=name, description=scen.get("description", ""),
-                  duration=float(scen["duration"]), plant=plant, trajectory=_trajectory(sec["trajectory"]),
-                  controller=controller, initial=initial, engine=engine, sensors=sensors, flight=plan)
+    scenario = _build("", Scenario, name=name, description=scen.get("description", ""),
+                      duration=float(scen["duration"]), plant=plant, trajectory=_trajectory(sec["trajectory"]),
+                      controller=controller, initial=initial, engine=engine, sensors=sensors, flight=plan)
+    if space is not None:  # the caged quadrotor in space (wallslide.space): the path's b replaces [trajectory]
+        from .spaceplan import SpaceError, plan_from_table as space_plan_from_table
+
+        try:
+            space_plan, trajectory = space_plan_from_table(space, scenario)
+            scenario = _build("", Scenario, **{**{f: getattr(scenario, f) for f in scenario.__dataclass_fields__},
+                                               "trajectory": trajectory, "space": space_plan})
+        except SpaceError as err:
+            raise ConfigError(str(err)) from None
+    return scenario
+
+
+def _space_table(doc: dict[str, Any]) -> dict[str, Any] | None:
+    """``[space]`` taken out of ``doc`` (:func:`wallslide.spaceplan.prepare_document`), one line on error."""
+    from .spaceplan import SpaceError, prepare_document
+
+    try:
+        return prepare_document(doc)
+    except SpaceError as err:
+        raise ConfigError(str(err)) from None
 
 
 def _sensors(table: dict[str, Any], engine: EngineSettings) -> Sensors:
@@ -263,11 +284,14 @@ def loads(text: str, *, source: str = "", base_dir: Path | None = None, **overri
     doc = _parse_toml(text, source)
     try:
         flight = doc.pop("flight", None)
+        space = _space_table(doc)
         doc = drop_foreign_keys(doc, base_dir)
         validate_document(doc, base_dir)
         doc = apply_overrides(doc, base_dir=base_dir, **overrides)
         if flight is not None:
             doc["flight"] = flight
+        if space is not None:
+            doc["space"] = space
         return scenario_from_dict(doc, source=source, base_dir=base_dir)
     except RecursionError:
         raise ConfigError(f"{source or 'the scenario'}: nested too deeply to check") from None

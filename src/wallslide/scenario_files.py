@@ -18,7 +18,9 @@ from .errors import ConfigError
 BUILTIN = ("sine", "piecewise", "texture", "tilt-guard", "rotor-limits")
 #: built-in flights (a [flight] table: free flight, impact, contact; wallslide.supervisor)
 FLIGHT_BUILTIN = ("approach", "bump")
-ALL_BUILTIN = BUILTIN + FLIGHT_BUILTIN
+#: built-in runs in space (a [space] table: the caged quadrotor on walls, ceilings, corners; wallslide.space)
+SPACE_BUILTIN = ("sine-3d", "wall-raster", "oblique-bump", "ceiling", "corner")
+ALL_BUILTIN = BUILTIN + FLIGHT_BUILTIN + SPACE_BUILTIN
 
 
 def builtin_text(name: str) -> str:

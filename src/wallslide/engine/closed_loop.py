@@ -23,6 +23,7 @@ from ..layout import (DIVERGENCE_LIMIT, DIVISOR_SINGULAR, EV_CONTACT, EV_DIVERGE
                       THETA, VY, Y)
 from ..projection import projected_euler_step, smooth_projection
 from ..trajectories import T_START, Reference, segment_reference
+from .kinds import planar_torque, total
 
 TILT_MAX = math.pi / 4  # Assumption 1
 
@@ -263,8 +264,8 @@ def command_at(system, t, z, estimates, ref, params, mu0_model):  # type: ignore
 def plant_derivative(z, u1, u2, mu0_plant, f_plant, vehicle, dz):  # type: ignore[no-untyped-def]
     """Eq. (1) with the true vehicle, mu = mu0 f; writes dz[Y:OMEGA+1]."""
     mu = mu0_plant * f_plant
-    dy, dvy, dth, dom = sliding_dynamics(z[VY], z[THETA], z[OMEGA], u1, u2, mu, vehicle.m, vehicle.J, vehicle.r,
-                                         vehicle.g)
+    dy, dvy, dth, dom = sliding_dynamics(z[VY], z[THETA], z[OMEGA], u1, planar_torque(u2), mu, vehicle.m, vehicle.J,
+                                         vehicle.r, vehicle.g)
     dz[Y] = dy
     dz[VY] = dvy
     dz[THETA] = dth
@@ -289,7 +290,7 @@ def state_is_finite(z, start, stop):  # type: ignore[no-untyped-def]
 @jitable
 def nonfinite_part(system, z, f_model, cmd, u1, u2, f_plant, dz, params):  # type: ignore[no-untyped-def]
     """Which part turned the finite state ``z`` into the non-finite derivative ``dz`` (the rare path
-    of :func:`.hybrid.closed_loop_derivative`): a PART_* code of :mod:`wallslide.layout`, PART_NONE when the
+    of :func:`.loop_rates.closed_loop_derivative`): a PART_* code of :mod:`wallslide.layout`, PART_NONE when the
     state itself is not finite (divergence, not a part's doing) or nothing is. Parts are asked in
     the order values flow: the model's friction, the controller (its command; its estimate rates are
     the last entries of ``dz``), the actuator, the wall's law. A wall law that is also the model's
@@ -298,9 +299,9 @@ def nonfinite_part(system, z, f_model, cmd, u1, u2, f_plant, dz, params):  # typ
         return PART_NONE
     if not finite(f_model):
         return PART_PLANT_LAW if params.same_friction else PART_MODEL_LAW
-    if not finite(cmd.u1 + cmd.u2 + cmd.divisor):  # but at its divisor's zero the law is singular by design
+    if not finite(cmd.u1 + total(cmd.u2) + cmd.divisor):  # but at its divisor's zero the law is singular by design
         return PART_NONE if finite(cmd.divisor) and cmd.divisor < DIVISOR_SINGULAR else PART_CONTROLLER
-    if not finite(u1 + u2):
+    if not finite(u1 + total(u2)):
         return PART_ACTUATOR
     if not finite(f_plant):
         return PART_PLANT_LAW
@@ -320,11 +321,11 @@ def command_part(zc, cmd, f_model, u1, params):  # type: ignore[no-untyped-def]
     """Digital mode, at a sample: the PART_* code of the part whose output is not finite although what it
     read, ``zc``, is (the model's friction ``f_model``, the controller's command, the actuator's thrust
     ``u1``); 0 when all are finite (one sum checked) or ``zc`` is not."""
-    if finite(cmd.u1 + cmd.u2 + cmd.divisor + f_model + u1) or not state_is_finite(zc, 0, zc.shape[0]):
+    if finite(cmd.u1 + total(cmd.u2) + cmd.divisor + f_model + u1) or not state_is_finite(zc, 0, zc.shape[0]):
         return PART_NONE
     if not finite(f_model):
         return PART_PLANT_LAW if params.same_friction else PART_MODEL_LAW
-    if not finite(cmd.u1 + cmd.u2 + cmd.divisor):
+    if not finite(cmd.u1 + total(cmd.u2) + cmd.divisor):
         return PART_NONE if finite(cmd.divisor) and cmd.divisor < DIVISOR_SINGULAR else PART_CONTROLLER
     return PART_ACTUATOR
 
@@ -336,7 +337,7 @@ def plant_part(system, z, a1, a2, f, dz):  # type: ignore[no-untyped-def]
     the wall's friction ``f`` or its states' rates, in ``dz``); 0 if none is."""
     if not state_is_finite(z, 0, system.n_plant()):
         return PART_NONE
-    if not finite(a1 + a2):
+    if not finite(a1 + total(a2)):
         return PART_ACTUATOR
     if not finite(f):
         return PART_PLANT_LAW
@@ -444,4 +445,3 @@ def output_channels(system, params, tables, t, z, zc, sensed, out):  # type: ign
     out[7] = f1
     out[8] = f2
     out[9] = saturated
-

@@ -75,6 +75,8 @@ class Parts:
     #: a flight's free-flight controller class (None: a slide); a flight's state vector carries x and v_x after
     #: the actuator's states (:mod:`.hybrid`)
     flight_controller: type | None = None
+    #: a run in space (:mod:`.spatial`): "" for the plane, "ideal" or "quadx" (the 3D vehicle's actuator)
+    spatial: str = ""
 
     @classmethod
     def of(cls, scenario: Any) -> "Parts":
@@ -116,7 +118,11 @@ class Parts:
     def estimate_code(self) -> str:
         """``estimates_of``, ``estimate_flow`` and ``estimate_step`` for this controller, and
         ``plant_friction``, ``loop_friction``, ``friction_flow`` for the wall's law, written out state by
-        state (see :mod:`.closed_loop`)."""
+        state (see :mod:`.closed_loop`); in space, :func:`.spatial.spatial_code`."""
+        if self.spatial:
+            from .spatial import spatial_code
+
+            return spatial_code(len(self.controller.estimates), self.controller.projected, self.spatial == "quadx")
         n = len(self.controller.estimates)
         n_fric = len(self.plant_law.states)
         n_act = len(self.actuator.states)
@@ -164,6 +170,8 @@ class Parts:
 
     def describe(self) -> str:
         c, p, m, a = self.specs()
+        if self.spatial:
+            return f"space ({self.spatial} quad-X): wall law (W1)-(W8), wall {p}, model {m}"
         flight = f"flight (free flight {self.flight_spec()}): " if self.flight else ""
         return (f"{flight}controller {c}{' with tilt saturation' if self.tilt_guard else ''}, "
                 f"wall {p}, model {m}, actuator {a}")
@@ -210,6 +218,11 @@ class Kernels:
     #: theta_ref)
     flight_hold_sample: Callable[..., Any] | None = None
     flight_control_sample: Callable[..., None] | None = None
+    #: ``run_space(batch, start, stop, plan, surf, along, sv, settings, sensors, z_out, m_out, events, stats, sums,
+    #: log, info, channels)`` and ``run_space_continuous(batch, start, stop, plan, surf, along, sv, t_out, t_final,
+    #: settings, z_out, events, stats, log, info, channels)``: runs in space (:mod:`.spatial`; ``Parts.spatial``)
+    run_space: Callable[..., None] | None = None
+    run_space_continuous: Callable[..., None] | None = None
 
 
 # --- the kernels, written once: a generated module, an exec'd namespace, or plain Python ----------------
@@ -238,6 +251,8 @@ from wallslide.engine import closed_loop as _cl
 from wallslide.engine import continuous as _continuous
 from wallslide.engine import digital as _digital
 from wallslide.engine import hybrid as _hybrid
+from wallslide.engine import loop_rates as _rates
+from wallslide._jit import borrowed_view as _view
 from wallslide.layout import N_FLIGHT_CHANNELS as _N_CHANNELS
 
 law = as_jitable(_controller.law)
@@ -278,7 +293,7 @@ def channels(batch, start, stop, t, states, measured, out):
 @compile_kernel(cache=CACHE)
 def rhs(batch, i, t, z, row, mu0p, mu0c):
     system = {system}
-    return _cl.with_run(_hybrid.rhs, system, batch, i, t, z, row, mu0p, mu0c)
+    return _cl.with_run(_rates.rhs, system, batch, i, t, z, row, mu0p, mu0c)
 
 
 @compile_kernel(cache=CACHE)
@@ -286,8 +301,8 @@ def run_flight(batch, start, stop, plan, phases, flight_gains, sv, settings, sen
                channels, modes):
     for i in range(start, stop):
         system = {system}
-        flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], flight_gains[i], sv[i], log[i], info[i], channels[i],
-                                sensors.contact_delay[i], modes[i])
+        flight = _hybrid.Flight(plan[i], _view(phases[i]), _view(batch.traj[i]), flight_gains[i], sv[i], _view(log[i]),
+                                _view(info[i]), _view(channels[i]), sensors.contact_delay[i], _view(modes[i]))
         _cl.with_run(_digital.sample_run, system, batch, i, batch.z0[i], settings, sensors.noise[i], sensors.delay[i],
                      sensors.step[i], z_out[i], m_out[i], events[i], stats[i], sums[i], flight)
 
@@ -295,10 +310,11 @@ def run_flight(batch, start, stop, plan, phases, flight_gains, sv, settings, sen
 @compile_kernel(cache=CACHE)
 def run_flight_continuous(batch, start, stop, plan, phases, flight_gains, sv, t_out, t_final, settings, z_out, events, stats, log,
                           info, channels):
+    modes = _np.zeros((stop, 1))  # no contact switch in continuous mode (named: it outlives the views of its rows)
     for i in range(start, stop):
         system = {system}
-        flight = _hybrid.Flight(plan[i], phases[i], batch.traj[i], flight_gains[i], sv[i], log[i], info[i], channels[i],
-                                0, _np.zeros(1))
+        flight = _hybrid.Flight(plan[i], _view(phases[i]), _view(batch.traj[i]), flight_gains[i], sv[i], _view(log[i]),
+                                _view(info[i]), _view(channels[i]), 0, _view(modes[i]))
         _cl.with_run(_continuous.integrate_run, system, batch, i, batch.z0[i], t_out, t_final, settings, z_out[i],
                      events[i], stats[i], flight)
 
@@ -336,7 +352,7 @@ def _kernels_from(namespace: dict[str, Any], parts: Parts, compiled: bool) -> Ke
     return Kernels(namespace["run_continuous"], namespace["run_digital"], namespace["channels"], namespace["rhs"],
                    namespace["hold_sample"], compiled, parts, namespace["control_sample"], namespace["run_flight"],
                    namespace["run_flight_continuous"], namespace["flight_hold_sample"],
-                   namespace["flight_control_sample"])
+                   namespace["flight_control_sample"], namespace.get("run_space"), namespace.get("run_space_continuous"))
 
 
 def kernel_namespace(parts: Parts, compiled: bool, title: str = "wallslide kernels") -> tuple[dict[str, Any], str]:
@@ -349,9 +365,19 @@ def kernel_namespace(parts: Parts, compiled: bool, title: str = "wallslide kerne
         "as_jitable": as_jitable if compiled else (lambda f: f), "jitable": jitable if compiled else (lambda f: f),
         "compile_kernel": compile_kernel if compiled else identity,
     }
-    source = KERNELS.format(estimate_code=parts.estimate_code(), system=SYSTEM)
+    source = kernel_source(parts)
     exec(compile(source, f"<{title} for {parts.describe()}>", "exec"), namespace)
     return namespace, source
+
+
+def kernel_source(parts: Parts) -> str:
+    """The kernels' source for ``parts``: :data:`KERNELS`, and a run in space's (:data:`.spatial.SPATIAL_KERNELS`)."""
+    source = KERNELS.format(estimate_code=parts.estimate_code(), system=SYSTEM)
+    if parts.spatial:
+        from .spatial import SPATIAL_KERNELS
+
+        source += SPATIAL_KERNELS.format(system=SYSTEM)
+    return source
 
 
 def _exec_kernels(parts: Parts, compiled: bool) -> Kernels:
@@ -412,13 +438,12 @@ def _module_source(parts: Parts) -> tuple[str, str]:
     c, p, m, a = parts.specs()
     estimate_code = parts.estimate_code()
     src = MODULE_HEADER.format(version=__version__, describe=parts.describe(), controller=c, plant=p,
-                               model=m, actuator=a, flight=parts.flight_spec()) + KERNELS.format(
-        estimate_code=estimate_code, system=SYSTEM)
+                               model=m, actuator=a, flight=parts.flight_spec()) + kernel_source(parts)
     classes = (parts.controller, parts.plant_law, parts.model_law, parts.actuator) + (
         (parts.flight_controller,) if parts.flight_controller is not None else ())
     reached = reached_sources_digest(src, (__name__, *(k.__module__ for k in classes
                                                        if k.__module__.split(".")[0] == "wallslide")))
-    key = "\n".join([__version__, reached, c, p, m, a, parts.flight_spec(), estimate_code, sys.version,
+    key = "\n".join([__version__, reached, c, p, m, a, parts.flight_spec(), parts.spatial, estimate_code, sys.version,
                      *(_source_digest(k) for k in classes)])
     name = "wallslide_kernels_" + hashlib.sha256(key.encode()).hexdigest()[:20]
     return name, src
