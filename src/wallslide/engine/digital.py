@@ -325,6 +325,8 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
         start_flight(system, params, flight, z)
         for c in range(n):
             zc[c] = z[c]
+    row = 0  # the output row of sample k (k // stride) and k's place in it (k % stride), counted, not divided
+    place = 0
     for k in range(n_samples + 1):
         t = k / rate
         if k % STOP_CHECK_INTERVAL == 0:  # the call's stop flag (.stop), every few thousand samples
@@ -346,18 +348,18 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
             cmd, f_model, x_d, y_d, theta_ref = flight_sample_command(system, params, tables, flight, t, zc,
                                                                       system.estimates_of(z))
         stats.rhs_evaluations += 1
-        if k % stride == 0:
-            z_out[k // stride, :] = z
+        if place == 0:
+            z_out[row, :] = z
             if sensed:
-                m_out[k // stride, :] = zc[:N_PLANT]
+                m_out[row, :] = zc[:N_PLANT]
         u1, _, _ = system.actuate(z, cmd.u1, cmd.u2, params)
         if flight is None:
             if (record_nonfinite(t, command_part(zc, cmd, f_model, u1, params), events)
                     or record_events(t, z, u1, cmd.divisor, events) or k == n_samples):
                 return
         else:
-            if k % stride == 0:
-                sample_channels(system, params, flight, k // stride, z, cmd, x_d, y_d, theta_ref, u1)
+            if place == 0:
+                sample_channels(system, params, flight, row, z, cmd, x_d, y_d, theta_ref, u1)
             if (record_nonfinite(t, command_part(zc, cmd, f_model, u1, params), events)
                     or flight_check(t, z, u1, cmd.divisor, flight, events) or k == n_samples):
                 return
@@ -368,7 +370,6 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
         if not state_is_finite(z, n_plant, n):  # finite estimates and a finite command, then a non-finite rate
             record_nonfinite(t, PART_CONTROLLER, events)
             return
-        row = k // stride
         sums[row, 0] += 1.0
         sums[row, 1] += z[3] * z[3]
         for c in range(before.shape[0]):
@@ -385,3 +386,7 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
         stats.accepted_steps += n_sub
         if record_nonfinite(t, part, events):
             return
+        place += 1
+        if place == stride:
+            place = 0
+            row += 1

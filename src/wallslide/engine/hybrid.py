@@ -226,7 +226,9 @@ def supervise_at(system, params, tables, flight, t, tol, z, mode_seen):  # type:
 @jitable
 def contact_switch(flight, k):  # type: ignore[no-untyped-def]
     """Digital mode, at sample ``k``: the contact mode the supervisor reads, the true one ``contact_delay``
-    samples ago (the mode at sample 0 before then)."""
+    samples ago (the mode at sample 0 before then); with no delay, the true one."""
+    if flight.contact_delay == 0:
+        return int(flight.sv.mode)
     ring = flight.modes.shape[0]
     flight.modes[k % ring] = flight.sv.mode
     return int(flight.modes[max(k - flight.contact_delay, 0) % ring])

@@ -16,6 +16,7 @@ checks (a float is returned as it is, so the plane's arithmetic is unchanged).
 
 from __future__ import annotations
 
+import inspect
 from typing import Any, Callable
 
 import numpy as np
@@ -32,26 +33,27 @@ def _is_spatial_type(numba_type: Any) -> bool:
 
 
 def by_flight(planar: Callable[..., Any], spatial: Callable[..., Any], position: int) -> Callable[..., Any]:
-    """One hook of the loops: ``spatial(*args)`` when ``args[position]`` (the ``flight`` argument) is a spatial
-    record, else ``planar(*args)``; chosen at compile time in a kernel."""
-
-    def hook(*args: Any) -> Any:
-        return (spatial if type(args[position]) in SPATIAL_RECORDS else planar)(*args)
-
+    """One hook of the loops: ``spatial(...)`` when the argument at ``position`` (the ``flight`` argument) is a
+    spatial record, else ``planar(...)``; chosen at compile time in a kernel, where the hook is inlined into its
+    caller (a direct call of the chosen function, as if the loop named it). The hook takes ``planar``'s
+    arguments by name, written out: numba inlines no call with ``*args``."""
+    names = list(inspect.signature(planar).parameters)
+    args = ", ".join(names)
+    namespace: dict[str, Any] = {"planar": planar, "spatial": spatial, "SPATIAL_RECORDS": SPATIAL_RECORDS}
+    exec(f"def hook({args}):\n"  # noqa: S102 - the hook's own source, from planar's parameter names
+         f"    return (spatial if type({names[position]}) in SPATIAL_RECORDS else planar)({args})\n", namespace)
+    hook = namespace["hook"]
     hook.__name__ = getattr(planar, "__name__", "hook")
     hook.__doc__ = f"{getattr(planar, '__doc__', '')}\n\nIn space: :func:`{spatial.__module__}.{spatial.__name__}`."
     if HAVE_NUMBA:
         from numba.extending import overload
 
-        @overload(hook)
-        def _choose(*args):  # type: ignore[no-untyped-def]
-            chosen = spatial if _is_spatial_type(args[position]) else planar
-
-            def impl(*args):  # type: ignore[no-untyped-def]
-                return chosen(*args)
-
-            return impl
-
+        exec(f"def choose({args}):\n"  # noqa: S102
+             f"    chosen = spatial if is_spatial({names[position]}) else planar\n"
+             f"    def impl({args}):\n"
+             f"        return chosen({args})\n"
+             f"    return impl\n", {**namespace, "is_spatial": _is_spatial_type}, namespace)
+        overload(hook, inline="always")(namespace["choose"])
     return hook
 
 
