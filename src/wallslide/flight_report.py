@@ -18,7 +18,6 @@ from matplotlib.patches import Circle
 from ._jit import backend_name
 from ._outdir import Reservation, atomic_dir
 from ._version import __version__
-from .config import dumps
 from .controllers import controller_spec
 from .flight import FlightResult
 from .layout import MODE_CONTACT, MODE_NAMES, PHASE_NAMES
@@ -209,14 +208,12 @@ def plot_flight_states(result: FlightResult, run: int = 0, axes: Any = None) -> 
 def write_flight(out: Path, result: FlightResult, *, figures: bool = True,
                  reservation: Reservation | None = None) -> dict[str, Any]:
     """trajectory.csv, summary.json, config.toml and figures of run 0, atomically. Returns the summary."""
-    from .outputs import dumps_json
+    from .outputs import dumps_json, write_run_config
 
     summary = flight_summary(result, 0)
     with atomic_dir(out, reservation=reservation) as tmp:
         write_flight_csv(tmp / "trajectory.csv", result, 0)
-        header = (f"Full resolved configuration written by wallslide {__version__}.\n"
-                  f"`wallslide run {out / 'config.toml'}` reproduces this run exactly.")
-        (tmp / "config.toml").write_text(dumps(result.scenarios[0], header=header), encoding="utf-8")
+        write_run_config(tmp, out, result.scenarios[0])
         (tmp / "summary.json").write_text(dumps_json(summary), encoding="utf-8")
         if figures:
             fig, _ = plot_path(result)

@@ -50,6 +50,14 @@ def jsonable(x: Any) -> Any:
     return x
 
 
+def write_run_config(tmp: Path, out: Path, scenario: Any) -> None:
+    """A run's ``config.toml`` in ``tmp`` (the directory being written, to become ``out``): the full resolved
+    configuration, headed by the command that reproduces the run from it."""
+    header = (f"Full resolved configuration written by wallslide {__version__}.\n"
+              f"`wallslide run {out / 'config.toml'}` reproduces this run exactly.")
+    (tmp / "config.toml").write_text(dumps(scenario, header=header), encoding="utf-8")
+
+
 def dumps_json(x: Any) -> str:
     """Strict JSON text (non-finite numbers as null, never NaN or Infinity tokens), indented, with
     a final newline: what every JSON file and ``--json`` output of wallslide is."""
@@ -100,9 +108,7 @@ def write_run(out: Path, result: SimulationResult, *, figures: bool = True,
     summary = run_summary(result, metrics, z0)
     with atomic_dir(out, reservation=reservation) as tmp:
         write_csv(tmp / "trajectory.csv", result)
-        header = (f"Full resolved configuration written by wallslide {__version__}.\n"
-                  f"`wallslide run {out / 'config.toml'}` reproduces this run exactly.")
-        (tmp / "config.toml").write_text(dumps(result.scenario, header=header), encoding="utf-8")
+        write_run_config(tmp, out, result.scenario)
         (tmp / "summary.json").write_text(dumps_json(summary), encoding="utf-8")
         if figures:
             from .plotting import standard_figures

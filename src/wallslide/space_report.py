@@ -158,15 +158,12 @@ def plot_space(result: Any) -> Any:
 
 def write_space(out: Path, result: Any, *, figures: bool = True, reservation: Any = None) -> dict[str, Any]:
     """trajectory.csv, summary.json, config.toml and figures.png of a run in space, atomically."""
-    from .config import dumps
-    from .outputs import dumps_json
+    from .outputs import dumps_json, write_run_config
 
     summary = space_summary(result)
     with atomic_dir(out, reservation=reservation) as tmp:
         write_space_csv(tmp / "trajectory.csv", result)
-        header = (f"Full resolved configuration written by wallslide {__version__}.\n"
-                  f"`wallslide run {out / 'config.toml'}` reproduces this run exactly.")
-        (tmp / "config.toml").write_text(dumps(result.scenario, header=header), encoding="utf-8")
+        write_run_config(tmp, out, result.scenario)
         (tmp / "summary.json").write_text(dumps_json(summary), encoding="utf-8")
         if figures:
             plot_space(result).savefig(tmp / "figures.png", dpi=110)
