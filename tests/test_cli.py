@@ -67,8 +67,10 @@ def test_scenarios_and_show() -> None:
     r = wallslide("scenarios")
     assert r.returncode == 0
     assert [line.split()[0] for line in r.stdout.splitlines()] == ["sine", "piecewise", "texture", "tilt-guard",
-                                                                    "rotor-limits", "approach", "bump"]
-    assert all("(flight)" in line for line in r.stdout.splitlines()[5:])
+                                                                    "rotor-limits", "approach", "bump", "sine-3d",
+                                                                    "wall-raster", "oblique-bump", "ceiling", "corner"]
+    assert all("(flight)" in line for line in r.stdout.splitlines()[5:7])
+    assert all("(space)" in line for line in r.stdout.splitlines()[7:])
     r = wallslide("show", "texture")
     assert r.returncode == 0 and r.stdout == config.builtin_text("texture")
 

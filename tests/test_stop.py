@@ -129,8 +129,11 @@ def test_a_signal_stops_the_run_within_a_second_and_leaves_nothing(tmp_path: Pat
     mode = "digital" if plugin else "continuous"
     scenario, startup = _warm(tmp_path, mode, plugin)
     out = tmp_path / "out"
+    # SIGINT as a terminal's Ctrl-C reaches a command: at its default disposition (a shell starting the suite in the
+    # background ignores it, and the child would inherit that; Python then installs no KeyboardInterrupt)
     proc = subprocess.Popen([sys.executable, "-m", "wallslide", "run", str(scenario), "--out", str(out),
-                             "--no-figures"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--no-figures"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 120
         while not _lock_files(tmp_path) and time.monotonic() < deadline and proc.poll() is None:

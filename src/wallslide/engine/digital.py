@@ -325,8 +325,7 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
         start_flight(system, params, flight, z)
         for c in range(n):
             zc[c] = z[c]
-    row = 0  # the output row of sample k (k // stride) and k's place in it (k % stride), counted, not divided
-    place = 0
+    row, place = 0, 0  # the output row of sample k (k // stride) and k's place in it (k % stride), counted
     for k in range(n_samples + 1):
         t = k / rate
         if k % STOP_CHECK_INTERVAL == 0:  # the call's stop flag (.stop), every few thousand samples
@@ -386,7 +385,4 @@ def sample_loop(system, params, tables, settings, noise, delay, step, z_out, m_o
         stats.accepted_steps += n_sub
         if record_nonfinite(t, part, events):
             return
-        place += 1
-        if place == stride:
-            place = 0
-            row += 1
+        row, place = (row + 1, 0) if place + 1 == stride else (row, place + 1)
