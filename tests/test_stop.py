@@ -221,7 +221,7 @@ def test_a_plugin_that_loops_past_the_budget_is_reported_in_one_line(tmp_path: P
 def test_kernel_calls_reuse_the_pooled_worker_threads_and_a_stuck_one_is_replaced() -> None:
     """run_supervised hands its calls to worker threads kept from call to call (not the caller's, not a
     new one per call); a worker stuck in a call past the budget is never handed another call."""
-    from wallslide.engine.stop import KernelStuck, new_flag, run_supervised
+    from wallslide.engine.stop import KernelStuck, new_flag, run_supervised, stuck_kernels
 
     def where(out: list[int]) -> None:
         out.append(threading.get_ident())
@@ -232,13 +232,19 @@ def test_kernel_calls_reuse_the_pooled_worker_threads_and_a_stuck_one_is_replace
     assert len(set(seen)) == 1 and seen[0] != threading.get_ident()
     release = threading.Event()
     stuck: list[int] = []
-    with pytest.raises(KernelStuck, match="probe: the run did not stop"):
-        run_supervised([[lambda: (where(stuck), release.wait(30.0))]], 1, new_flag(), 0.05, "probe")
+    with pytest.raises(KernelStuck, match="stuck probe: the run did not stop"):
+        run_supervised([[lambda: (where(stuck), release.wait(30.0))]], 1, new_flag(), 0.05, "stuck probe")
+    assert "stuck probe" in stuck_kernels()
     after: list[int] = []
     run_supervised([[lambda: where(after)], [lambda: where(after), lambda: where(after)]], 2, new_flag(), 10.0,
                    "probe")
     release.set()
     assert stuck and stuck[0] not in after and len(after) == 3
+    for _ in range(1000):  # the stuck call returns at last: it is no longer named (a command run later in
+        if "stuck probe" not in stuck_kernels():  # this process must not take itself for one with a kernel
+            break  # left running, and end itself)
+        time.sleep(0.01)
+    assert "stuck probe" not in stuck_kernels()
 
 
 LOCK_PROBE = '''

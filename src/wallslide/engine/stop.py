@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import atexit
 import contextvars
+import itertools
 import os
 import queue
 import threading
@@ -49,7 +50,8 @@ GRACE_SECONDS = 0.5
 
 _LOCK = threading.Lock()
 _ACTIVE: dict[int, NDArray[np.int64]] = {}  # the flags of the calls in progress
-_STUCK: list[str] = []  # kernels that did not return after a stop request (their threads still run)
+_STUCK: dict[int, str] = {}  # kernels that did not return after a stop request and still run, by call
+_CALLS = itertools.count()  # numbers the calls of run_supervised (the keys of _STUCK)
 
 
 
@@ -69,9 +71,10 @@ def request_stop(code: int = STOP_INTERRUPTED) -> None:
 
 
 def stuck_kernels() -> tuple[str, ...]:
-    """The kernels left running after a stop request (they loop inside one call of a part)."""
+    """The kernels left running after a stop request (they loop inside one call of a part); a kernel that
+    returns at last (its part's call ended) is no longer named."""
     with _LOCK:
-        return tuple(_STUCK)
+        return tuple(_STUCK.values())
 
 
 class _Pool:
@@ -79,11 +82,12 @@ class _Pool:
     call to a thread that already waits costs one wake-up, where a new thread per call costs its start-up
     and two more (a single warm run of ``piecewise`` is about 10 ms, and the hand-off was a good part of its
     spread on a loaded machine). A worker whose call never returns (a part that loops) is simply never idle
-    again; the next call starts another."""
+    again; the next call starts another. A worker counts itself idle before it runs the task's ``then``
+    (which tells the caller the task is done), so a caller's next call always finds it idle."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
-        self._tasks: queue.SimpleQueue[Callable[[], None] | None] = queue.SimpleQueue()
+        self._tasks: queue.SimpleQueue[tuple[Callable[[], None], Callable[[], None]] | None] = queue.SimpleQueue()
         self._idle = 0
         self._started = 0
 
@@ -95,8 +99,8 @@ class _Pool:
         for _ in range(n):
             self._tasks.put(None)
 
-    def submit(self, task: Callable[[], None]) -> None:
-        """Run ``task`` (which must not raise) on an idle worker, or on a new one."""
+    def submit(self, task: Callable[[], None], then: Callable[[], None]) -> None:
+        """Run ``task``, then ``then`` (neither may raise), on an idle worker, or on a new one."""
         with self._lock:
             if self._idle:
                 self._idle -= 1
@@ -104,18 +108,22 @@ class _Pool:
             else:
                 start = True
                 self._started += 1
-        self._tasks.put(task)
+        self._tasks.put((task, then))
         if start:
             threading.Thread(target=self._work, daemon=True, name="wallslide-kernel").start()
 
     def _work(self) -> None:
         while True:
-            task = self._tasks.get()
-            if task is None:
+            item = self._tasks.get()
+            if item is None:
                 return
-            task()
-            with self._lock:
-                self._idle += 1
+            task, then = item
+            try:
+                task()
+            finally:
+                with self._lock:
+                    self._idle += 1
+                then()
 
 
 _POOL = _Pool()
@@ -155,18 +163,20 @@ def _run_tasks(tasks: Sequence[Callable[[], None]], workers: int, failures: list
         work()
         return
     finished = threading.Semaphore(0)
-
-    def helper() -> None:
-        try:
-            work()
-        finally:
-            finished.release()
-
     for _ in range(helpers):
-        _POOL.submit(helper)
+        _POOL.submit(work, then=finished.release)
     work()
     for _ in range(helpers):
         finished.acquire()
+
+
+def _left_stuck(key: int, done: threading.Event, label: str) -> bool:
+    """Name the call ``key`` stuck if it has still not finished (False: it just has)."""
+    with _LOCK:
+        if done.is_set():
+            return False
+        _STUCK[key] = label
+        return True
 
 
 def run_supervised(stages: Sequence[Sequence[Callable[[], None]]], workers: int, flag: NDArray[np.int64],
@@ -181,21 +191,23 @@ def run_supervised(stages: Sequence[Sequence[Callable[[], None]]], workers: int,
     failures: list[BaseException] = []
     done = threading.Event()
     context = contextvars.copy_context()
+    key = next(_CALLS)
 
     def drive() -> None:
-        try:
-            for stage in stages:
-                _run_tasks(stage, workers, failures, context)
-                if failures:
-                    return
-        finally:
+        for stage in stages:
+            _run_tasks(stage, workers, failures, context)
+            if failures:
+                return
+
+    def finish() -> None:  # under the lock, so a call is named stuck only while it has not finished
+        with _LOCK:
+            _STUCK.pop(key, None)
             done.set()
 
-    key = id(flag)
     with _LOCK:
         _ACTIVE[key] = flag
     try:
-        _POOL.submit(drive)
+        _POOL.submit(drive, then=finish)
         try:
             while compiling() and not done.wait(0.05):
                 pass
@@ -204,9 +216,7 @@ def run_supervised(stages: Sequence[Sequence[Callable[[], None]]], workers: int,
                 if time.monotonic() >= deadline:
                     if flag[0] == STOP_NONE:
                         flag[0] = STOP_WALL_TIME
-                    if not done.wait(GRACE_SECONDS):
-                        with _LOCK:
-                            _STUCK.append(label)
+                    if not done.wait(GRACE_SECONDS) and _left_stuck(key, done, label):
                         raise KernelStuck(
                             f"{label}: the run did not stop within {GRACE_SECONDS:g} s of its wall-clock budget "
                             f"engine.max_wall_seconds = {max_wall_seconds:g} s: a part loops inside one call (its "
@@ -221,8 +231,7 @@ def run_supervised(stages: Sequence[Sequence[Callable[[], None]]], workers: int,
             except BaseException:  # noqa: BLE001 - a second Ctrl-C: give up waiting
                 finished = False
             if not finished:
-                with _LOCK:
-                    _STUCK.append(label)
+                _left_stuck(key, done, label)
             raise
     finally:
         with _LOCK:
