@@ -166,3 +166,17 @@ def test_controller_schedule_needs_values() -> None:
 def test_adaptive_controller_ignores_its_mu0_belief() -> None:
     text = sine_text() + "\n[controller.model.friction]\nmu0 = 0.6\n"
     assert config.loads(text).controller.model.mu0.values == (0.6,)
+
+
+@pytest.mark.parametrize("name", ["sine", "approach", "sine-3d"])
+@given(seed=st.integers(0, 2**63 - 1))
+@settings(max_examples=20, deadline=None)
+def test_with_seed_is_replace_of_the_seed_alone(name: str, seed: int) -> None:
+    """Scenario.with_seed (a study's per-run copy, not validated again) equals dataclasses.replace of the seed."""
+    from dataclasses import fields, replace
+
+    base = config.load(name)
+    copy = base.with_seed(seed)
+    assert copy == replace(base, initial=replace(base.initial, seed=seed)) and copy.initial.seed == seed
+    assert base.initial.seed != seed or copy == base
+    assert all(getattr(copy, f.name) is getattr(base, f.name) for f in fields(base) if f.name != "initial")

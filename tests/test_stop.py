@@ -226,10 +226,15 @@ def test_kernel_calls_reuse_the_pooled_worker_threads_and_a_stuck_one_is_replace
     def where(out: list[int]) -> None:
         out.append(threading.get_ident())
 
+    def pool_threads() -> set[int]:
+        return {t.ident for t in threading.enumerate() if t.name == "wallslide-kernel" and t.ident is not None}
+
     seen: list[int] = []
-    for _ in range(3):
+    run_supervised([[lambda: where(seen)]], 1, new_flag(), 10.0, "probe")  # at least one pooled worker now
+    pool = pool_threads()
+    for _ in range(5):  # (earlier tests in this process may have left more than one idle)
         run_supervised([[lambda: where(seen)]], 1, new_flag(), 10.0, "probe")
-    assert len(set(seen)) == 1 and seen[0] != threading.get_ident()
+    assert pool_threads() == pool and set(seen) <= pool and threading.get_ident() not in seen
     release = threading.Event()
     stuck: list[int] = []
     with pytest.raises(KernelStuck, match="stuck probe: the run did not stop"):

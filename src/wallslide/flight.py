@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -273,7 +273,7 @@ def fly(scenario: Scenario, *, seed: int | None = None) -> FlightResult:
     if scenario.flight is None:
         raise ValueError(f"scenario {scenario.name!r} has no [flight] table: use wallslide.simulate")
     if seed is not None:
-        scenario = replace(scenario, initial=replace(scenario.initial, seed=seed))
+        scenario = scenario.with_seed(seed)
     z0, w0 = draw_flight_state(scenario, np.random.default_rng(scenario.initial.seed))
     return fly_runs([scenario], z0[None, :], w0[None, :])
 

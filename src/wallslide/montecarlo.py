@@ -519,7 +519,7 @@ class StudyBatches(Sequence[list[Scenario]]):
         if k < len(self.prebuilt):
             return self.prebuilt[k]
         if self.base_doc is None:  # only the seed changes: no need to rebuild and re-validate the scenario
-            return replace(self.base, initial=replace(self.base.initial, seed=run_seed(self.seed, k)))
+            return self.base.with_seed(run_seed(self.seed, k))
         return build_run(self.base_doc, self.varies, self.seed, k)[0]
 
     def __getitem__(self, i: int) -> list[Scenario]:  # type: ignore[override]

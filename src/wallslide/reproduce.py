@@ -68,7 +68,7 @@ class VariantRuns:
 def run_variant(name: str, v: Variant, n_seeds: int) -> VariantRuns:
     s = variant_scenario(name, v)
     seeds = list(range(s.initial.seed, s.initial.seed + n_seeds))
-    runs = [replace(s, initial=replace(s.initial, seed=k)) for k in seeds]
+    runs = [s.with_seed(k) for k in seeds]
     z0 = np.stack([r.draw_initial_state() for r in runs])
     batch = simulate_runs(runs, z0)
     return VariantRuns(s, v, seeds, [batch.run(i) for i in range(len(seeds))])

@@ -107,7 +107,7 @@ def robustness(n_seeds: int = 5, laws: tuple[str, ...] = tuple(BUILTIN_LAWS),
         for name in SCENARIOS:
             base = make(load(name, gains="certified"))
             seeds = list(range(base.initial.seed, base.initial.seed + n_seeds))
-            runs = [replace(base, initial=replace(base.initial, seed=k)) for k in seeds]
+            runs = [base.with_seed(k) for k in seeds]
             batch = simulate_runs(runs, np.stack([r.draw_initial_state() for r in runs]))
             counts: dict[str, int] = {}
             events, y_err, mu_err, stuck, rolling = [], [], [], [], []

@@ -9,7 +9,7 @@ are made once, here, at construction.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from typing import Any
 
@@ -238,6 +238,15 @@ class Scenario:
         self._check_parts()
         if self.flight is not None:
             self.flight.check_against(self.plant.vehicle.r)
+
+    def with_seed(self, seed: int) -> Scenario:
+        """This scenario with ``initial.seed = seed`` and nothing else changed. The seed enters no check, so the
+        copy is not validated again (a study builds one per run: ``dataclasses.replace`` would re-run every check,
+        about a millisecond a run)."""
+        copy = object.__new__(type(self))
+        copy.__dict__.update(self.__dict__)
+        object.__setattr__(copy, "initial", replace(self.initial, seed=seed))
+        return copy
 
     def _check_sizes(self) -> None:
         """The run's length against its sample counts: each bounded so that a run fits in memory."""

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -311,7 +311,7 @@ def _space_start(scenario: Any, seed: int | None, z0: Any) -> tuple[Any, NDArray
         raise ValueError(f"scenario {scenario.name!r} has no [space] table: use wallslide.simulate or wallslide.fly")
     if z0 is None:
         if seed is not None:
-            scenario = replace(scenario, initial=replace(scenario.initial, seed=seed))
+            scenario = scenario.with_seed(seed)
         z0 = draw_space_state(scenario, np.random.default_rng(scenario.initial.seed))
     z0 = np.asarray(z0, dtype=float)
     names = state_names(scenario)

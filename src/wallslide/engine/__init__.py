@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import time
 import warnings
-from dataclasses import replace
 from collections.abc import Sequence
 
 import numpy as np
@@ -64,7 +63,7 @@ def simulate(scenario: Scenario | str | os.PathLike[str], initial_state: ArrayLi
     if initial_state is None:
         z0 = scenario.draw_initial_state(seed)
         if seed is not None:  # the result records the seed that drew its initial state
-            scenario = replace(scenario, initial=replace(scenario.initial, seed=seed))
+            scenario = scenario.with_seed(seed)
     else:
         if seed is not None:
             raise TypeError("give either initial_state or seed, not both")

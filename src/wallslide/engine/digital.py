@@ -69,37 +69,48 @@ def nonfinite_stage(system, z, u1, u2, params, dz):  # type: ignore[no-untyped-d
     return plant_part(system, z, a1, a2, f, dz)
 
 
+@jitable_inline
+def rk4_step(system, z, u1, u2, mu0p, params, dt, k1, k2, k3, k4, tmp, flight):  # type: ignore[no-untyped-def]
+    """One classic RK4 step of length ``dt`` (s) of the plant (its states in z; a flight's in the mode in force)
+    with the inputs held. Returns the PART_* code of the first part that returned a non-finite value (0: none;
+    it stops at that stage, z left at the start of the step). Inlined into the hot loops (its many array
+    arguments cost more to pass than the step's arithmetic); :func:`rk4_hold` for the others."""
+    n = system.n_plant()
+    if not abs(plant_rates(system, z, u1, u2, mu0p, params, k1, flight) + stage_total(k1, n)) < math.inf:
+        part = nonfinite_stage(system, z, u1, u2, params, k1)
+        if part != PART_NONE:
+            return part
+    for i in range(n):
+        tmp[i] = z[i] + 0.5 * dt * k1[i]
+    if not abs(plant_rates(system, tmp, u1, u2, mu0p, params, k2, flight) + stage_total(k2, n)) < math.inf:
+        part = nonfinite_stage(system, tmp, u1, u2, params, k2)
+        if part != PART_NONE:
+            return part
+    for i in range(n):
+        tmp[i] = z[i] + 0.5 * dt * k2[i]
+    if not abs(plant_rates(system, tmp, u1, u2, mu0p, params, k3, flight) + stage_total(k3, n)) < math.inf:
+        part = nonfinite_stage(system, tmp, u1, u2, params, k3)
+        if part != PART_NONE:
+            return part
+    for i in range(n):
+        tmp[i] = z[i] + dt * k3[i]
+    if not abs(plant_rates(system, tmp, u1, u2, mu0p, params, k4, flight) + stage_total(k4, n)) < math.inf:
+        part = nonfinite_stage(system, tmp, u1, u2, params, k4)
+        if part != PART_NONE:
+            return part
+    for i in range(n):
+        z[i] += dt * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
+    return PART_NONE
+
+
 @jitable
 def rk4_hold(system, z, u1, u2, mu0p, params, dt, n_sub, k1, k2, k3, k4, tmp, flight):  # type: ignore[no-untyped-def]
-    """``n_sub`` classic RK4 steps of the plant (its states in z; a flight's in the mode in force) with the inputs held. Returns the PART_*
-    code of the first part that returned a non-finite value (0: none; it stops at that stage, z left at
-    the start of the sub-step)."""
-    n = system.n_plant()
+    """``n_sub`` steps of :func:`rk4_step` (a call, for the paths that are not hot: an event's location).
+    Returns the PART_* code of the first part that returned a non-finite value (0: none)."""
     for _ in range(n_sub):
-        if not abs(plant_rates(system, z, u1, u2, mu0p, params, k1, flight) + stage_total(k1, n)) < math.inf:
-            part = nonfinite_stage(system, z, u1, u2, params, k1)
-            if part != PART_NONE:
-                return part
-        for i in range(n):
-            tmp[i] = z[i] + 0.5 * dt * k1[i]
-        if not abs(plant_rates(system, tmp, u1, u2, mu0p, params, k2, flight) + stage_total(k2, n)) < math.inf:
-            part = nonfinite_stage(system, tmp, u1, u2, params, k2)
-            if part != PART_NONE:
-                return part
-        for i in range(n):
-            tmp[i] = z[i] + 0.5 * dt * k2[i]
-        if not abs(plant_rates(system, tmp, u1, u2, mu0p, params, k3, flight) + stage_total(k3, n)) < math.inf:
-            part = nonfinite_stage(system, tmp, u1, u2, params, k3)
-            if part != PART_NONE:
-                return part
-        for i in range(n):
-            tmp[i] = z[i] + dt * k3[i]
-        if not abs(plant_rates(system, tmp, u1, u2, mu0p, params, k4, flight) + stage_total(k4, n)) < math.inf:
-            part = nonfinite_stage(system, tmp, u1, u2, params, k4)
-            if part != PART_NONE:
-                return part
-        for i in range(n):
-            z[i] += dt * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0
+        part = rk4_step(system, z, u1, u2, mu0p, params, dt, k1, k2, k3, k4, tmp, flight)
+        if part != PART_NONE:
+            return part
     return PART_NONE
 
 
@@ -115,21 +126,23 @@ def hold_plant(system, params, tables, z, u1, u2, t, t_next, plant_substep, k1, 
         b = _next_switch(tables.mu0p_times, a, t_next)
         mu0p = schedule_value(tables.mu0p_times, tables.mu0p_values, a)
         n_sub = max(1, int(math.ceil((b - a) / plant_substep - 1e-9)))
-        part = rk4_hold(system, z, u1, u2, mu0p, params, (b - a) / n_sub, n_sub, k1, k2, k3, k4, tmp, None)
-        n_total += n_sub
-        if part != PART_NONE:
-            return n_total, part
+        for _ in range(n_sub):
+            part = rk4_step(system, z, u1, u2, mu0p, params, (b - a) / n_sub, k1, k2, k3, k4, tmp, None)
+            n_total += 1
+            if part != PART_NONE:
+                return n_total, part
         a = b
     return n_total, PART_NONE
 
 
-@jitable
+@jitable_inline
 def hybrid_hold(system, params, tables, flight, z, u1, u2, t, t_next, plant_substep, k1, k2, k3, k4, tmp, zt):  # type: ignore[no-untyped-def]
     """Digital mode's plant of a flight (:mod:`.hybrid`) from ``t`` to ``t_next`` (s) with ``u1``, ``u2`` held:
     RK4 on equal sub-steps of at most ``plant_substep`` (s), restarting at switches of the wall's mu0, as
     :func:`hold_plant`, each cut where a guard is crossed (Illinois on the step length), the reset applied and the
     rest of the sub-step flown in the new mode. Returns the number of RK4 steps and the PART_* code of a part that
-    returned a non-finite value (0: none)."""
+    returned a non-finite value (0: none). Inlined into its two callers: its arguments cost more to pass than
+    a sample's arithmetic."""
     n = system.n_plant()
     n_steps = 0
     a_seg = t
@@ -146,7 +159,7 @@ def hybrid_hold(system, params, tables, flight, z, u1, u2, t, t_next, plant_subs
                 t_here = ts + (h_sub - rem)
                 for i in range(n):
                     zt[i] = z[i]
-                part = rk4_hold(system, zt, u1, u2, mu0p, params, rem, 1, k1, k2, k3, k4, tmp, flight)
+                part = rk4_step(system, zt, u1, u2, mu0p, params, rem, k1, k2, k3, k4, tmp, flight)
                 n_steps += 1
                 if part != 0:
                     return n_steps, part

@@ -30,7 +30,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._jit import jitable
+from .._jit import jitable, jitable_inline
 from ..freeflight import flight_dynamics
 from ..layout import (DIVERGENCE_LIMIT, EV_DIVERGED, EV_DIVISOR, MODE_CONTACT, MODE_FREE, N_PLANT, OMEGA,
                       THETA, TR_DETACH, VY, Y)
@@ -234,7 +234,7 @@ def contact_switch(flight, k):  # type: ignore[no-untyped-def]
     return int(flight.modes[max(k - flight.contact_delay, 0) % ring])
 
 
-@jitable
+@jitable_inline
 def flight_sample_command(system, params, tables, flight, t, zc, estimates):  # type: ignore[no-untyped-def]
     """Digital mode: the command of the phase in force at sample time ``t`` (the slide's segment and the
     believed mu0 in force at ``t``): ``(command, f_model, x_d, y_d, theta_ref)``."""
