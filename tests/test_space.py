@@ -222,3 +222,75 @@ def test_wallslide_run_writes_a_run_in_space(tmp_path: Path) -> None:
         assert (again / name).read_bytes() == (out / name).read_bytes(), name
     res = _cli("animate", str(out), cwd=tmp_path)
     assert res.returncode == 2 and "holds a run in space" in res.stderr
+
+
+# --- the wall law's certificate for a run in space (issue 19, item 4) ----------------------------------------------
+def _certify_cli(*args: object) -> tuple[int, str, str]:
+    import io
+    from contextlib import redirect_stderr, redirect_stdout
+
+    from wallslide.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as exc:
+            code = int(exc.code or 0)
+    return code, out.getvalue(), err.getvalue()
+
+
+def test_the_envelope_of_a_run_in_space_is_its_paths_bounds() -> None:
+    """sine-3d's path is the sine of amplitude 1 m and period 6 s: |v_d| <= 2 pi / 6 m/s and |a_d| <= (2 pi / 6)^2
+    m/s^2, reached on the sampling grid; its press reference is theta_d = 0.3 rad; |e_R| <= 0.1 rad."""
+    from wallslide.space import wall_envelope
+
+    e = wall_envelope(load("sine-3d"))
+    w = 2.0 * math.pi / 6.0
+    assert e.v_max == pytest.approx(w, rel=1e-12) and e.a_max == pytest.approx(w * w, rel=1e-12)
+    assert (e.press_max, e.psi, e.f_max) == (0.3, 0.1, 1.0)
+    ceiling = wall_envelope(load("ceiling"))
+    assert ceiling.press_max == load("ceiling").space.press_force and ceiling.a_max == 0.0
+
+
+def test_certify_a_run_in_space_checks_its_wall_laws_gain_conditions() -> None:
+    """wallslide certify --scenario of a run in space gives the (G1)-(G3) numbers of wall_certificate on the run's
+    envelope: wall-raster is certified; sine-3d stays in the plane, where (G3) is not needed (its cascade would
+    fail with the plane's certified gains); with the paper's gains (k2 = 10 > kv) both fail by name, exit 1, and a
+    run of it warns and records the warning in summary.json."""
+    from wallslide.space import space_certificate, stays_in_the_plane, wall_control, wall_envelope
+    from wallslide.spatial import wall_certificate
+
+    raster = load("wall-raster")
+    cert = space_certificate(raster)
+    assert cert.certified and not cert.in_plane and not stays_in_the_plane(raster)
+    numbers = wall_certificate(wall_control(raster), wall_envelope(raster))
+    assert cert.numbers.lambda_min == numbers.lambda_min > 0.0
+    code, out, _ = _certify_cli("certify", "--scenario", "wall-raster")
+    assert code == 0 and f"lambda_min(W) = {numbers.lambda_min:.4g}" in out and "certified: (G1)-(G3)" in out
+
+    plane = space_certificate(load("sine-3d"))
+    assert plane.in_plane and plane.certified and plane.numbers.lambda_min < 0.0
+    code, out, _ = _certify_cli("certify", "--scenario", "sine-3d")
+    assert code == 0 and "(G3) is not needed" in out
+
+    paper = space_certificate(load("wall-raster", gains="paper"))
+    assert not paper.certified and any(f.startswith("k2 < kv") for f in paper.failures)
+    assert any(f.startswith("cascade") for f in paper.failures)
+    code, out, _ = _certify_cli("certify", "--scenario", "wall-raster", "--gains", "paper")
+    assert code == 1 and "FAILS k2 < kv" in out and "FAILS cascade" in out
+
+
+def test_a_run_in_space_with_uncertified_gains_warns_and_records_it(tmp_path: Path) -> None:
+    text = (SCENARIOS / "ceiling.toml").read_text()
+    assert 'preset = "certified"' in text
+    bad = tmp_path / "ceiling-paper.toml"
+    bad.write_text(text.replace('preset = "certified"', 'preset = "paper"', 1))
+    code, out, err = _certify_cli("certify", "--scenario", bad)
+    assert code == 1 and "FAILS k2 < kv" in out
+    code, _, err = _certify_cli("run", bad, "--out", tmp_path / "o", "--no-figures")
+    assert code == 0 and err.startswith("wallslide: warning: these gains fail the 3D wall law's certificate")
+    import json
+
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert len(summary["warnings"]) == 1 and "k2 < kv" in summary["warnings"][0]

@@ -135,11 +135,14 @@ def _add_run(sub: Any) -> None:
 
 def _add_certify(sub: Any) -> None:
     p = sub.add_parser("certify", help="check a gain set against the stability certificate and report its rate")
-    p.add_argument("--gains", default="certified", metavar="certified|paper|FILE",
-                   help="a preset, or a TOML file with a [gains] table (a scenario file works too)")
+    p.add_argument("--gains", default=None, metavar="certified|paper|FILE",
+                   help="a preset, or a TOML file with a [gains] table (a scenario file works too); default "
+                   "certified (with --scenario: the scenario's own gains, or a preset instead of them)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
     p.add_argument("--scenario", metavar="SCENARIO_OR_FILE", help="instead of the gains' certificate: the smallest "
-                   "sample rate at which the scenario's digital loop is stable with margin (docs/sampling.md)")
+                   "sample rate at which the scenario's digital loop is stable with margin (docs/sampling.md); "
+                   "for a run in space, its wall law's gain conditions on the run's envelope "
+                   "(docs/controller-3d.md)")
     p.add_argument("--simulate", action="store_true", help="with --scenario: also find the rate below which digital "
                    "runs oscillate, by bisection on simulated runs")
 
@@ -343,6 +346,8 @@ def _run_space(args: argparse.Namespace, scenario: Any) -> int:
     if args.firmware is not None:
         raise ConfigError(f"--firmware: not available for runs in space ([space] scenario {scenario.name!r}) yet")
     with _reserve_out(args, scenario.name) as res:
+        for warning in scenario.gain_warnings:
+            _warn(warning)
         result = fly_space(scenario)
         summary = write_space(res.path, result, figures=not args.no_figures, reservation=res)
     m = summary["metrics"]
@@ -424,7 +429,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
         return _certify_sampled(args)
     if args.simulate:
         raise ConfigError("--simulate: applies with --scenario")
-    gains = load_gains(args.gains)
+    gains = load_gains(args.gains or "certified")
     cert = certify(gains)
     if args.json:
         sys.stdout.write(dumps_json(cert.as_dict()))
@@ -438,7 +443,12 @@ def _certify_sampled(args: argparse.Namespace) -> int:
     from .outputs import dumps_json
     from .sampling import format_sampled, sampled_certificate, simulated_onset
 
-    scenario = config.load(args.scenario)
+    if args.gains is not None and args.gains not in ("certified", "paper"):
+        raise ConfigError(f"--gains = {args.gains}: with --scenario, a preset (certified, paper) instead of the "
+                          "scenario's own gains")
+    scenario = config.load(args.scenario, gains=args.gains)
+    if scenario.space is not None:
+        return _certify_space(args, scenario)
     cert = sampled_certificate(scenario)
     onset = simulated_onset(scenario) if args.simulate else None
     if args.json:
@@ -453,6 +463,23 @@ def _certify_sampled(args: argparse.Namespace) -> int:
             print(f"simulated: digital runs oscillate below {found} (bisection on a {10:g} Hz grid over "
                   f"{len(onset.runs)} runs; the oscillation criterion of docs/sampling.md)")
     return 0 if cert.sufficient else 1
+
+
+def _certify_space(args: argparse.Namespace, scenario: Any) -> int:
+    """``certify --scenario`` of a run in space: its wall law's gain conditions on the run's envelope (the
+    sampled-data rate certificate is the plane's alone for now)."""
+    from .outputs import dumps_json
+    from .space import format_space_certificate, space_certificate
+
+    if args.simulate:
+        raise ConfigError(f"--simulate: the sampled-data rate of a run in space ([space] scenario {scenario.name!r}) "
+                          "is not certified yet; without --simulate: its wall law's gain conditions")
+    cert = space_certificate(scenario)
+    if args.json:
+        sys.stdout.write(dumps_json({"space": cert.as_dict()}))
+    else:
+        print(format_space_certificate(scenario, cert))
+    return 0 if cert.certified else 1
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:

@@ -97,7 +97,7 @@ def space_summary(result: Any) -> dict[str, Any]:
     return {"scenario": s.name, "kind": "space", "status": result.stop_reason,
             "message": "completed" if result.stop_reason == "completed" else
             f"stopped at t = {result.t_stop:g} s: {result.stop_reason}",
-            "seed": s.initial.seed, "engine": engine,
+            "seed": s.initial.seed, "engine": engine, "warnings": s.gain_warnings,
             "solver": result.stats, "metrics": space_metrics(result), "transitions": result.transitions,
             "transitions_dropped": result.transitions_dropped, "space": s.space.table,
             "columns": ["t", *csv_columns(result.columns)], "version": __version__}
