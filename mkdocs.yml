@@ -18,6 +18,7 @@ nav:
       - The engine: engine.md
       - Comparing runs: compare.md
       - Animation: animate.md
+      - 3D viewer: view.md
       - Monte Carlo on a cluster: cluster.md
       - MuJoCo cross-check: crosscheck.md
       - Interoperability: interop.md

@@ -243,7 +243,7 @@ def _certify_cli(*args: object) -> tuple[int, str, str]:
 def test_the_envelope_of_a_run_in_space_is_its_paths_bounds() -> None:
     """sine-3d's path is the sine of amplitude 1 m and period 6 s: |v_d| <= 2 pi / 6 m/s and |a_d| <= (2 pi / 6)^2
     m/s^2, reached on the sampling grid; its press reference is theta_d = 0.3 rad; |e_R| <= 0.1 rad."""
-    from wallslide.space import wall_envelope
+    from wallslide.space_certificate import wall_envelope
 
     e = wall_envelope(load("sine-3d"))
     w = 2.0 * math.pi / 6.0
@@ -258,7 +258,7 @@ def test_certify_a_run_in_space_checks_its_wall_laws_gain_conditions() -> None:
     envelope: wall-raster is certified; sine-3d stays in the plane, where (G3) is not needed (its cascade would
     fail with the plane's certified gains); with the paper's gains (k2 = 10 > kv) both fail by name, exit 1, and a
     run of it warns and records the warning in summary.json."""
-    from wallslide.space import space_certificate, stays_in_the_plane, wall_control, wall_envelope
+    from wallslide.space_certificate import space_certificate, stays_in_the_plane, wall_control, wall_envelope
     from wallslide.spatial import wall_certificate
 
     raster = load("wall-raster")

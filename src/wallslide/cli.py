@@ -44,7 +44,8 @@ _DIGITS = re.compile(r"[0-9]+")
 def _integer(name: str, minimum: int, limit: int | None = None) -> Callable[[str], int]:
     """An argparse type: plain ASCII decimal digits (no sign, spaces, underscores or other
     scripts' digits) of a value in [``minimum``, ``limit``), refused in one line naming ``name``."""
-    kind = "a positive integer" if minimum == 1 else "a non-negative integer"
+    kind = ("a positive integer" if minimum == 1 else "a non-negative integer" if minimum == 0
+            else f"an integer of at least {minimum}")
 
     def parse(text: str) -> int:
         if not _DIGITS.fullmatch(text):
@@ -200,6 +201,17 @@ def _add_animate(sub: Any) -> None:
     p.add_argument("--force", action="store_true", help="replace an existing --out")
 
 
+def _add_view(sub: Any) -> None:
+    p = sub.add_parser("view", help="write one self-contained HTML page (WebGL, no network) that plays a run back "
+                       "in 3D: a run in space or the plane's (docs/view.md)")
+    p.add_argument("outdir", metavar="OUTDIR", help="the output directory of `wallslide run` or `montecarlo --replay`")
+    p.add_argument("--out", type=_out_path, help="FILE.html (default: OUTDIR/view.html)")
+    p.add_argument("--max-frames", type=_integer("--max-frames", 2, 10**6), default=None,
+                   help="keep at most this many frames: every k-th output row, k = ceil(rows / N), and the last "
+                   "(default 3000)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out")
+
+
 def _add_compare(sub: Any) -> None:
     p = sub.add_parser("compare", help="overlay several runs' outputs and tabulate their metrics side by side")
     p.add_argument("dirs", nargs="*", metavar="DIR", help="two or more output directories of `wallslide run` "
@@ -241,7 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"wallslide {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    for add in (_add_run, _add_certify, _add_reproduce, _add_montecarlo, _add_animate, _add_compare,
+    for add in (_add_run, _add_certify, _add_reproduce, _add_montecarlo, _add_animate, _add_view, _add_compare,
                 _add_crosscheck):
         add(sub)
     from .codegen.command import add_parser as _add_codegen
@@ -469,7 +481,7 @@ def _certify_space(args: argparse.Namespace, scenario: Any) -> int:
     """``certify --scenario`` of a run in space: its wall law's gain conditions on the run's envelope (the
     sampled-data rate certificate is the plane's alone for now)."""
     from .outputs import dumps_json
-    from .space import format_space_certificate, space_certificate
+    from .space_certificate import format_space_certificate, space_certificate
 
     if args.simulate:
         raise ConfigError(f"--simulate: the sampled-data rate of a run in space ([space] scenario {scenario.name!r}) "
@@ -637,6 +649,15 @@ def cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from .viewer import MAX_FRAMES, write_view
+
+    out = write_view(Path(args.outdir), args.out, force=args.force,
+                     max_frames=MAX_FRAMES if args.max_frames is None else args.max_frames)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB; open it in a browser)")
+    return 0
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare_runs, format_table, write_comparison
     from .outputs import atomic_dir, reserve_default, reserve_output
@@ -722,7 +743,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "certify": cmd_certify, "reproduce": cmd_reproduce, "montecarlo": cmd_montecarlo, "scenarios": cmd_scenarios, "show": cmd_show,
     "check": cmd_check,
-    "animate": cmd_animate, "compare": cmd_compare,
+    "animate": cmd_animate, "view": cmd_view, "compare": cmd_compare,
     "crosscheck": cmd_crosscheck, "codegen": lambda args: _codegen(args),
 }
 

@@ -334,7 +334,7 @@ class Scenario:
         """Conditions the controller's configuration fails that do not stop a run (a run in space: its wall law's
         certificate, :func:`wallslide.space.space_certificate`)."""
         if self.space is not None:
-            from .space import space_gain_warnings
+            from .space_certificate import space_gain_warnings
 
             return space_gain_warnings(self)
         return self.controller.warnings()
