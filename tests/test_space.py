@@ -220,7 +220,7 @@ def test_wallslide_run_writes_a_run_in_space(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     for name in ("trajectory.csv", "summary.json"):
         assert (again / name).read_bytes() == (out / name).read_bytes(), name
-    res = _cli("animate", str(out), cwd=tmp_path)
+    res = _cli("compare", str(out), str(again), cwd=tmp_path)  # animate and view draw it (tests/test_view.py)
     assert res.returncode == 2 and "holds a run in space" in res.stderr
 
 

@@ -180,3 +180,42 @@ def test_a_replayed_montecarlo_run_is_a_run_directory(tmp_path: Path) -> None:
     assert code == 0, err
     d = view_data(tmp_path / "r")
     assert d.kind == "slide" and d.t[-1] == 2.0
+
+
+# --- wallslide animate of a run in space (issue 20, item 2) ---------------------------------------------------------
+def test_the_animation_of_a_run_in_space_draws_the_viewers_geometry(runs: dict[str, Path]) -> None:
+    """Each frame shows the output row at or before its time: the cage's rings are centred on that row's p (radius
+    r), the normal arrow starts at the contact point p - r n and is the normal force at the scene's scale."""
+    from wallslide.animate3d import build_space_scene
+
+    data = view_data(runs["space"], max_frames=10**6)
+    scene = build_space_scene(data, fps=5)
+    assert scene.n_frames == math.floor(data.t[-1] * 5 + 1e-9) + 1
+    for k in (0, scene.n_frames // 2, scene.n_frames - 1):
+        scene.update(k)
+        i = int(scene.frames["row"][k])
+        tk = scene.frames["t"][k]
+        assert data.t[i] <= tk + 1e-12 and (i + 1 == data.t.size or data.t[i + 1] > tk)
+        for ring in scene.parts["cage"]:
+            pts = np.stack(ring.get_data_3d(), axis=1)[:-1]
+            np.testing.assert_allclose(pts.mean(axis=0), data.p[i], atol=1e-12)
+            np.testing.assert_allclose(np.linalg.norm(pts - data.p[i], axis=1), data.r, rtol=1e-12)
+        xs, ys, zs = scene.parts["normal"].get_data_3d()
+        if np.any(data.arrows[i, 0, 3:]):
+            start, end = np.array([xs[0], ys[0], zs[0]]), np.array([xs[1], ys[1], zs[1]])
+            np.testing.assert_allclose(start, data.arrows[i, 0, :3], atol=1e-12)
+            np.testing.assert_allclose(end - start, scene.force_scale * data.arrows[i, 0, 3:], atol=1e-12)
+
+
+def test_animate_writes_a_run_in_space(runs: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "bump.gif"
+    code, text, err = run_cli("animate", runs["space"], "--out", out, "--fps", "4")
+    assert code == 0, err
+    frames = math.floor(12.0 * 4 + 1e-9) + 1
+    assert f"wrote {out} ({frames} frames, 640 x 360 px" in text
+    from PIL import Image
+
+    with Image.open(out) as im:
+        assert im.n_frames == frames and im.size == (640, 360)
+    code, _, err = run_cli("compare", runs["space"], runs["slide"], "--out", tmp_path / "c")
+    assert code == 2 and "holds a run in space" in err

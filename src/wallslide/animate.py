@@ -91,9 +91,9 @@ def frame_times(t: NDArray[np.float64], fps: int) -> NDArray[np.float64]:
     return t[0] + np.arange(n) / fps
 
 
-def check_request(run: RunOutput, fps: int, fmt: str, out: str | Path | None = None) -> int:
-    """The number of frames, after checking the frame rate and the format (for the output file
-    ``out``, named in the messages); :class:`AnimationError`."""
+def check_request(t: NDArray[np.float64], fps: int, fmt: str, out: str | Path | None = None) -> int:
+    """The number of frames of a run sampled at the times ``t`` (s), after checking the frame rate and the format
+    (for the output file ``out``, named in the messages); :class:`AnimationError`."""
     if not isinstance(fps, (int, np.integer)) or isinstance(fps, bool) or not FPS_MIN <= fps <= FPS_MAX:
         raise AnimationError(f"--fps = {fps!r}: must be an integer from {FPS_MIN} to {FPS_MAX}")
     if fmt not in FORMATS:
@@ -101,10 +101,10 @@ def check_request(run: RunOutput, fps: int, fmt: str, out: str | Path | None = N
     if fmt == "gif" and fps > GIF_MAX_FPS:
         raise AnimationError(f"--fps = {fps}: a GIF plays at most {GIF_MAX_FPS} frames per second (its delays are "
                              "whole hundredths of a second); use a lower --fps, or .mp4")
-    n = frame_times(run.t, fps).size
+    n = frame_times(t, fps).size
     limit = GIF_MAX_FRAMES if fmt == "gif" else MP4_MAX_FRAMES
     if n > limit:
-        raise AnimationError(f"--fps = {fps}: {n} frames for {run.t[-1] - run.t[0]:g} s; a {fmt.upper()} is "
+        raise AnimationError(f"--fps = {fps}: {n} frames for {t[-1] - t[0]:g} s; a {fmt.upper()} is "
                              f"written with at most {limit}" + ("; use a lower --fps, or .mp4" if fmt == "gif" else ""))
     if fmt == "mp4" and not ffmpeg_available():
         gif = Path(out).with_suffix(".gif") if out is not None else Path("FILE.gif")
@@ -525,16 +525,24 @@ def write_animation(run: Any, out: str | Path, fps: int = 30, *, force: bool = F
     ``started(fmt, writer, frames)``, if given, is called once the file is reserved, before drawing."""
     from ._outdir import atomic_file, check_output_file
 
-    run = as_run(run, "OUTDIR")
+    space = space_dir(run)
+    if space is not None:
+        from .animate3d import build_space_scene
+        from .viewer import view_data
+
+        run = view_data(space, max_frames=10**6)
+        build: Any = build_space_scene
+    else:
+        run, build = as_run(run, "OUTDIR"), build_scene
     out = Path(out)
     fmt = fmt or format_of(out)
-    n = check_request(run, fps, fmt, out)
+    n = check_request(run.t, fps, fmt, out)
     check_output_file(out, force)
     start = time.perf_counter()
     with atomic_file(out, force) as tmp:
         if started is not None:
             started(fmt, writer_name(fmt), n)
-        scene = build_scene(run, fps, dpi=DPI[fmt])
+        scene = build(run, fps, dpi=DPI[fmt])
         assert scene.n_frames == n
         try:
             encode(scene, tmp, fmt, fps)
@@ -544,5 +552,18 @@ def write_animation(run: Any, out: str | Path, fps: int = 30, *, force: bool = F
     return AnimationInfo(out, fmt, writer_name(fmt), n, fps, scene.size, time.perf_counter() - start)
 
 
+def space_dir(run: Any) -> Path | None:
+    """``run`` itself when it is the output directory of a run in space (its summary.json says so), else None."""
+    import json
+
+    if not isinstance(run, (str, Path)):
+        return None
+    try:
+        kind = json.loads((Path(run) / "summary.json").read_text(encoding="utf-8")).get("kind")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return Path(run) if kind == "space" else None
+
+
 __all__ = ["AnimationError", "AnimationInfo", "Scene", "build_scene", "write_animation", "frame_times",
-           "ffmpeg_available", "default_format"]
+           "ffmpeg_available", "default_format", "space_dir"]

@@ -637,8 +637,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     from . import animate
     from .rundir import read_run_dir
 
-    _refuse_space_dir(args.outdir, "animate")
-    run = read_run_dir(args.outdir)
+    run = Path(args.outdir) if animate.space_dir(args.outdir) is not None else read_run_dir(args.outdir)
     found = animate.ffmpeg_available()
     out = args.out if args.out is not None else Path(args.outdir) / f"animation.{'mp4' if found else 'gif'}"
     fmt = animate.format_of(out)
