@@ -44,3 +44,19 @@ def shared_files(files: dict[str, str]) -> Path:
             fh.write(text)
         os.replace(tmp, path)  # atomic: another worker reads the whole file or none
     return folder
+
+
+def run_cli(*args: object) -> tuple[int, str, str]:
+    """``wallslide ARGS`` in this process: its exit code, standard output and standard error."""
+    import io
+    from contextlib import redirect_stderr, redirect_stdout
+
+    from wallslide.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as exc:
+            code = int(exc.code or 0)
+    return code, out.getvalue(), err.getvalue()

@@ -22,10 +22,11 @@ import pytest
 import wallslide as ws
 from wallslide import config
 from wallslide.actuators import BUILTIN_ACTUATORS
-from wallslide.cli import main
 from wallslide.controllers import BUILTIN_CONTROLLERS
 from wallslide.friction import BUILTIN_LAWS, Stribeck, resolve_law
 from wallslide.result import channels_of
+
+from .helpers import run_cli as cli
 
 #: (wall law, controller, actuator, mode): every built-in law, controller and actuator in each mode
 CASES = [
@@ -61,19 +62,6 @@ def template_edit(law: str, controller: str, actuator: str) -> str:
     if actuator != "ideal":
         text += f'\n[actuator]\ntype = "{actuator}"\n'
     return text
-
-
-def cli(*args: object) -> tuple[int, str, str]:
-    import io
-    from contextlib import redirect_stderr, redirect_stdout
-
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        try:
-            code = main([str(a) for a in args])
-        except SystemExit as exc:
-            code = int(exc.code or 0)
-    return code, out.getvalue(), err.getvalue()
 
 
 def read_csv(path: Path) -> tuple[list[str], np.ndarray]:

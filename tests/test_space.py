@@ -21,6 +21,8 @@ from wallslide.spatial.wall_kernel import slip_of, slip_scale_of, wall_command
 from wallslide.spatial.body import RigidBody
 from wallslide.gains import Gains
 
+from .helpers import run_cli
+
 SCENARIOS = Path(wallslide.__file__).parent / "scenarios"
 
 
@@ -225,21 +227,6 @@ def test_wallslide_run_writes_a_run_in_space(tmp_path: Path) -> None:
 
 
 # --- the wall law's certificate for a run in space (issue 19, item 4) ----------------------------------------------
-def _certify_cli(*args: object) -> tuple[int, str, str]:
-    import io
-    from contextlib import redirect_stderr, redirect_stdout
-
-    from wallslide.cli import main
-
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        try:
-            code = main([str(a) for a in args])
-        except SystemExit as exc:
-            code = int(exc.code or 0)
-    return code, out.getvalue(), err.getvalue()
-
-
 def test_the_envelope_of_a_run_in_space_is_its_paths_bounds() -> None:
     """sine-3d's path is the sine of amplitude 1 m and period 6 s: |v_d| <= 2 pi / 6 m/s and |a_d| <= (2 pi / 6)^2
     m/s^2, reached on the sampling grid; its press reference is theta_d = 0.3 rad; |e_R| <= 0.1 rad."""
@@ -266,18 +253,18 @@ def test_certify_a_run_in_space_checks_its_wall_laws_gain_conditions() -> None:
     assert cert.certified and not cert.in_plane and not stays_in_the_plane(raster)
     numbers = wall_certificate(wall_control(raster), wall_envelope(raster))
     assert cert.numbers.lambda_min == numbers.lambda_min > 0.0
-    code, out, _ = _certify_cli("certify", "--scenario", "wall-raster")
+    code, out, _ = run_cli("certify", "--scenario", "wall-raster")
     assert code == 0 and f"lambda_min(W) = {numbers.lambda_min:.4g}" in out and "certified: (G1)-(G3)" in out
 
     plane = space_certificate(load("sine-3d"))
     assert plane.in_plane and plane.certified and plane.numbers.lambda_min < 0.0
-    code, out, _ = _certify_cli("certify", "--scenario", "sine-3d")
+    code, out, _ = run_cli("certify", "--scenario", "sine-3d")
     assert code == 0 and "(G3) is not needed" in out
 
     paper = space_certificate(load("wall-raster", gains="paper"))
     assert not paper.certified and any(f.startswith("k2 < kv") for f in paper.failures)
     assert any(f.startswith("cascade") for f in paper.failures)
-    code, out, _ = _certify_cli("certify", "--scenario", "wall-raster", "--gains", "paper")
+    code, out, _ = run_cli("certify", "--scenario", "wall-raster", "--gains", "paper")
     assert code == 1 and "FAILS k2 < kv" in out and "FAILS cascade" in out
 
 
@@ -286,9 +273,9 @@ def test_a_run_in_space_with_uncertified_gains_warns_and_records_it(tmp_path: Pa
     assert 'preset = "certified"' in text
     bad = tmp_path / "ceiling-paper.toml"
     bad.write_text(text.replace('preset = "certified"', 'preset = "paper"', 1))
-    code, out, err = _certify_cli("certify", "--scenario", bad)
+    code, out, err = run_cli("certify", "--scenario", bad)
     assert code == 1 and "FAILS k2 < kv" in out
-    code, _, err = _certify_cli("run", bad, "--out", tmp_path / "o", "--no-figures")
+    code, _, err = run_cli("run", bad, "--out", tmp_path / "o", "--no-figures")
     assert code == 0 and err.startswith("wallslide: warning: these gains fail the 3D wall law's certificate")
     import json
 

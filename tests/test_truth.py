@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import io
 import json
 import re
-from contextlib import redirect_stderr, redirect_stdout
 from dataclasses import replace
 from pathlib import Path
 
@@ -14,18 +12,9 @@ import pytest
 
 import wallslide as ws
 from wallslide import config
-from wallslide.cli import main
 from wallslide.metrics import reference_discontinuities
 
-
-def run_cli(*args: object) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        try:
-            code = main([str(a) for a in args])
-        except SystemExit as exc:
-            code = int(exc.code or 0)
-    return code, out.getvalue(), err.getvalue()
+from .helpers import run_cli
 
 
 def with_keys(name: str, section: str, lines: str) -> str:

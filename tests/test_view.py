@@ -3,33 +3,22 @@ page's size, the page itself in headless Chromium (drawn, no error, the slider m
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import shutil
 import subprocess
-from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from wallslide import config
-from wallslide.cli import main
 from wallslide.spatial.rotation import quaternion_to_matrix
 from wallslide.viewer import MAX_FRAMES, view_data, view_html, write_view
 
+from .helpers import run_cli
+
 CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome") if shutil.which(n)), None)
-
-
-def run_cli(*args: object) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        try:
-            code = main([str(a) for a in args])
-        except SystemExit as exc:
-            code = int(exc.code or 0)
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")
