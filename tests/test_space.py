@@ -222,8 +222,8 @@ def test_wallslide_run_writes_a_run_in_space(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     for name in ("trajectory.csv", "summary.json"):
         assert (again / name).read_bytes() == (out / name).read_bytes(), name
-    res = _cli("compare", str(out), str(again), cwd=tmp_path)  # animate and view draw it (tests/test_view.py)
-    assert res.returncode == 2 and "holds a run in space" in res.stderr
+    res = _cli("montecarlo", str(out / "config.toml"), "--runs", "2", cwd=tmp_path)  # animate, view and compare
+    assert res.returncode == 2 and "is a run in space" in res.stderr  # take it (tests/test_view.py)
 
 
 # --- the wall law's certificate for a run in space (issue 19, item 4) ----------------------------------------------

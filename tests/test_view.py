@@ -1,5 +1,6 @@
-"""wallslide view (issue 20, item 1): the page's data against the run it plays back, the decimation rule and the
-page's size, the page itself in headless Chromium (drawn, no error, the slider moves the vehicle), bad input."""
+"""The tools on runs in space (issue 20). wallslide view (item 1): the page's data against the run it plays back,
+the decimation rule and the page's size, the page itself in headless Chromium (drawn, no error, the slider moves the
+vehicle), bad input. wallslide animate of a run in space (item 2) and wallslide compare of runs in space (item 5)."""
 
 from __future__ import annotations
 
@@ -206,5 +207,38 @@ def test_animate_writes_a_run_in_space(runs: dict[str, Path], tmp_path: Path) ->
 
     with Image.open(out) as im:
         assert im.n_frames == frames and im.size == (640, 360)
-    code, _, err = run_cli("compare", runs["space"], runs["slide"], "--out", tmp_path / "c")
-    assert code == 2 and "holds a run in space" in err
+
+
+# --- wallslide compare of runs in space (issue 20, item 5) ---------------------------------------------------------
+def test_compare_of_runs_in_space_labels_them_by_what_differs_and_tabulates_their_metrics(
+        runs: dict[str, Path], tmp_path: Path) -> None:
+    """oblique-bump at restitution 0.5 and 0.2: labelled by that key, the metrics side by side as each
+    summary.json holds them, the 3D paths and the timelines drawn; the path error is |p - (r, y_d, z_d)| on the
+    wall x = 0 of normal +x; a run in the plane among them is refused in one line, nothing written."""
+    from wallslide.compare_space import path_error
+    from wallslide.rundir import read_run_dir
+
+    text = (Path(config.__file__).parent / "scenarios" / "oblique-bump.toml").read_text()
+    assert text.count("restitution = 0.5") == 1
+    softer = tmp_path / "softer.toml"
+    softer.write_text(text.replace("restitution = 0.5", "restitution = 0.2"))
+    code, _, err = run_cli("run", softer, "--out", tmp_path / "softer", "--no-figures")
+    assert code == 0, err
+    code, out, err = run_cli("compare", runs["space"], tmp_path / "softer", "--out", tmp_path / "cmp")
+    assert code == 0, err
+    files = sorted(p.name for p in (tmp_path / "cmp").iterdir())
+    assert files == ["comparison.json", "metrics.csv", "metrics.md", "path.png", "timelines.png"]
+    doc = json.loads((tmp_path / "cmp" / "comparison.json").read_text())
+    assert [r["label"] for r in doc["runs"]] == ["space.surface[0].restitution = 0.5",
+                                                 "space.surface[0].restitution = 0.2"]
+    for d, label in ((runs["space"], doc["runs"][0]["label"]), (tmp_path / "softer", doc["runs"][1]["label"])):
+        metrics = json.loads((d / "summary.json").read_text())["metrics"]
+        assert all(doc["metrics"][k][label] == v for k, v in metrics.items())
+    assert doc["metrics"]["impacts"][doc["runs"][1]["label"]] < doc["metrics"]["impacts"][doc["runs"][0]["label"]]
+    run = read_run_dir(runs["space"])
+    c = _csv(runs["space"] / "trajectory.csv")
+    r = run.scenario.plant.vehicle.r
+    expected = np.sqrt((c["x"] - r) ** 2 + (c["y"] - c["y_d"]) ** 2 + (c["z"] - c["z_d"]) ** 2)
+    np.testing.assert_allclose(path_error(run), expected, rtol=1e-12, atol=1e-15)
+    code, _, err = run_cli("compare", runs["space"], runs["slide"], "--out", tmp_path / "mixed")
+    assert code == 2 and "compare takes runs of one kind" in err and not (tmp_path / "mixed").exists()

@@ -385,18 +385,6 @@ def _refuse_space(scenario: Any, tool: str) -> None:
                           "runs only for now (wallslide run flies it)")
 
 
-def _refuse_space_dir(directory: Any, tool: str) -> None:
-    import json
-
-    summary = Path(directory) / "summary.json"
-    try:
-        kind = json.loads(summary.read_text(encoding="utf-8")).get("kind")
-    except (OSError, ValueError, AttributeError):
-        return
-    if kind == "space":
-        raise ConfigError(f"{tool}: '{directory}' holds a run in space; {tool} takes the plane's runs only for now")
-
-
 def _run_flight(args: argparse.Namespace, scenario: Any) -> int:
     """``wallslide run`` of a scenario with a [flight] table (wallslide.supervisor)."""
     from .flight import fly
@@ -666,8 +654,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
         raise ConfigError(f"compare needs at least 2 output directories, got {len(args.dirs)}")
     if args.label is not None and len(args.label) != len(args.dirs):
         raise ConfigError(f"--label is given {len(args.label)} times for {len(args.dirs)} directories: once per DIR")
-    for d in args.dirs:
-        _refuse_space_dir(d, "compare")
     runs = [read_run_dir(d, "DIR") for d in args.dirs]
     inputs = tuple(Path(d) / "trajectory.csv" for d in args.dirs)
     with (reserve_default(Path("out") / "compare") if args.out is None

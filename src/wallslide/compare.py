@@ -420,7 +420,8 @@ def plot_paths(runs: Sequence[Any], labels: Sequence[str] | None = None,
 class Comparison:
     """What :func:`compare_runs` made: the runs, their labels, the configuration keys that differ,
     the figures (``states``, ``errors`` and, when a run has estimates, ``estimates``; when a run is
-    a flight, ``path``) and the table."""
+    a flight, ``path``; for runs in space, ``path`` in 3D and ``timelines``,
+    :mod:`wallslide.compare_space`) and the table."""
 
     runs: list[RunOutput]
     labels: list[str]
@@ -448,9 +449,18 @@ def compare_runs(runs: Sequence[Any], labels: Sequence[str] | None = None, *, fi
         if dup is not None:
             raise CompareError(f"--label = {dup!r} is given twice: the labels must tell the runs apart")
     outs = [as_run(r, "DIR") for r in items]
+    spaces = [r.is_space for r in outs]
+    if any(spaces) and not all(spaces):
+        shown = next(r.path or f"run {i + 1}" for i, r in enumerate(outs) if not r.is_space)
+        raise CompareError(f"'{shown}' is a run in the plane and the others include runs in space: compare takes "
+                           "runs of one kind (the plane's, or in space)")
     final = list(labels) if labels is not None else default_labels(outs)
     cmp = Comparison(outs, final, config_differences([r.config for r in outs]), metrics_table(outs, final))
-    if figures:
+    if figures and all(spaces):
+        from .compare_space import space_figures
+
+        cmp.figures.update(space_figures(outs, final, PALETTE))
+    elif figures:
         cmp.figures["states"] = plot_states(outs, final)[0]
         cmp.figures["errors"] = plot_tracking_errors(outs, final)[0]
         est = plot_estimates(outs, final)

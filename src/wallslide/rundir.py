@@ -75,6 +75,11 @@ class RunOutput:
         return self.scenario.flight is not None
 
     @property
+    def is_space(self) -> bool:
+        """A run in space (``[space]``): its channels are those of docs/space.md's trajectory.csv."""
+        return getattr(self.scenario, "space", None) is not None
+
+    @property
     def impacts(self) -> list[dict[str, Any]]:
         """A flight's impacts (``t``, ``y``, ``vx_before``, ``vx_after``, ``p_n``, ... of summary.json's
         ``transitions``), in time order; none for a run on the wall."""
@@ -148,12 +153,15 @@ def read_run_dir(path: str | Path, what: str = "OUTDIR") -> RunOutput:
             raise ConfigError(f"{shown}: trajectory.csv is {size} bytes; at most {MAX_CSV_BYTES} (1 GiB) are read")
         with open(csv, encoding="utf-8") as fh:
             header = fh.readline().strip().split(",")
-            expected = list(flight_columns(scenario) if scenario.flight is not None
-                            else channels_of(scenario.layout, scenario.sensors.enabled))
+            if scenario.space is not None:  # a run in space: the columns its summary.json records
+                expected = [str(c) for c in summary.get("columns", [])]
+            else:
+                expected = list(flight_columns(scenario) if scenario.flight is not None
+                                else channels_of(scenario.layout, scenario.sensors.enabled))
             if header != expected:
                 raise ConfigError(f"{shown}: trajectory.csv has the columns {','.join(header)[:200]}, "
                                   f"not those of its config.toml ({','.join(expected)})")
-            if scenario.flight is not None:
+            if scenario.flight is not None or scenario.space is not None:
                 values = _flight_rows(fh, header, shown)
             else:
                 values = np.loadtxt(fh, delimiter=",", ndmin=2, dtype=np.float64)
@@ -182,12 +190,12 @@ def flight_columns(scenario: Scenario) -> tuple[str, ...]:
 
 
 def _flight_rows(fh: Any, header: list[str], shown: str) -> NDArray[np.float64]:
-    """A flight's trajectory.csv rows as floats, ``mode`` and ``phase`` by name to their codes; one
-    line naming the row and the value for a name that is none of them."""
+    """A flight's (or a run in space's) trajectory.csv rows as floats, ``mode`` (and a flight's ``phase``) by name
+    to their codes; one line naming the row and the value for a name that is none of them."""
     from .layout import MODE_NAMES, PHASE_NAMES
 
-    named = {header.index("mode"): ("mode", {n: str(i) for i, n in enumerate(MODE_NAMES)}),
-             header.index("phase"): ("phase", {n: str(i) for i, n in enumerate(PHASE_NAMES)})}
+    named = {header.index(column): (column, {n: str(i) for i, n in enumerate(names)})
+             for column, names in (("mode", MODE_NAMES), ("phase", PHASE_NAMES)) if column in header}
     rows = []
     for k, line in enumerate(fh, start=2):
         cells = line.rstrip("\r\n").split(",")
