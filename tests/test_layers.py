@@ -31,7 +31,7 @@ LAYER_OF = {
     "scenario_gains": "scenario",
     "spaceplan": "scenario", "space_certificate": "scenario", "space": "engine", "space_report": "studies",
     "engine": "engine", "supervisor": "engine", "flight": "engine", "result": "engine",
-    "metrics": "analysis", "certify": "analysis", "sampling": "analysis", "claims": "analysis",
+    "metrics": "analysis", "space_metrics": "analysis", "certify": "analysis", "sampling": "analysis", "claims": "analysis",
     "_outdir": "io", "outputs": "io", "rundir": "io", "plotting": "io", "animate": "io", "compare": "io", "viewer": "io", "viewer_page": "io", "animate3d": "io",
     "compare_space": "io",
     "reproduce": "studies", "report": "studies", "robustness": "studies", "montecarlo": "studies",

@@ -82,7 +82,8 @@ def test_the_compiled_wall_law_is_wall_law() -> None:
             w, s = slip_of(v, R, om, ctrl.r, n)
             phi = slip_scale_of(float(ctrl.law(max(s, 1e-9))), s)
             u1, moment, x1, x2, divisor, status = wall_command(
-                p, v, R, om, mu[0], mu[1], p_d, v_d, a_d, np.array([1.0, 0.0, 0.0]), press_value, press == "force", n,
+                p, v, tuple(R.ravel()), om, mu[0], mu[1], p_d, v_d, a_d, np.array([1.0, 0.0, 0.0]), press_value,
+                press == "force", n,
                 ctrl.r, body.m, np.asarray(body.J), body.g, body.drag, phi, w, False, gains.k2, gains.k4, gains.kp,
                 gains.kv, gains.k_theta, gains.k_omega, gains.ke1, gains.ke2)
             assert status == int(cmd.status)
@@ -162,7 +163,7 @@ def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path: Path) -> None:
     assert out.stderr.strip().count("\n") == 0
     assert "space.surface[0].normal = [0.0, 0.0, 0.0]" in out.stderr
     assert not (tmp_path / "out").exists()
-    for tool in (("montecarlo", "sine-3d", "--runs", "2"), ("crosscheck", "sine-3d")):
+    for tool in (("crosscheck", "sine-3d"),):  # montecarlo takes it (tests/test_montecarlo_space.py)
         res = _cli(*tool, cwd=tmp_path)
         assert res.returncode == 2, res.stderr
         assert res.stderr.strip().count("\n") == 0 and "run in space" in res.stderr
@@ -222,8 +223,8 @@ def test_wallslide_run_writes_a_run_in_space(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     for name in ("trajectory.csv", "summary.json"):
         assert (again / name).read_bytes() == (out / name).read_bytes(), name
-    res = _cli("montecarlo", str(out / "config.toml"), "--runs", "2", cwd=tmp_path)  # animate, view and compare
-    assert res.returncode == 2 and "is a run in space" in res.stderr  # take it (tests/test_view.py)
+    res = _cli("crosscheck", str(out / "config.toml"), cwd=tmp_path)  # animate, view, compare and montecarlo
+    assert res.returncode == 2 and "is a run in space" in res.stderr  # take it (tests/test_view.py, ...)
 
 
 # --- the wall law's certificate for a run in space (issue 19, item 4) ----------------------------------------------

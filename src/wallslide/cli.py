@@ -526,13 +526,12 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     from . import config
     from ._jit import set_threads
     from .cluster import cluster_options, connect
-    from .montecarlo import build_run, check_study, parse_vary
-    from .outputs import write_montecarlo, write_run
+    from .montecarlo import check_study, parse_vary
+    from .outputs import write_montecarlo
 
     cluster = cluster_options(args.scheduler, args.cluster, args.workers, args.scheduler_timeout, args.replay)
     scenario = config.load(args.scenario, controller=args.controller, gains=args.gains, mode=args.mode, rate=args.rate,
                            sensors=args.sensors or None)
-    _refuse_space(scenario, "montecarlo")
     seed = scenario.initial.seed if args.seed is None else args.seed
     base_doc = config.scenario_to_dict(scenario)
     varies = [parse_vary(text, base_doc) for text in args.vary]
@@ -542,24 +541,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.workers is not None and cluster is None:
         set_threads(args.workers)
     if args.replay is not None:
-        if args.replay >= args.runs:
-            raise ConfigError(f"--replay = {args.replay}: the study has runs 0 to {args.runs - 1}")
-        run, drawn = build_run(base_doc, varies, seed, args.replay)
-        with _reserve_out(args, scenario.name, f"-run-{args.replay}") as res:
-            if run.flight is not None:
-                from .flight import fly
-                from .flight_report import write_flight
-
-                summary = write_flight(res.path, fly(run), reservation=res)
-            else:
-                from .engine import simulate
-
-                summary = write_run(res.path, simulate(run), reservation=res)
-        out = res.path
-        print(f"run {args.replay} of the study (seed {run.initial.seed}"
-              + "".join(f", {k} = {x!r}" for k, x in zip(keys, drawn)) + f"): {summary['message']}")
-        print(f"written to {out}")
-        return 0
+        return _replay(args, scenario, base_doc, varies, seed)
     check_study(scenario, args.runs, args.out, len(varies))
     tty = sys.stderr.isatty()
 
@@ -586,6 +568,10 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     print(f"{args.runs} runs of {scenario.name} in {elapsed:.2f} s: {counts}")
     if on_cluster is not None:
         print(f"on {on_cluster.describe()}")
+    if scenario.space is not None:
+        _print_space_study(summary)
+        print(f"written to {out}")
+        return 0
     if scenario.flight is not None:
         _print_flight_study(summary)
         print(f"written to {out}")
@@ -602,16 +588,61 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _replay(args: argparse.Namespace, scenario: Any, base_doc: dict[str, Any], varies: list[Any], seed: int) -> int:
+    """``montecarlo --replay K``: run K of the study, written as ``wallslide run`` writes its kind of run."""
+    from .montecarlo import build_run
+    from .outputs import write_run
+
+    if args.replay >= args.runs:
+        raise ConfigError(f"--replay = {args.replay}: the study has runs 0 to {args.runs - 1}")
+    run, drawn = build_run(base_doc, varies, seed, args.replay)
+    with _reserve_out(args, scenario.name, f"-run-{args.replay}") as res:
+        if run.space is not None:
+            from .space import fly_space
+            from .space_report import write_space
+
+            summary = write_space(res.path, fly_space(run), reservation=res)
+        elif run.flight is not None:
+            from .flight import fly
+            from .flight_report import write_flight
+
+            summary = write_flight(res.path, fly(run), reservation=res)
+        else:
+            from .engine import simulate
+
+            summary = write_run(res.path, simulate(run), reservation=res)
+    print(f"run {args.replay} of the study (seed {run.initial.seed}"
+          + "".join(f", {v.key} = {x!r}" for v, x in zip(varies, drawn)) + f"): {summary['message']}")
+    print(f"written to {res.path}")
+    return 0
+
+
+def _quantiles(m: dict[str, Any], unit: str, digits: int = 3) -> str:
+    """A metric's quantiles of summary.json (:func:`wallslide.montecarlo.quantile_summary`) in one phrase."""
+    if m.get("median") is None:
+        return f"- (none of {m['n']} runs)"
+    return (f"median {m['median']:.{digits}g} {unit}, 95 % {m['q95']:.{digits}g} {unit}, worst {m['max']:.{digits}g} "
+            f"{unit}" + (f" ({m['n'] - m['n_missing']} of {m['n']} runs)" if m["n_missing"] else ""))
+
+
+def _print_space_study(summary: dict[str, Any]) -> None:
+    """The console lines of a study of runs in space (summary.json's quantiles: docs/space.md)."""
+    q = summary["metrics"]
+    print(f"impacts: median {q['impacts']['median']:g}, max {q['impacts']['max']:g}; releases: max "
+          f"{q['releases']['max']:g}")
+    for name, label, unit in (("first_impact_speed", "first impact speed", "m/s"),
+                              ("time_in_contact", "time in contact", "s"),
+                              ("peak_normal_force", "peak normal force", "N"),
+                              ("max_path_error_settled", "max path error (settled)", "m")):
+        print(f"{label}: {_quantiles(q[name], unit)}")
+
+
 def _print_flight_study(summary: dict[str, Any]) -> None:
     """The console lines of a flight study (summary.json's quantiles: docs/flight.md)."""
     q = summary["metrics"]
 
     def quantiles(name: str, unit: str, digits: int = 3) -> str:
-        m = q[name]
-        if m.get("median") is None:
-            return f"- (none of {m['n']} runs)"
-        return (f"median {m['median']:.{digits}g} {unit}, 95 % {m['q95']:.{digits}g} {unit}, worst {m['max']:.{digits}g} "
-                f"{unit}" + (f" ({m['n'] - m['n_missing']} of {m['n']} runs)" if m["n_missing"] else ""))
+        return _quantiles(q[name], unit, digits)
     print(f"reached the end: {summary['reached_end']} of {summary['runs']}; min gap: worst {q['min_gap']['min']:.3g} m; "
           f"impacts: median {q['impacts']['median']:g}, max {q['impacts']['max']:g}")
     for name, label, unit in (("first_impact_speed", "first impact speed", "m/s"),

@@ -24,6 +24,13 @@ state :func:`~wallslide.flight.draw_flight_state` draws with its seed, and its r
 the metrics of :func:`~wallslide.metrics.flight_metrics` (impacts, first impact and contact, time in
 contact, peak normal force, slide tracking error, ...); its envelope is that of y - y_d.
 
+Runs in space (a scenario with a ``[space]`` table, e.g. ``oblique-bump``) too: their keys are those of
+``[space]`` (``space.surface[0].restitution``, ``space.approach.velocity[0]``; a surface's ``mu0`` and the
+quad-X's rotor keys may vary where the file leaves them out: DEFAULTED), a batch is flown by
+:func:`~wallslide.space.fly_spaces` from the states :func:`~wallslide.space.draw_space_state` draws, its row holds
+:func:`~wallslide.space_metrics.space_metrics` and its envelope is that of b - b_d
+(:func:`~wallslide.space_metrics.surface_error`: z - z_d on a wall; sine-3d's is the plane's sine's y - y_d).
+
 Constant memory. The runs are drawn, validated and simulated batch by batch, and each batch is
 reduced as it comes back: its rows go to ``runs.csv`` in run order (``on_batch``), its error traces
 into an :class:`EnvelopeSketch`, its metrics into a float64 array (8 bytes a metric a run: what
@@ -53,12 +60,20 @@ from .metrics import SLIDE_TRANSIENT, RunMetrics, flight_metric_names, flight_me
     run_metrics
 from .result import Status
 from .scenario import Mode, Scenario
+from .spatial.quadx import REALISTIC
+from .space_metrics import SETTLE_WINDOW, space_metric_names, space_metrics, surface_error
 
 #: sections whose keys cannot vary between runs of one batch
 FIXED_SECTIONS = ("engine",)
 FIXED_KEYS = ("scenario.duration", "scenario.name", "scenario.description", "trajectory.type",
               "controller.type", "controller.estimator_form", "friction.law", "controller.model.friction.law",
-              "gains.preset", "initial.seed")
+              "gains.preset", "initial.seed", "space.contacts", "space.path.surface")
+#: keys a configuration may leave out, that a study may still vary: the key (its list indices as 0) and what it
+#: is when left out: another key (a surface's mu0 is ``friction.mu0`` unless given) or a number (the quad-X's
+#: rotors are :data:`wallslide.spatial.quadx.REALISTIC`'s)
+DEFAULTED: dict[tuple[str | int, ...], tuple[str | int, ...] | float] = {
+    ("space", "surface", 0, "mu0"): ("friction", "mu0"),
+    **{("space", "vehicle", k): getattr(REALISTIC, k) for k in ("l", "kappa", "f_min", "f_max", "tau_m")}}
 #: where a bare key is looked for, in order
 BARE_ORDER = ("vehicle", "friction", "trajectory", "gains", "projection", "initial", "controller.model", "engine",
               "scenario", "sensors", "flight", "actuator")
@@ -84,6 +99,9 @@ BYTES_FIXED = 256 * 2**20
 #: (the flight's columns, 8 bytes each, 18 for ``approach``) and the columns its metrics derive
 #: (measured: a peak of 87.7 MB for 128 flights of 2501 samples, 274 bytes)
 BYTES_PER_FLIGHT_SAMPLE = 320
+#: per run in space and output sample of a batch (CHUNK at a time): its states and channels (8 bytes each, 34
+#: to 38 of them), twice (the engine's arrays and the rows made of them), and the columns its metrics derive
+BYTES_PER_SPACE_SAMPLE = 700
 #: a cell of runs.csv, its comma included, at most (a float's repr: up to 24 characters)
 BYTES_PER_CELL = 25
 
@@ -147,13 +165,26 @@ def _lookup(doc: dict[str, Any], path: Sequence[str | int]) -> Any:
     return node
 
 
+def _value(doc: dict[str, Any], path: Sequence[str | int]) -> Any:
+    """The value at ``path``, or for a key of DEFAULTED left out of its table, the value it defaults to."""
+    try:
+        return _lookup(doc, path)
+    except KeyError:
+        pattern = tuple(0 if isinstance(p, int) else p for p in path)
+        if pattern in DEFAULTED and isinstance(_lookup(doc, path[:-1]), dict):
+            default = DEFAULTED[pattern]
+            return _lookup(doc, default) if isinstance(default, tuple) else default
+        raise
+
+
 def _with_value(node: Any, path: Sequence[str | int], value: float) -> Any:
-    """A copy of ``node`` with ``path`` set to ``value``; only the containers along the path are copied."""
+    """A copy of ``node`` with ``path`` set to ``value`` (its last key added if left out); only the containers
+    along the path are copied."""
     if not path:
         return value
     head, rest = path[0], path[1:]
     copy_ = list(node) if isinstance(node, list) else dict(node)
-    copy_[head] = _with_value(node[head], rest, value)  # type: ignore[index]
+    copy_[head] = value if not rest else _with_value(node[head], rest, value)  # type: ignore[index]
     return copy_
 
 
@@ -184,7 +215,7 @@ def parse_vary(text: str, base: dict[str, Any]) -> Vary:
     if dist == "normal" and args[1] < 0:
         raise ConfigError(f"--vary '{text}': normal(mean, std) needs std >= 0")
     path = _resolve_key(key, base, text)
-    integer = isinstance(_lookup(base, path), int)
+    integer = isinstance(_value(base, path), int)
     if integer and (dist != "choice" or not all(a == int(a) for a in args)):
         raise ConfigError(f"--vary '{text}': {'.'.join(str(p) for p in path)} takes integers: use "
                           "choice(...) of whole numbers")
@@ -197,7 +228,7 @@ def _resolve_key(key: str, base: dict[str, Any], text: str) -> tuple[str | int, 
         _split_path(f"{section}.{key}") for section in BARE_ORDER]
     for cand in candidates:
         try:
-            value = _lookup(base, cand)
+            value = _value(base, cand)
         except KeyError:
             continue
         dotted = ".".join(str(p) for p in cand if isinstance(p, str))
@@ -210,13 +241,16 @@ def _resolve_key(key: str, base: dict[str, Any], text: str) -> tuple[str | int, 
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"--vary '{text}': {dotted} is not a number")
         return cand
-    if path[:2] == ("flight", "phase") and isinstance(base.get("flight"), dict):
-        n_phases = len(base["flight"].get("phase", ()))
-        if len(path) > 2 and isinstance(path[2], int) and path[2] >= n_phases:
-            raise ConfigError(f"--vary '{text}': this flight has phases flight.phase[0] to flight.phase[{n_phases - 1}] "
-                              "(in the order of the file's [[flight.phase]] tables)")
+    for section, table, what in (("flight", "phase", "this flight has phases"),
+                                 ("space", "surface", "this scenario has surfaces")):
+        if path[:2] == (section, table) and isinstance(base.get(section), dict):
+            n_rows = len(base[section].get(table, ()))
+            if len(path) > 2 and isinstance(path[2], int) and path[2] >= n_rows:
+                raise ConfigError(f"--vary '{text}': {what} {section}.{table}[0] to {section}.{table}[{n_rows - 1}] "
+                                  f"(in the order of the file's [[{section}.{table}]] tables)")
     leaf = str([p for p in path if isinstance(p, str)][-1])
-    keys = all_keys(base) + (_doc_keys(base["flight"], "flight") if isinstance(base.get("flight"), dict) else [])
+    keys = all_keys(base) + [k for section in ("flight", "space") if isinstance(base.get(section), dict)
+                             for k in _doc_keys(base[section], section)]
     leaves = sorted({k.rsplit(".", 1)[-1] for k in keys})
     if leaf in leaves:
         raise ConfigError(f"--vary '{text}': this scenario has no key '{key}'")
@@ -414,7 +448,10 @@ def _estimate_names(base: Scenario) -> tuple[str, ...]:
 
 def study_metric_names(base: Scenario) -> tuple[str, ...]:
     """The metrics of every run of a study of ``base``, in runs.csv's order: a slide's
-    (:func:`~wallslide.metrics.metric_names`) or a flight's (:func:`~wallslide.metrics.flight_metric_names`)."""
+    (:func:`~wallslide.metrics.metric_names`), a flight's (:func:`~wallslide.metrics.flight_metric_names`) or
+    a run in space's (:func:`~wallslide.space_metrics.space_metric_names`)."""
+    if base.space is not None:
+        return space_metric_names(base)
     return flight_metric_names(base) if base.flight is not None else metric_names(_estimate_names(base))
 
 
@@ -445,6 +482,8 @@ def simulate_chunk(scenarios: Sequence[Scenario]) -> ChunkResult:
     """Simulate one batch of a study and keep what the study keeps. Every number is per run: the
     same run gives the same numbers in any batch (``tests/test_cluster.py`` checks it), so the
     runs may be split into batches, threads or cluster tasks at will."""
+    if scenarios[0].space is not None:
+        return _space_chunk(scenarios)
     if scenarios[0].flight is not None:
         return _fly_chunk(scenarios)
     z0 = np.stack([s.draw_initial_state() for s in scenarios])
@@ -473,6 +512,25 @@ def _fly_chunk(scenarios: Sequence[Scenario]) -> ChunkResult:
         out.status.append(Status(res.stop_reason[i]))
         out.status_time.append(None if res.stop_reason[i] == "completed" else float(res.t_stop[i]))
         out.y_error[i] = res.column("y", i) - res.column("y_d", i)  # NaN after a stop
+    return out
+
+
+def _space_chunk(scenarios: Sequence[Scenario]) -> ChunkResult:
+    """:func:`simulate_chunk` of runs in space: each started as ``wallslide run`` starts it
+    (:func:`~wallslide.space.draw_space_state` with ``initial.seed``), flown by
+    :func:`~wallslide.space.fly_spaces`, reduced to its metrics (:func:`~wallslide.space_metrics.space_metrics`),
+    its stop reason and its ``b - b_d`` (:func:`~wallslide.space_metrics.surface_error`)."""
+    from .space import draw_space_state, fly_spaces
+
+    z0 = np.stack([draw_space_state(s, np.random.default_rng(s.initial.seed)) for s in scenarios])
+    res = fly_spaces(scenarios, z0)
+    out = ChunkResult([], [], [], np.full((len(scenarios), res.t.size), np.nan, dtype=np.float32))
+    for i in range(len(scenarios)):
+        run = res.run(i)
+        out.metrics.append(FlightMetrics(space_metrics(run), transient=SETTLE_WINDOW))  # type: ignore[arg-type]
+        out.status.append(Status(run.stop_reason))
+        out.status_time.append(None if run.stop_reason == "completed" else float(run.t_stop))
+        out.y_error[i] = surface_error(run)  # NaN after a stop
     return out
 
 
@@ -605,7 +663,9 @@ def estimate_memory(base: Scenario, n_runs: int) -> int:
     process, the batches it has in flight (cluster.WINDOW_PER_THREAD a worker thread, chunk x
     samples x 4 bytes each)."""
     samples = _samples(base)
-    if base.flight is not None:
+    if base.space is not None:
+        per_sample = BYTES_PER_SPACE_SAMPLE + 4
+    elif base.flight is not None:
         per_sample = BYTES_PER_FLIGHT_SAMPLE + 4
     else:
         per_sample = BYTES_PER_SAMPLE_CHUNK + 4 + (48 + 64 if base.engine.mode is Mode.DIGITAL else 0)

@@ -164,8 +164,10 @@ def write_montecarlo(out: Path, base: Any, n_runs: int, seed: int, varies: Any, 
     from .montecarlo import EnvelopeSketch, quantile_summary, run_montecarlo, study_metric_names
     from .plotting import plot_envelope, plot_histograms
 
-    flight = base.flight is not None
+    flight, space = base.flight is not None, base.space is not None
     flags = FLIGHT_FLAGS if flight else ()  # yes/no metrics: counted, not quantiles
+    error = ("b - b_d: the cage centre's coordinate up the path's surface less the path's (m; z - z_d on a wall)"
+             if space else "y - y_d (m)")
     with atomic_dir(out, reservation=reservation) as tmp:
         with open(tmp / "runs.csv", "w", encoding="utf-8", newline="") as fh:
             rows = RunsCsv(fh, varies, study_metric_names(base))
@@ -179,7 +181,7 @@ def write_montecarlo(out: Path, base: Any, n_runs: int, seed: int, varies: Any, 
             **{name: int(np.sum(mc.metric(name) == 1.0)) for name in flags},
             "metrics": {name: quantile_summary(mc.metric(name)) for name in mc.metric_names if name not in flags},
             "transient": mc.transient, "estimate_tolerance": mc.tolerance,
-            "envelope": {"quantiles": "approximate", "relative_accuracy": EnvelopeSketch.ACCURACY,
+            "envelope": {"of": error, "quantiles": "approximate", "relative_accuracy": EnvelopeSketch.ACCURACY,
                          "absolute_accuracy": EnvelopeSketch.SMALLEST, "values_beyond_range": mc.sketch.beyond,
                          "exact": ["y_err_min", "y_err_max", "runs_running"]},
             "wallslide_version": __version__,
@@ -192,9 +194,15 @@ def write_montecarlo(out: Path, base: Any, n_runs: int, seed: int, varies: Any, 
             dumps(mc.base, header=f"Base configuration of `{command}`.\nRun k replaces initial.seed by the seed in "
                                   "runs.csv and the --vary keys by the drawn values."), encoding="utf-8")
         title = f"{mc.base.name}: {mc.base.controller.label} controller, gains '{mc.base.controller.preset}'"
-        fig, _ = plot_envelope(mc.t, env, mc.n_runs, title)
+        fig, _ = plot_envelope(mc.t, env, mc.n_runs, title, ylabel=r"$b - b_d$ [m]" if space else r"$y - y_d$ [m]")
         fig.savefig(tmp / "envelope.png", dpi=130)
-        if flight:
+        if space:
+            columns = {"impacts": (mc.metric("impacts"), "count"),
+                       "first impact speed": (mc.metric("first_impact_speed"), "m/s"),
+                       "time in contact": (mc.metric("time_in_contact"), "s"),
+                       "peak normal force": (mc.metric("peak_normal_force"), "N"),
+                       "max path error settled": (mc.metric("max_path_error_settled"), "m")}
+        elif flight:
             columns = {"impacts": (mc.metric("impacts"), "count"), "first impact speed": (mc.metric("first_impact_speed"),
                        "m/s"), "time in contact": (mc.metric("time_in_contact"), "s"),
                        "peak normal force": (mc.metric("peak_normal_force"), "N"),

@@ -283,15 +283,16 @@ def standard_figures(result: SimulationResult) -> dict[str, Any]:
 
 
 def plot_envelope(t: np.ndarray, envelope: dict[str, np.ndarray], n_runs: int, title: str,
-                  ax: Axes | None = None) -> tuple[Figure, Axes]:
-    """Median and 5-95 % band over runs of y - y_d against time (Monte Carlo)."""
+                  ax: Axes | None = None, ylabel: str = r"$y - y_d$ [m]") -> tuple[Figure, Axes]:
+    """Median and 5-95 % band over runs of the tracking error (``ylabel``: y - y_d, or a run in space's b - b_d)
+    against time (Monte Carlo)."""
     fig, ax = _single_axes(ax)
     ax.fill_between(t, envelope["q05"], envelope["q95"], color=COLORS["actual"], alpha=0.25, lw=0,
                     label="5-95 % of runs")
     ax.plot(t, envelope["q50"], color=COLORS["actual"], lw=1.2, label="median")
     ax.axhline(0.0, color="0.5", lw=0.6)
     ax.set_xlabel("time t [s]")
-    ax.set_ylabel(r"$y - y_d$ [m]")
+    ax.set_ylabel(ylabel)
     ax.grid(True, lw=0.4, alpha=0.6)
     ax.legend(loc="best", fontsize=8)
     stopped = n_runs - int(envelope["running"].min()) if "running" in envelope else 0

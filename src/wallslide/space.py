@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -19,8 +20,8 @@ from .layout import MODE_NAMES, N_EVENTS, N_INFO, INFO_COUNT, MAX_TRANSITIONS, N
 from .layout import N_PLANT as _N_PLANT_2D
 from .spaceplan import SpaceError, SpacePlan, Surface, Vehicle3D, plan_from_table, prepare_document  # noqa: F401
 
-__all__ = ["SpaceError", "SpacePlan", "SpaceResult", "Surface", "Vehicle3D", "check_space_start", "draw_space_state",
-           "fly_space", "plan_from_table", "prepare_document", "state_names"]
+__all__ = ["SpaceBatch", "SpaceError", "SpacePlan", "SpaceResult", "Surface", "Vehicle3D", "check_space_start",
+           "draw_space_state", "fly_space", "fly_spaces", "plan_from_table", "prepare_document", "state_names"]
 
 
 # --- the run ------------------------------------------------------------------------------------------------------
@@ -177,36 +178,14 @@ def _records(rows: list[dict[str, Any]], compiled: bool) -> Any:
     return records(rows, compiled)
 
 
-def pack_space(scenario: Any, z0: NDArray[np.float64], compiled: bool) -> tuple[Any, ...]:
-    """The engine's batch of one run in space, the plan's record, the surfaces and the path's a-table."""
-    from .controllers.tilt_guard import NO_GUARD
-    from .engine.inputs import Batch, _pad_schedules, _projection, same_friction
-
+def _space_record(scenario: Any) -> dict[str, float]:
+    """The plan's record of one run in space (:class:`wallslide.engine.spatial.Space`'s ``plan``)."""
     plan = scenario.space
-    ctl = scenario.controller
-    pv, mv3 = scenario.plant.vehicle, plan.vehicle
-
-    def vehicle(v: Any) -> dict[str, float]:
-        return {"m": float(v.m), "J": mv3.J[1], "Jx": mv3.J[0], "Jy": mv3.J[1], "Jz": mv3.J[2], "r": float(v.r), "g": float(v.g),
-                "drag": mv3.drag, "l": mv3.l, "kappa": mv3.kappa, "f_min": mv3.f_min, "f_max": mv3.f_max,
-                "tau_m": mv3.tau_m}
-
-    mp_t, mp_v = _pad_schedules([(scenario.plant.mu0.switch_times, scenario.plant.mu0.values)])
-    mc_t, mc_v = _pad_schedules([(ctl.model.mu0.switch_times, ctl.model.mu0.values)])
-    traj = scenario.trajectory.table()[None, :, :]
-    batch = Batch(z0=np.ascontiguousarray(z0[None, :]), vehicle=_records([vehicle(pv)], compiled),
-                  friction=_records([scenario.plant.law.parameters()], compiled),
-                  model_vehicle=_records([vehicle(ctl.model.vehicle)], compiled),
-                  model_friction=_records([ctl.model.law.parameters()], compiled),
-                  gains=_records([ctl.parameters()], compiled), projection=_records([_projection(ctl.projection)], compiled),
-                  same_friction=np.array([same_friction(scenario)]), tilt=_records([NO_GUARD], compiled),
-                  traj=np.ascontiguousarray(traj), mu0p_times=mp_t, mu0p_values=mp_v, mu0c_times=mc_t, mu0c_values=mc_v)
-    r = float(pv.r)
-    o, ta, tb = plan.frame(r)
+    o, ta, tb = plan.frame(float(scenario.plant.vehicle.r))
     c = list(plan.contacts) + [-1]
     h = np.asarray(plan.heading) / np.linalg.norm(plan.heading)
     kx, kv, kR, kO = plan.geometric
-    rec = {"n_surf": float(len(plan.surfaces)), "gimballed": float(mv3.gimballed),
+    rec = {"n_surf": float(len(plan.surfaces)), "gimballed": float(plan.vehicle.gimballed),
            "start_contact": float(plan.start == "contact"), "c0": float(c[0]), "c1": float(c[1]),
            "blend_time": plan.blend_time, "press_depth": plan.press_depth, "h_x": h[0], "h_y": h[1], "h_z": h[2],
            "force_press": float(plan.press == "force"), "press_n": plan.press_force,
@@ -214,9 +193,39 @@ def pack_space(scenario: Any, z0: NDArray[np.float64], compiled: bool) -> tuple[
            "tb_y": tb[1], "tb_z": tb[2], "o_x": o[0], "o_y": o[1], "o_z": o[2], "va_x": plan.approach_velocity[0],
            "va_y": plan.approach_velocity[1], "va_z": plan.approach_velocity[2], "yaw0": plan.yaw,
            "yaw_rate": plan.yaw_rate, "k_x": kx, "k_v": kv, "k_R": kR, "k_Omega": kO}
-    surf = np.array([[*s.normal, s.offset, s.mu0, s.restitution, s.plastic_speed] for s in plan.surfaces])[None]
-    along = plan.along.table()[None, :, :]
-    return batch, _records([{k: float(v) for k, v in rec.items()}], compiled), np.ascontiguousarray(surf), \
+    return {k: float(v) for k, v in rec.items()}
+
+
+def pack_spaces(scenarios: Sequence[Any], z0: NDArray[np.float64], compiled: bool) -> tuple[Any, ...]:
+    """The engine's batch of runs in space (one per scenario, ``z0`` (N, n) their starts), the plans' records,
+    the surfaces (N, S, 8) and the paths' a-tables (padded as the trajectories are)."""
+    from .controllers.tilt_guard import NO_GUARD
+    from .engine.inputs import Batch, _pad_rows, _pad_schedules, _projection, same_friction
+
+    def vehicle(v: Any, mv3: Any) -> dict[str, float]:
+        return {"m": float(v.m), "J": mv3.J[1], "Jx": mv3.J[0], "Jy": mv3.J[1], "Jz": mv3.J[2], "r": float(v.r),
+                "g": float(v.g), "drag": mv3.drag, "l": mv3.l, "kappa": mv3.kappa, "f_min": mv3.f_min,
+                "f_max": mv3.f_max, "tau_m": mv3.tau_m}
+
+    mp_t, mp_v = _pad_schedules([(s.plant.mu0.switch_times, s.plant.mu0.values) for s in scenarios])
+    mc_t, mc_v = _pad_schedules([(s.controller.model.mu0.switch_times, s.controller.model.mu0.values)
+                                 for s in scenarios])
+    batch = Batch(
+        z0=np.ascontiguousarray(z0),
+        vehicle=_records([vehicle(s.plant.vehicle, s.space.vehicle) for s in scenarios], compiled),
+        friction=_records([s.plant.law.parameters() for s in scenarios], compiled),
+        model_vehicle=_records([vehicle(s.controller.model.vehicle, s.space.vehicle) for s in scenarios], compiled),
+        model_friction=_records([s.controller.model.law.parameters() for s in scenarios], compiled),
+        gains=_records([s.controller.parameters() for s in scenarios], compiled),
+        projection=_records([_projection(s.controller.projection) for s in scenarios], compiled),
+        same_friction=np.array([same_friction(s) for s in scenarios]),
+        tilt=_records([NO_GUARD] * len(scenarios), compiled),
+        traj=np.ascontiguousarray(_pad_rows([s.trajectory.table() for s in scenarios])),
+        mu0p_times=mp_t, mu0p_values=mp_v, mu0c_times=mc_t, mu0c_values=mc_v)
+    surf = np.array([[[*f.normal, f.offset, f.mu0, f.restitution, f.plastic_speed] for f in s.space.surfaces]
+                     for s in scenarios])
+    along = _pad_rows([s.space.along.table() for s in scenarios])
+    return batch, _records([_space_record(s) for s in scenarios], compiled), np.ascontiguousarray(surf), \
         np.ascontiguousarray(along)
 
 
@@ -235,9 +244,43 @@ def state_names(scenario: Any) -> tuple[str, ...]:
     return SPACE_STATES + rot + tuple(type(scenario.controller).estimates)
 
 
+@dataclass(frozen=True)
+class SpaceBatch:
+    """Runs in space flown together (:func:`fly_spaces`): ``t`` (T,), ``rows`` (N, T, C) of ``columns``, per run
+    its transitions, dropped transitions, stop reason, stop time (NaN: completed) and solver counts; the
+    scenarios and the batch's compute time. :meth:`run` is one run as :func:`fly_space` returns it."""
+
+    t: NDArray[np.float64]
+    rows: NDArray[np.float64]
+    columns: tuple[str, ...]
+    transitions: list[list[dict[str, Any]]]
+    transitions_dropped: list[int]
+    stop_reason: list[str]
+    t_stop: NDArray[np.float64]
+    scenarios: tuple[Any, ...]
+    compute_seconds: float
+    stats: list[dict[str, int]]
+
+    def __len__(self) -> int:
+        return len(self.scenarios)
+
+    def run(self, i: int) -> SpaceResult:
+        return SpaceResult(self.t, self.rows[i], self.columns, self.transitions[i], self.transitions_dropped[i],
+                           self.stop_reason[i], float(self.t_stop[i]), self.scenarios[i], self.compute_seconds,
+                           self.stats[i])
+
+
 def fly_space(scenario: Any, *, seed: int | None = None, z0: Any = None) -> SpaceResult:
     """Fly a scenario with a ``[space]`` table once, its start drawn with ``seed`` (default ``initial.seed``) or
     given as ``z0`` (:func:`state_names`), in the engine's mode (digital or continuous) of its ``[engine]``."""
+    scenario, z0 = _space_start(scenario, seed, z0)
+    return fly_spaces([scenario], z0[None, :]).run(0)
+
+
+def fly_spaces(scenarios: Sequence[Any], z0: Any) -> SpaceBatch:
+    """Fly one run in space per scenario (the same parts, duration, engine settings and number of surfaces), from
+    the starts ``z0`` (N, n) (:func:`state_names`; each checked as :func:`check_space_start` checks it), in the
+    engine's kernels: the runs are split among its threads, and each run's numbers do not depend on the batch."""
     from .engine.inputs import new_stats, solver_settings
     from .engine.kernels import compile_error, fall_back, kernels_for, run_guarded, run_in_threads
     from .engine.spatial import N_SPACE_CHANNELS, SPACE_CHANNELS, SPACE_SV_DTYPE
@@ -245,13 +288,15 @@ def fly_space(scenario: Any, *, seed: int | None = None, z0: Any = None) -> Spac
     from .scenario import Mode
     from .sensors import pack_sensors
 
-    scenario, z0 = _space_start(scenario, seed, z0)
-    names = state_names(scenario)
-    parts = space_parts(scenario)
-    settings = solver_settings(scenario)
-    continuous = scenario.engine.mode is Mode.CONTINUOUS
+    scenarios = tuple(scenarios)
+    z0 = _check_batch(scenarios, z0)
+    first, n = scenarios[0], len(scenarios)
+    names = state_names(first)
+    parts = space_parts(first)
+    settings = solver_settings(first)
+    continuous = first.engine.mode is Mode.CONTINUOUS
     if continuous:
-        t = scenario.output_times()
+        t = first.output_times()
     else:
         n_out = settings.n_samples // settings.stride + 1
         t = np.round(np.arange(n_out) * settings.stride / settings.rate, 12)
@@ -260,26 +305,26 @@ def fly_space(scenario: Any, *, seed: int | None = None, z0: Any = None) -> Spac
     ks = kernels_for(parts)
 
     def run(ks: Any) -> tuple[Any, ...]:
-        batch, plan, surf, along = pack_space(scenario, z0, ks.compiled)
-        sv = np.zeros(1, dtype=SPACE_SV_DTYPE)
+        batch, plan, surf, along = pack_spaces(scenarios, z0, ks.compiled)
+        sv = np.zeros(n, dtype=SPACE_SV_DTYPE)
         sv = sv if ks.compiled else sv.view(np.recarray)
-        z_out = np.full((1, n_out, len(names)), np.nan)
-        events = np.full((1, N_EVENTS), np.nan)
-        stats = new_stats(1, ks.compiled)
-        log = np.zeros((1, MAX_TRANSITIONS, N_LOG_COLUMNS))
-        info = np.zeros((1, N_INFO))
-        channels = np.full((1, n_out, N_SPACE_CHANNELS), np.nan)
-        limits = {"stop": settings.stop, "max_wall_seconds": scenario.engine.max_wall_seconds,
+        z_out = np.full((n, n_out, len(names)), np.nan)
+        events = np.full((n, N_EVENTS), np.nan)
+        stats = new_stats(n, ks.compiled)
+        log = np.zeros((n, MAX_TRANSITIONS, N_LOG_COLUMNS))
+        info = np.zeros((n, N_INFO))
+        channels = np.full((n, n_out, N_SPACE_CHANNELS), np.nan)
+        limits = {"stop": settings.stop, "max_wall_seconds": first.engine.max_wall_seconds,
                   "label": ks.parts.describe()}
         with np.errstate(all="ignore"):
             if continuous:
-                run_in_threads(ks.run_space_continuous, 1, batch, plan, surf, along, sv, t, float(scenario.duration),
+                run_in_threads(ks.run_space_continuous, n, batch, plan, surf, along, sv, t, float(first.duration),
                                settings, z_out, events, stats, log, info, channels, **limits)
             else:
-                sensors = pack_sensors([scenario], settings.n_samples)
-                m_out = np.full((1, 0, _N_PLANT_2D), np.nan)
-                sums = np.zeros((1, n_out, 4))
-                run_in_threads(ks.run_space, 1, batch, plan, surf, along, sv, settings, sensors, z_out, m_out, events,
+                sensors = pack_sensors(scenarios, settings.n_samples)
+                m_out = np.full((n, 0, _N_PLANT_2D), np.nan)
+                sums = np.zeros((n, n_out, 4))
+                run_in_threads(ks.run_space, n, batch, plan, surf, along, sv, settings, sensors, z_out, m_out, events,
                                stats, sums, log, info, channels, **limits)
         return z_out, events, log, info, channels, stats
 
@@ -292,18 +337,44 @@ def fly_space(scenario: Any, *, seed: int | None = None, z0: Any = None) -> Spac
         out = run_guarded(parts, lambda: run(ks))
     z_out, events, log, info, channels, stats = out
     elapsed = time.perf_counter() - start
-    reason, t_stop = _stop_of(events[0])
-    rows = np.concatenate([z_out[0], channels[0]], axis=1)
-    if reason != "completed":
-        rows[t > t_stop + 1e-12] = np.nan
-    count = int(info[0, INFO_COUNT])
-    st = {k: int(stats[0][k]) for k in stats.dtype.names}
-    return SpaceResult(t, rows, names + SPACE_CHANNELS, _space_transitions(log[0], count),
-                       max(0, count - MAX_TRANSITIONS), reason, t_stop, scenario, elapsed, st)
+    rows = np.concatenate([z_out, channels], axis=2)
+    stopped = [_stop_of(e) for e in events]
+    for i, (reason, t_stop) in enumerate(stopped):  # nothing after a run stopped is the model's
+        if reason != "completed":
+            rows[i, t > t_stop + 1e-12] = np.nan
+    counts = info[:, INFO_COUNT].astype(np.int64)
+    return SpaceBatch(t, rows, names + SPACE_CHANNELS, [_space_transitions(log[i], int(counts[i])) for i in range(n)],
+                      [max(0, int(c) - MAX_TRANSITIONS) for c in counts], [r for r, _ in stopped],
+                      np.array([ts for _, ts in stopped]), scenarios, elapsed,
+                      [{k: int(stats[i][k]) for k in stats.dtype.names} for i in range(n)])
+
+
+def _check_batch(scenarios: tuple[Any, ...], z0: Any) -> NDArray[np.float64]:
+    """The starts ``z0`` of a batch of runs in space as an (N, n) array, after the checks: scenarios with a
+    ``[space]`` table, alike in parts, duration, engine settings, surfaces and states; each start as
+    :func:`check_space_start` wants it. A ValueError naming what differs."""
+    if not scenarios:
+        raise ValueError("fly_spaces needs at least one scenario")
+    first = scenarios[0]
+    for s in scenarios:
+        if getattr(s, "space", None) is None:
+            raise ValueError(f"scenario {s.name!r} has no [space] table: use wallslide.simulate or wallslide.fly")
+    names, parts = state_names(first), space_parts(first)
+    for s in scenarios[1:]:
+        if space_parts(s) != parts or s.duration != first.duration or s.engine != first.engine \
+                or len(s.space.surfaces) != len(first.space.surfaces) or state_names(s) != names:
+            raise ValueError("all runs in space of a batch need the same parts, duration, engine settings, "
+                             "number of surfaces and states")
+    z0 = np.asarray(z0, dtype=float)
+    if z0.shape != (len(scenarios), len(names)):
+        raise ValueError(f"z0 must have shape ({len(scenarios)}, {len(names)}) ({', '.join(names)}), got {z0.shape}")
+    for s, z in zip(scenarios, z0):
+        check_space_start(s, z)
+    return z0
 
 
 def _space_start(scenario: Any, seed: int | None, z0: Any) -> tuple[Any, NDArray[np.float64]]:
-    """The scenario (with ``seed``, if given) and its checked start: ``z0``, or drawn from the seed."""
+    """The scenario (with ``seed``, if given) and its start: ``z0`` (its shape checked), or drawn from the seed."""
     if getattr(scenario, "space", None) is None:
         raise ValueError(f"scenario {scenario.name!r} has no [space] table: use wallslide.simulate or wallslide.fly")
     if z0 is None:
@@ -314,7 +385,6 @@ def _space_start(scenario: Any, seed: int | None, z0: Any) -> tuple[Any, NDArray
     names = state_names(scenario)
     if z0.shape != (len(names),):
         raise ValueError(f"z0 must have shape ({len(names)},) ({', '.join(names)}), got {z0.shape}")
-    check_space_start(scenario, z0)
     return scenario, z0
 
 

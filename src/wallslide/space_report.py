@@ -21,10 +21,10 @@ import numpy as np
 from ._outdir import atomic_dir
 from ._version import __version__
 from .layout import MODE_NAMES
+from .space_metrics import space_metrics
 
 CSV_FORMAT = "%.10g"
 RENAMED = {"path_a": "y_d", "path_b": "z_d", "mode": "mode"}
-SETTLE_WINDOW = 5.0  #: s: the tracking error is measured after this much of the slide
 
 
 def csv_columns(columns: tuple[str, ...]) -> list[str]:
@@ -41,49 +41,6 @@ def write_space_csv(path: Path, result: Any) -> None:
             cells.append(MODE_NAMES[int(v)] if j == i_mode and math.isfinite(v) else CSV_FORMAT % v)
         lines.append(",".join(cells))
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-
-
-def path_error(result: Any) -> tuple[np.ndarray, np.ndarray]:
-    """The cage centre's distance to the path's reference point (m) at every sample, and the samples in contact
-    with the path's surface during the slide."""
-    plan = result.scenario.space
-    o, ta, tb = plan.frame(result.scenario.plant.vehicle.r)
-    p = np.stack([result.column(c) for c in ("x", "y", "z")], axis=1)
-    a, b = result.column("path_a"), result.column("path_b")
-    ref = o[None, :] + a[:, None] * ta[None, :] + b[:, None] * tb[None, :]
-    err = np.linalg.norm(p - ref, axis=1)
-    on = (result.column("surface_0") == plan.path_surface) | (result.column("surface_1") == plan.path_surface)
-    return err, on
-
-
-def space_metrics(result: Any) -> dict[str, Any]:
-    """Impacts, releases, time in contact, the tracking error on the surface in the settled window, the estimates."""
-    t = result.t
-    mode = result.column("mode")
-    valid = np.isfinite(mode)
-    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
-    impacts = [d for d in result.transitions if d["kind"].startswith("impact")]
-    err, on = path_error(result)
-    slide_start = next((d["t"] for d in result.transitions if d["kind"] == "phase" and d["phase_kind"] == "slide"),
-                       0.0 if result.scenario.space.start == "contact" else math.nan)
-    settled = valid & on & (t >= slide_start + SETTLE_WINDOW)
-    mu0 = result.scenario.space.surfaces[result.scenario.space.path_surface].mu0
-    out: dict[str, Any] = {
-        "impacts": len(impacts), "rebounds": sum(1 for d in impacts if d["kind"] == "impact_rebound"),
-        "releases": sum(1 for d in result.transitions if d["kind"] == "detach"),
-        "time_in_contact": float(np.sum(mode[valid] == 1) * dt),
-        "slide_start": slide_start,
-        "settled_window_start": slide_start + SETTLE_WINDOW,
-        "max_path_error_settled": float(np.max(err[settled])) if np.any(settled) else None,
-        "rms_path_error_settled": float(np.sqrt(np.mean(err[settled] ** 2))) if np.any(settled) else None,
-    }
-    for name in ("mu1_hat", "mu2_hat"):
-        if name in result.columns:
-            col = result.column(name)
-            last = col[valid][-1] if np.any(valid) else math.nan
-            out[f"{name}_final_error"] = float(mu0 - last)
-            out[f"{name}_max_abs_error_settled"] = float(np.max(np.abs(mu0 - col[settled]))) if np.any(settled) else None
-    return out
 
 
 def space_summary(result: Any) -> dict[str, Any]:

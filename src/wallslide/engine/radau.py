@@ -133,7 +133,8 @@ def make_workspace(n, real, cplx, ints):  # type: ignore[no-untyped-def]
 
 @jitable
 def lu_factor(a, piv):  # type: ignore[no-untyped-def]
-    """In-place LU factorisation with partial pivoting of a small square matrix."""
+    """In-place LU factorisation with partial pivoting of a small square matrix. A row whose multiplier is zero is
+    not updated: the same factors, since x - 0 * y = x for every finite y."""
     n = a.shape[0]
     for k in range(n):
         p = k
@@ -151,9 +152,11 @@ def lu_factor(a, piv):  # type: ignore[no-untyped-def]
         if a[k, k] != 0.0:
             inv = 1.0 / a[k, k]
             for i in range(k + 1, n):
-                a[i, k] *= inv
-                for j in range(k + 1, n):
-                    a[i, j] -= a[i, k] * a[k, j]
+                lik = a[i, k] * inv
+                a[i, k] = lik
+                if lik != 0.0:  # a zero multiplier leaves row i as it is (the Jacobians are sparse)
+                    for j in range(k + 1, n):
+                        a[i, j] -= lik * a[k, j]
 
 
 @jitable

@@ -323,7 +323,7 @@ def settle_state(system, params, flight, z):  # type: ignore[no-untyped-def]
     for j in (s0, s1):
         if j >= 0:
             g = gap_of(flight, j, z, r)
-            n = normal_of(flight, j)
+            n = flight.surf[j]
             for i in range(3):
                 z[P0 + i] -= g * n[i]
     z[V0], z[V0 + 1], z[V0 + 2] = constrained(z[V0], z[V0 + 1], z[V0 + 2], flight, s0, s1)
@@ -530,15 +530,37 @@ def supervise_at(system, params, tables, flight, t, tol, z, mode_seen):  # type:
 
 @jitable
 def path_point(flight, params, tau, row):  # type: ignore[no-untyped-def]
-    """The path at ``tau`` s into the slide: ``(p_d, v_d, a_d, a, b, press)`` (world; the coordinates (a, b) along
-    the plan's axes t_a, t_b from its origin; ``row`` the b-table's segment in force)."""
+    """The path at ``tau`` s into the slide: ``(p_d, v_d, a_d, a, b, press)`` (world 3-tuples; the coordinates
+    (a, b) along the plan's axes t_a, t_b from its origin; ``row`` the b-table's segment in force)."""
     plan = flight.plan
     b, vb, ab, press = segment_reference(tau, row)
     a, va, aa, _ = segment_reference(tau, flight.along[segment_index(flight.along, tau)])
-    ta = np.array([plan.ta_x, plan.ta_y, plan.ta_z])
-    tb = np.array([plan.tb_x, plan.tb_y, plan.tb_z])
-    o = np.array([plan.o_x, plan.o_y, plan.o_z])
-    return o + a * ta + b * tb, va * ta + vb * tb, aa * ta + ab * tb, a, b, press
+    p_d = (plan.o_x + a * plan.ta_x + b * plan.tb_x, plan.o_y + a * plan.ta_y + b * plan.tb_y,
+           plan.o_z + a * plan.ta_z + b * plan.tb_z)
+    v_d = (va * plan.ta_x + vb * plan.tb_x, va * plan.ta_y + vb * plan.tb_y, va * plan.ta_z + vb * plan.tb_z)
+    a_d = (aa * plan.ta_x + ab * plan.tb_x, aa * plan.ta_y + ab * plan.tb_y, aa * plan.ta_z + ab * plan.tb_z)
+    return p_d, v_d, a_d, a, b, press
+
+
+@jitable
+def slip_scalars(z, R, r, nx, ny, nz):  # type: ignore[no-untyped-def]
+    """:func:`wallslide.spatial.wall_kernel.slip_of` in scalars: the contact point's slip
+    ``w = P (v + (R Omega) x r_c)`` (a 3-tuple, m/s, world; projected twice, as (S4)) and |w|, at the state ``z``
+    (``R`` its attitude from :func:`rotation9`, ``r_c = -r n``)."""
+    ox, oy, oz = z[W0], z[W0 + 1], z[W0 + 2]
+    wx = R[0] * ox + R[1] * oy + R[2] * oz
+    wy = R[3] * ox + R[4] * oy + R[5] * oz
+    wz = R[6] * ox + R[7] * oy + R[8] * oz
+    lx, ly, lz = -r * nx, -r * ny, -r * nz
+    cx = z[V0] + (wy * lz - wz * ly)
+    cy = z[V0 + 1] + (wz * lx - wx * lz)
+    cz = z[V0 + 2] + (wx * ly - wy * lx)
+    for _ in range(2):
+        k = nx * cx + ny * cy + nz * cz
+        cx = cx - k * nx
+        cy = cy - k * ny
+        cz = cz - k * nz
+    return (cx, cy, cz), math.sqrt(cx * cx + cy * cy + cz * cz)
 
 
 @jitable
@@ -546,29 +568,28 @@ def phase_command(system, params, flight, t, zc, estimates, row, mu0_model):  # 
     """The command in force: ``(command, f_model, a_d, b_d, press)``; the command's u2 is the moment (3, N m, body).
 
     In the slide the wall law (W1)-(W8) on the path (:func:`wallslide.spatial.wall_kernel.wall_command`, the
-    controller's model of the vehicle and of the wall's law, its gains); in an approach the geometric
-    controller (L1)-(L2) toward the path's start at the approach velocity, pressing after the first impact."""
+    controller's model of the vehicle and of the wall's law, its gains), its vectors as tuples (no temporary
+    arrays: it runs at every right-hand side); in an approach the geometric controller
+    (L1)-(L2) toward the path's start at the approach velocity, pressing after the first impact."""
     sv = flight.sv
     plan = flight.plan
     mv = params.model_vehicle
     g = params.gains
-    R = attitude(zc)
     p = zc[P0:P0 + 3]
     v = zc[V0:V0 + 3]
     om = zc[W0:W0 + 3]
-    J = inertia(mv)
-    b1 = np.array([plan.h_x, plan.h_y, plan.h_z])
     if int(sv.kind) == PHASE_SLIDE:
+        R = rotation9(zc)
         p_d, v_d, a_d, a, b, press = path_point(flight, params, t - sv.t0, row)
-        j = int(plan.path_surface)
-        n = normal_of(flight, j)
-        w, s = slip_of(v, R, om, mv.r, n)
+        surf = flight.surf[int(plan.path_surface)]
+        n = (surf[0], surf[1], surf[2])
+        w, s = slip_scalars(zc, R, mv.r, n[0], n[1], n[2])
         f_model = system.model_shape(max(s, SLIP_FLOOR), params.model_friction)
         phi = slip_scale_of(f_model, s)
         u1, moment, x1, x2, divisor, _ = wall_command(
-            p, v, R, om, estimates[0], estimates[1], p_d, v_d, a_d, b1, press, plan.force_press > 0.5, n, mv.r,
-            mv.m, J, mv.g, mv.drag, phi, w, plan.gimballed > 0.5, g.k2, g.k4, g.kp, g.kv, g.k_theta, g.k_omega,
-            g.ke1, g.ke2)
+            p, v, R, om, estimates[0], estimates[1], p_d, v_d, a_d, (plan.h_x, plan.h_y, plan.h_z), press,
+            plan.force_press > 0.5, n, mv.r, mv.m, (mv.Jx, mv.Jy, mv.Jz), mv.g, mv.drag, phi, w,
+            plan.gimballed > 0.5, g.k2, g.k4, g.kp, g.kv, g.k_theta, g.k_omega, g.ke1, g.ke2)
         cmd = Command(u1, (moment[0], moment[1], moment[2]), divisor, (x1, x2))
     else:
         tau = t - sv.t0
@@ -581,8 +602,8 @@ def phase_command(system, params, flight, t, zc, estimates, row, mu0_model):  # 
             p_d = np.array([sv.xa, sv.ya, sv.za]) + tau * v_d
             psi = plan.yaw0 + plan.yaw_rate * tau
         b1 = np.array([math.cos(psi), math.sin(psi), 0.0])
-        u1, moment, _ = geometric_control(p, v, zc[Q0:Q0 + 4], om, p_d, v_d, np.zeros(3), b1, mv.m, J, mv.g,
-                                          plan.k_x, plan.k_v, plan.k_R, plan.k_Omega)
+        u1, moment, _ = geometric_control(p, v, zc[Q0:Q0 + 4], om, p_d, v_d, np.zeros(3), b1, mv.m, inertia(mv),
+                                          mv.g, plan.k_x, plan.k_v, plan.k_R, plan.k_Omega)
         cmd = Command(u1, (moment[0], moment[1], moment[2]), 1.0, system.resting_rates())
         f_model, a, b, press = 0.0, p_d[1], p_d[2], 0.0
     sv.u1 = cmd.u1

@@ -50,7 +50,8 @@ def wall_command(p, v, R, omega, mu1, mu2, p_d, v_d, a_d, b1_d, press, force_mod
     """(W1)-(W8): ``(u1, moment (3-tuple), x1, x2, divisor, status)``, in scalars (no temporary arrays: the kernels
     call it at every sample or right-hand side).
 
-    ``p``, ``v`` (m, m/s, world), ``R`` the attitude, ``omega`` (rad/s, body), the estimates ``mu1``, ``mu2``,
+    ``p``, ``v`` (m, m/s, world), ``R`` the attitude as its nine entries row by row (``R[3 i + j]``),
+    ``omega`` (rad/s, body), the estimates ``mu1``, ``mu2``,
     the path's ``p_d``, ``v_d``, ``a_d`` and heading ``b1_d`` (world), ``press`` (theta_d in rad, or N_d in N with
     ``force_mode``), the plane's unit normal ``n``, the cage radius ``r`` (m), the model's ``m`` (kg), principal
     moments ``J`` (3, kg m^2), ``g`` (m/s^2), drag ``c`` (N s/m), the slip scale ``phi`` (s/m) at the slip ``w``
@@ -58,7 +59,7 @@ def wall_command(p, v, R, omega, mu1, mu2, p_d, v_d, a_d, b1_d, press, force_mod
     :func:`.wall_control.rotation_log`, written out; the status codes are :class:`.wall_control.WallStatus`'s."""
     nx, ny, nz = n[0], n[1], n[2]
     wx, wy, wz = w[0], w[1], w[2]
-    b3x, b3y, b3z = R[0, 2], R[1, 2], R[2, 2]
+    b3x, b3y, b3z = R[2], R[5], R[8]
     # e, de, ad = P(.)
     ex, ey, ez = p[0] - p_d[0], p[1] - p_d[1], p[2] - p_d[2]
     k = _dot(nx, ny, nz, ex, ey, ez)
@@ -133,12 +134,12 @@ def wall_command(p, v, R, omega, mu1, mu2, p_d, v_d, a_d, b1_d, press, force_mod
         c2x, c2y, c2z = c2x / s2, c2y / s2, c2z / s2
         c1x, c1y, c1z = c2y * c3z - c2z * c3y, c2z * c3x - c2x * c3z, c2x * c3y - c2y * c3x
         # E = R_d^T R, its skew part and trace (rotation_log)
-        E = ((c1x * R[0, 0] + c1y * R[1, 0] + c1z * R[2, 0], c1x * R[0, 1] + c1y * R[1, 1] + c1z * R[2, 1],
-              c1x * R[0, 2] + c1y * R[1, 2] + c1z * R[2, 2]),
-             (c2x * R[0, 0] + c2y * R[1, 0] + c2z * R[2, 0], c2x * R[0, 1] + c2y * R[1, 1] + c2z * R[2, 1],
-              c2x * R[0, 2] + c2y * R[1, 2] + c2z * R[2, 2]),
-             (c3x * R[0, 0] + c3y * R[1, 0] + c3z * R[2, 0], c3x * R[0, 1] + c3y * R[1, 1] + c3z * R[2, 1],
-              c3x * R[0, 2] + c3y * R[1, 2] + c3z * R[2, 2]))
+        E = ((c1x * R[0] + c1y * R[3] + c1z * R[6], c1x * R[1] + c1y * R[4] + c1z * R[7],
+              c1x * R[2] + c1y * R[5] + c1z * R[8]),
+             (c2x * R[0] + c2y * R[3] + c2z * R[6], c2x * R[1] + c2y * R[4] + c2z * R[7],
+              c2x * R[2] + c2y * R[5] + c2z * R[8]),
+             (c3x * R[0] + c3y * R[3] + c3z * R[6], c3x * R[1] + c3y * R[4] + c3z * R[7],
+              c3x * R[2] + c3y * R[5] + c3z * R[8]))
         ax_ = 0.5 * (E[2][1] - E[1][2])
         ay_ = 0.5 * (E[0][2] - E[2][0])
         az_ = 0.5 * (E[1][0] - E[0][1])
@@ -156,9 +157,9 @@ def wall_command(p, v, R, omega, mu1, mu2, p_d, v_d, a_d, b1_d, press, force_mod
     else:
         cq = r * N * phi
         qx, qy, qz = cq * (ny * wz - nz * wy), cq * (nz * wx - nx * wz), cq * (nx * wy - ny * wx)
-        mfx = R[0, 0] * qx + R[1, 0] * qy + R[2, 0] * qz
-        mfy = R[0, 1] * qx + R[1, 1] * qy + R[2, 1] * qz
-        mfz = R[0, 2] * qx + R[1, 2] * qy + R[2, 2] * qz
+        mfx = R[0] * qx + R[3] * qy + R[6] * qz
+        mfy = R[1] * qx + R[4] * qy + R[7] * qz
+        mfz = R[2] * qx + R[5] * qy + R[8] * qz
     o0, o1, o2 = omega[0], omega[1], omega[2]
     j0, j1, j2 = J[0], J[1], J[2]
     m0 = j0 * (-k_theta * erx - k_omega * o0) + (o1 * j2 * o2 - o2 * j1 * o1) - mu2 * mfx
