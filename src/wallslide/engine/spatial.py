@@ -101,14 +101,14 @@ SPATIAL_RECORDS.append(Space)
 
 # --- geometry -------------------------------------------------------------------------------------------------
 @jitable
-def normal_of(space, j):  # type: ignore[no-untyped-def]
-    return np.array([space.surf[j, 0], space.surf[j, 1], space.surf[j, 2]])
+def normal_of(surf, j):  # type: ignore[no-untyped-def]
+    return np.array([surf[j, 0], surf[j, 1], surf[j, 2]])
 
 
 @jitable
-def gap_of(space, j, z, r):  # type: ignore[no-untyped-def]
-    """(S1) of plane j at the state z, m."""
-    s = space.surf[j]
+def gap_of(surf, j, z, r):  # type: ignore[no-untyped-def]
+    """(S1) of plane j (a row of the surfaces ``surf``) at the state z, m."""
+    s = surf[j]
     return s[0] * z[0] + s[1] * z[1] + s[2] * z[2] - s[3] - r
 
 
@@ -135,11 +135,11 @@ def rotation9(z):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def friction_terms(space, j, z, R, params):  # type: ignore[no-untyped-def]
+def friction_terms(surf, shape, j, z, R, params):  # type: ignore[no-untyped-def]
     """``T_j = -mu0_j phi_j v_t,j`` of (C1) for plane j (three scalars, world): (S3)-(S5) at the contact point
     ``r_c = -r n_j`` (``R`` from :func:`rotation9`)."""
     r = params.vehicle.r
-    row = space.surf[j]
+    row = surf[j]
     nx, ny, nz = row[0], row[1], row[2]
     ox, oy, oz = z[W0], z[W0 + 1], z[W0 + 2]
     wx = R[0] * ox + R[1] * oy + R[2] * oz
@@ -155,13 +155,13 @@ def friction_terms(space, j, z, R, params):  # type: ignore[no-untyped-def]
         cy -= k * ny
         cz -= k * nz
     s = math.sqrt(cx * cx + cy * cy + cz * cz)
-    phi = slip_scale_of(space.shape(max(s, SLIP_FLOOR), params.friction), s)
+    phi = slip_scale_of(shape(max(s, SLIP_FLOOR), params.friction), s)
     c = -row[4] * phi
     return c * cx, c * cy, c * cz
 
 
 @jitable
-def contact_forces(z, thrust, params, space, s0, s1):  # type: ignore[no-untyped-def]
+def contact_forces(z, thrust, params, surf, shape, s0, s1):  # type: ignore[no-untyped-def]
     """The force of the thrust, drag and gravity plus the active planes' contact forces (N, world), the
     contacts' moment about the centre (N m, world), the normal forces N0, N1 of (C1) and the friction forces'
     sizes, for the active planes ``s0``, ``s1`` (-1: none); all as scalars:
@@ -175,15 +175,15 @@ def contact_forces(z, thrust, params, space, s0, s1):  # type: ignore[no-untyped
     N0, N1, ft0, ft1 = 0.0, 0.0, 0.0, 0.0
     if s0 >= 0:
         r = veh.r
-        a = space.surf[s0]
+        a = surf[s0]
         n0x, n0y, n0z = a[0], a[1], a[2]
-        t0x, t0y, t0z = friction_terms(space, s0, z, R, params)
+        t0x, t0y, t0z = friction_terms(surf, shape, s0, z, R, params)
         b1 = -(n0x * fx + n0y * fy + n0z * fz)
         a11 = n0x * (n0x + t0x) + n0y * (n0y + t0y) + n0z * (n0z + t0z)
         if s1 >= 0:
-            b = space.surf[s1]
+            b = surf[s1]
             n1x, n1y, n1z = b[0], b[1], b[2]
-            t1x, t1y, t1z = friction_terms(space, s1, z, R, params)
+            t1x, t1y, t1z = friction_terms(surf, shape, s1, z, R, params)
             a12 = n0x * (n1x + t1x) + n0y * (n1y + t1y) + n0z * (n1z + t1z)
             a21 = n1x * (n0x + t0x) + n1y * (n0y + t0y) + n1z * (n0z + t0z)
             a22 = n1x * (n1x + t1x) + n1y * (n1y + t1y) + n1z * (n1z + t1z)
@@ -213,18 +213,18 @@ def contact_forces(z, thrust, params, space, s0, s1):  # type: ignore[no-untyped
 
 
 @jitable
-def constrained(x, y, z, space, s0, s1):  # type: ignore[no-untyped-def]
+def constrained(x, y, z, surf, s0, s1):  # type: ignore[no-untyped-def]
     """The 3-vector (x, y, z) projected onto the tangent space of the active planes."""
     if s0 >= 0 and s1 >= 0:
-        a = space.surf[s0]
-        b = space.surf[s1]
+        a = surf[s0]
+        b = surf[s1]
         ex = a[1] * b[2] - a[2] * b[1]
         ey = a[2] * b[0] - a[0] * b[2]
         ez = a[0] * b[1] - a[1] * b[0]
         k = (ex * x + ey * y + ez * z) / (ex * ex + ey * ey + ez * ez)
         return k * ex, k * ey, k * ez
     if s0 >= 0:
-        a = space.surf[s0]
+        a = surf[s0]
         k = a[0] * x + a[1] * y + a[2] * z
         return x - k * a[0], y - k * a[1], z - k * a[2]
     return x, y, z
@@ -242,9 +242,9 @@ def body_flow(system, z, a1, a2, mu0p, f, params, flight, dz):  # type: ignore[n
     contact wrench; the actuator's rates were written by the caller."""
     veh = params.vehicle
     s0, s1 = active(flight.sv)
-    fx, fy, fz, mx, my, mz, _, _, _, _ = contact_forces(z, a1, params, flight, s0, s1)
-    vx, vy, vz = constrained(z[V0], z[V0 + 1], z[V0 + 2], flight, s0, s1)
-    ax, ay, az = constrained(fx / veh.m, fy / veh.m, fz / veh.m, flight, s0, s1)
+    fx, fy, fz, mx, my, mz, _, _, _, _ = contact_forces(z, a1, params, flight.surf, flight.shape, s0, s1)
+    vx, vy, vz = constrained(z[V0], z[V0 + 1], z[V0 + 2], flight.surf, s0, s1)
+    ax, ay, az = constrained(fx / veh.m, fy / veh.m, fz / veh.m, flight.surf, s0, s1)
     dz[P0] = vx
     dz[P0 + 1] = vy
     dz[P0 + 2] = vz
@@ -294,13 +294,13 @@ def guard_value(system, params, flight, z, u1):  # type: ignore[no-untyped-def]
     s0, s1 = active(flight.sv)
     g = math.inf
     if s0 >= 0:
-        _, _, _, _, _, _, N0, N1, _, _ = contact_forces(z, u1, params, flight, s0, s1)
+        _, _, _, _, _, _, N0, N1, _, _ = contact_forces(z, u1, params, flight.surf, flight.shape, s0, s1)
         g = N0
         if s1 >= 0:
             g = min(g, N1)
     for j in range(int(flight.plan.n_surf)):
         if j != s0 and j != s1:
-            g = min(g, gap_of(flight, j, z, params.vehicle.r))
+            g = min(g, gap_of(flight.surf, j, z, params.vehicle.r))
     return g
 
 
@@ -322,11 +322,11 @@ def settle_state(system, params, flight, z):  # type: ignore[no-untyped-def]
     r = params.vehicle.r
     for j in (s0, s1):
         if j >= 0:
-            g = gap_of(flight, j, z, r)
+            g = gap_of(flight.surf, j, z, r)
             n = flight.surf[j]
             for i in range(3):
                 z[P0 + i] -= g * n[i]
-    z[V0], z[V0 + 1], z[V0 + 2] = constrained(z[V0], z[V0 + 1], z[V0 + 2], flight, s0, s1)
+    z[V0], z[V0 + 1], z[V0 + 2] = constrained(z[V0], z[V0 + 1], z[V0 + 2], flight.surf, s0, s1)
 
 
 @jitable
@@ -358,20 +358,20 @@ def reset(system, params, tables, flight, t, z, a1, force_contact, log_free):  #
     a1 = current_thrust(system, params, flight, z)
     best, which = math.inf, -1
     if s0 >= 0:
-        _, _, _, _, _, _, N0, N1, _, _ = contact_forces(z, a1, params, flight, s0, s1)
+        _, _, _, _, _, _, N0, N1, _, _ = contact_forces(z, a1, params, flight.surf, flight.shape, s0, s1)
         best, which = N0, s0
         if s1 >= 0 and N1 < best:
             best, which = N1, s1
     hit = False
     for j in range(int(flight.plan.n_surf)):
         if j != s0 and j != s1:
-            gj = gap_of(flight, j, z, r)
+            gj = gap_of(flight.surf, j, z, r)
             if gj < best:
                 best, which, hit = gj, j, True
     if which < 0:
         return
     R = attitude(z)
-    n = normal_of(flight, which)
+    n = normal_of(flight.surf, which)
     if not hit:  # released
         _set_active(sv, -1 if which == s0 else s0, -1 if which == s1 else s1)
         w, slip = slip_of(z[V0:V0 + 3], R, z[W0:W0 + 3], r, n)
@@ -379,7 +379,7 @@ def reset(system, params, tables, flight, t, z, a1, force_contact, log_free):  #
         log_row(flight.log, flight.info, t, TR_DETACH, which, 0.0, 0.0, slip, slip, e, e, 0.0, 0.0, 0.0, z[2])
         settle_state(system, params, flight, z)
         return
-    g = gap_of(flight, which, z, r)
+    g = gap_of(flight.surf, which, z, r)
     for i in range(3):
         z[P0 + i] -= g * n[i]
     v = z[V0:V0 + 3].copy()
@@ -401,7 +401,7 @@ def reset(system, params, tables, flight, t, z, a1, force_contact, log_free):  #
     if plastic:
         code = TR_IMPACT_PLASTIC_FREE
         t0, t1 = (s0, which) if s0 >= 0 else (which, -1)
-        _, _, _, _, _, _, M0, M1, _, _ = contact_forces(z, a1, params, flight, t0, t1)
+        _, _, _, _, _, _, M0, M1, _, _ = contact_forces(z, a1, params, flight.surf, flight.shape, t0, t1)
         pressing = (M1 if s0 >= 0 else M0) > 0.0
         if s1 < 0 and (pressing or force_contact):
             code = TR_IMPACT_CONTACT
@@ -440,7 +440,7 @@ def release_pulled(system, params, flight, t, z, a1):  # type: ignore[no-untyped
         s0, s1 = active(flight.sv)
         if s0 < 0:
             break
-        _, _, _, _, _, _, N0, N1, _, _ = contact_forces(z, a1, params, flight, s0, s1)
+        _, _, _, _, _, _, N0, N1, _, _ = contact_forces(z, a1, params, flight.surf, flight.shape, s0, s1)
         which = -1
         if N0 < 0.0:
             which = s0
@@ -627,7 +627,7 @@ def record_forces(system, params, flight, z, cmd_u1, cmd_u2):  # type: ignore[no
     sv = flight.sv
     a1, _, _ = system.actuate(z, cmd_u1, cmd_u2, params)
     s0, s1 = active(sv)
-    _, _, _, _, _, _, N0, N1, ft0, ft1 = contact_forces(z, a1, params, flight, s0, s1)
+    _, _, _, _, _, _, N0, N1, ft0, ft1 = contact_forces(z, a1, params, flight.surf, flight.shape, s0, s1)
     sv.n0 = N0
     sv.n1 = N1
     sv.ft0 = ft0
