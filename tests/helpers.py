@@ -60,3 +60,23 @@ def run_cli(*args: object) -> tuple[int, str, str]:
         except SystemExit as exc:
             code = int(exc.code or 0)
     return code, out.getvalue(), err.getvalue()
+
+
+def study_alike_on_one_and_two_workers(args: list[str], tmp_path: Path, files: tuple[str, ...]) -> tuple[Path, str]:
+    """``wallslide ARGS`` (a Monte Carlo study) with ``--workers 1`` and ``--workers 2``: asserts that both exit 0 and
+    write ``files`` byte for byte alike; returns the first's folder and standard output."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONWARNINGS="ignore")
+    outs = []
+    for workers in ("1", "2"):
+        out = tmp_path / f"workers-{workers}"
+        r = subprocess.run([sys.executable, "-m", "wallslide", *args, "--workers", workers, "--out", str(out)],
+                           capture_output=True, text=True, env=env, timeout=600)
+        assert r.returncode == 0, r.stderr
+        outs.append((out, r.stdout))
+    for name in files:
+        assert (outs[0][0] / name).read_bytes() == (outs[1][0] / name).read_bytes(), name
+    return outs[0]
+

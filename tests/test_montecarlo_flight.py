@@ -19,6 +19,7 @@ from wallslide.config import ConfigError
 from wallslide.metrics import flight_metric_names, flight_metrics
 from wallslide.montecarlo import estimate_memory, parse_vary, run_montecarlo, run_seed, study_metric_names
 
+from .helpers import study_alike_on_one_and_two_workers
 from .test_cli import wallslide
 
 APPROACH = config.scenario_to_dict(config.load("approach"))
@@ -49,12 +50,7 @@ def test_flight_keys_resolve_and_a_phase_is_addressed_by_its_place() -> None:
 def test_flight_study_files_are_the_same_whatever_the_workers_and_the_drawn_keys_reach_the_physics(
         tmp_path: Path) -> None:
     args = ["montecarlo", "approach", "--runs", "6", "--seed", "3", *VARY]
-    a, b = tmp_path / "a", tmp_path / "b"
-    r = wallslide(*args, "--workers", "1", "--out", a)
-    assert r.returncode == 0, r.stderr
-    assert wallslide(*args, "--workers", "2", "--out", b).returncode == 0
-    for name in FILES:
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    a, stdout = study_alike_on_one_and_two_workers(args, tmp_path, FILES)
     rows = rows_of(a)
     s = config.load("approach")
     assert list(rows[0]) == ["run", "seed", "flight.restitution", "flight.phase[1].speed", "status", "status_time",
@@ -125,23 +121,24 @@ def test_flight_batches_go_through_the_study_loop_in_run_order_and_any_batch_siz
     assert mc.sketch.count.tolist() == [5] * base.output_times().size
 
 
-def test_a_flight_study_too_big_is_refused_in_a_moment(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+@pytest.mark.parametrize("name", ["approach", "sine-3d"])  # a flight, and a run in space
+def test_a_flight_study_too_big_is_refused_in_a_moment(name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                                         monkeypatch: pytest.MonkeyPatch) -> None:
     from wallslide.cli import main
 
     monkeypatch.chdir(tmp_path)
-    config.load("approach")  # the time is the command's, not the first import's of the package
+    config.load(name)  # the time is the command's, not the first import's of the package
     start = time.perf_counter()
     with pytest.raises(SystemExit) as err:
-        main(["montecarlo", "approach", "--runs", "1000000000"])
+        main(["montecarlo", name, "--runs", "1000000000"])
     elapsed = time.perf_counter() - start
     assert err.value.code == 2 and elapsed < 1.0, elapsed
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("wallslide: error: --runs = 1000000000: would need about")
     assert list(tmp_path.iterdir()) == []
-    # what a flight study keeps per run: its metrics (8 bytes each), as for a slide
-    s = config.load("approach")
-    assert estimate_memory(s, 4000) - estimate_memory(s, 3000) == 1000 * len(flight_metric_names(s)) * 8
+    # what a flight study (or one of runs in space) keeps per run: its metrics (8 bytes each), as for a slide
+    s = config.load(name)
+    assert estimate_memory(s, 4000) - estimate_memory(s, 3000) == 1000 * len(study_metric_names(s)) * 8
 
 
 def test_the_rotor_lag_of_a_flight_can_vary() -> None:

@@ -1,7 +1,7 @@
 """`wallslide montecarlo` of a run in space (issue 20 item 5): --vary of [space] keys (a surface's friction and
 restitution, the approach's velocity) reaches the physics, --workers and --cluster give the same files byte for
 byte, --replay K gives run K's row exactly, a run's numbers do not depend on its batch, the plane's `sine` is
-`sine-3d`'s special case in a study too, and the size checks hold."""
+`sine-3d`'s special case in a study too, and the batches check what they are given (the size check: tests/test_montecarlo_flight.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import csv
 import importlib.util
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -17,11 +16,11 @@ import pytest
 
 from wallslide import config
 from wallslide.config import ConfigError
-from wallslide.montecarlo import estimate_memory, parse_vary, run_montecarlo, run_seed, simulate_chunk, \
-    study_metric_names
+from wallslide.montecarlo import parse_vary, run_montecarlo, run_seed, simulate_chunk, study_metric_names
 from wallslide.space import fly_space, fly_spaces
 from wallslide.space_metrics import space_metric_names, space_metrics
 
+from .helpers import study_alike_on_one_and_two_workers
 from .test_cli import wallslide
 
 BUMP = config.scenario_to_dict(config.load("oblique-bump"))
@@ -66,13 +65,8 @@ def test_space_keys_resolve_and_a_left_out_surface_friction_defaults_to_the_scen
 def test_space_study_files_are_the_same_whatever_the_workers_and_the_drawn_keys_reach_the_physics(
         tmp_path: Path) -> None:
     args = ["montecarlo", "oblique-bump", "--runs", "4", "--seed", "3", *VARY]
-    a, b = tmp_path / "a", tmp_path / "b"
-    r = wallslide(*args, "--workers", "1", "--out", a)
-    assert r.returncode == 0, r.stderr
-    assert "first impact speed: median" in r.stdout
-    assert wallslide(*args, "--workers", "2", "--out", b).returncode == 0
-    for name in FILES:
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    a, stdout = study_alike_on_one_and_two_workers(args, tmp_path, FILES)
+    assert "first impact speed: median" in stdout
     rows = rows_of(a)
     s = config.load("oblique-bump")
     assert list(rows[0]) == ["run", "seed", "space.surface[0].restitution", "space.approach.velocity[0]",
@@ -143,24 +137,6 @@ def test_the_planes_sine_is_sine_3ds_special_case_in_a_study_too() -> None:
     assert e3.shape == e2.shape and np.all(np.isfinite(e3))
     assert np.max(np.abs(e3.astype(float) - e2.astype(float))) <= 1e-7  # float32 traces of values up to 0.3 m
     assert np.max(np.abs(e2)) > 1e-3  # not a trace of zeros
-
-
-def test_a_space_study_too_big_is_refused_in_a_moment(tmp_path: Path, capsys: pytest.CaptureFixture[str],
-                                                       monkeypatch: pytest.MonkeyPatch) -> None:
-    from wallslide.cli import main
-
-    monkeypatch.chdir(tmp_path)
-    config.load("sine-3d")
-    start = time.perf_counter()
-    with pytest.raises(SystemExit) as err:
-        main(["montecarlo", "sine-3d", "--runs", "1000000000"])
-    elapsed = time.perf_counter() - start
-    assert err.value.code == 2 and elapsed < 1.0, elapsed
-    lines = capsys.readouterr().err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("wallslide: error: --runs = 1000000000: would need about")
-    assert list(tmp_path.iterdir()) == []
-    s = config.load("sine-3d")
-    assert estimate_memory(s, 4000) - estimate_memory(s, 3000) == 1000 * len(space_metric_names(s)) * 8
 
 
 def test_a_batch_of_runs_in_space_that_cannot_go_together_is_refused_by_name() -> None:
