@@ -223,6 +223,14 @@ class Kernels:
     #: settings, z_out, events, stats, log, info, channels)``: runs in space (:mod:`.spatial`; ``Parts.spatial``)
     run_space: Callable[..., None] | None = None
     run_space_continuous: Callable[..., None] | None = None
+    #: ``space_start(batch, i, plan, surf, along, sv, log, info, channels, z)``,
+    #: ``space_hold_sample(..., channels, z, u1, u2, k, settings)`` (u2 the body moment, a 3-tuple) and
+    #: ``space_control_sample(..., channels, z, k, settings, out)`` (``out[:8]`` = u1, mx, my, mz, divisor, a_d,
+    #: b_d, press): a run in space started, one sample period of its plant, one sample of its supervisor and wall
+    #: law, from outside the engine (the Gymnasium environment: :mod:`wallslide.interop.gym3d`)
+    space_start: Callable[..., None] | None = None
+    space_hold_sample: Callable[..., Any] | None = None
+    space_control_sample: Callable[..., None] | None = None
 
 
 # --- the kernels, written once: a generated module, an exec'd namespace, or plain Python ----------------
@@ -352,7 +360,9 @@ def _kernels_from(namespace: dict[str, Any], parts: Parts, compiled: bool) -> Ke
     return Kernels(namespace["run_continuous"], namespace["run_digital"], namespace["channels"], namespace["rhs"],
                    namespace["hold_sample"], compiled, parts, namespace["control_sample"], namespace["run_flight"],
                    namespace["run_flight_continuous"], namespace["flight_hold_sample"],
-                   namespace["flight_control_sample"], namespace.get("run_space"), namespace.get("run_space_continuous"))
+                   namespace["flight_control_sample"], namespace.get("run_space"), namespace.get("run_space_continuous"),
+                   namespace.get("space_start"), namespace.get("space_hold_sample"),
+                   namespace.get("space_control_sample"))
 
 
 def kernel_namespace(parts: Parts, compiled: bool, title: str = "wallslide kernels") -> tuple[dict[str, Any], str]:

@@ -619,6 +619,34 @@ def flight_sample_command(system, params, tables, flight, t, zc, estimates):  # 
     return phase_command(system, params, flight, t, zc, estimates, slide_row(flight.sv, t, flight.traj), 0.0)
 
 
+@jitable
+def control_sample(system, params, tables, z, k, settings, out, flight):  # type: ignore[no-untyped-def]
+    """One controller sample of a run in space from outside the engine (the Gymnasium environment's
+    :class:`~wallslide.interop.gym3d.SpaceControllerPolicy`), as :func:`.digital.sample_loop` takes it: at
+    ``t_k = k / rate`` the supervisor acts on the contact mode in force, the command of its phase is written into
+    ``out`` as ``(u1, mx, my, mz, divisor, a_d, b_d, press)`` (N, N m body, -, m, m, rad or N), and in the slide
+    the estimates in ``z`` take their step over the sample period. The run was started by :func:`start_flight`."""
+    t = k / settings.rate
+    supervise_at(system, params, tables, flight, t, 1e-9 / settings.rate, z, contact_switch(flight, k))
+    cmd, _, a, b, press = flight_sample_command(system, params, tables, flight, t, z, system.estimates_of(z))
+    out[0] = cmd.u1
+    out[1] = cmd.u2[0]
+    out[2] = cmd.u2[1]
+    out[3] = cmd.u2[2]
+    out[4] = cmd.divisor
+    out[5] = a
+    out[6] = b
+    out[7] = press
+    if int(flight.sv.kind) == PHASE_SLIDE:
+        system.estimate_step(z, cmd.estimate_rates, 1.0 / settings.rate, params.projection)
+
+
+@jitable
+def start_run(system, params, tables, z, flight):  # type: ignore[no-untyped-def]
+    """:func:`start_flight` from outside the engine (the Gymnasium environment's reset)."""
+    start_flight(system, params, flight, z)
+
+
 # --- outputs ----------------------------------------------------------------------------------------------------
 @jitable
 def record_forces(system, params, flight, z, cmd_u1, cmd_u2):  # type: ignore[no-untyped-def]
@@ -785,4 +813,28 @@ def run_space_continuous(batch, start, stop, plan, surf, along, sv, t_out, t_fin
                                plant_shape)
         _cl.with_run(_continuous.integrate_run, system, batch, i, batch.z0[i], t_out, t_final, settings, z_out[i],
                      events[i], stats[i], space)
+
+
+@compile_kernel(cache=CACHE)
+def space_start(batch, i, plan, surf, along, sv, log, info, channels, z):
+    system = {system}
+    space = _spatial.Space(plan[i], surf[i], batch.traj[i], along[i], sv[i], log[i], info[i], channels[i],
+                           plant_shape)
+    _cl.with_run(_spatial.start_run, system, batch, i, z, space)
+
+
+@compile_kernel(cache=CACHE)
+def space_hold_sample(batch, i, plan, surf, along, sv, log, info, channels, z, u1, u2, k, settings):
+    system = {system}
+    space = _spatial.Space(plan[i], surf[i], batch.traj[i], along[i], sv[i], log[i], info[i], channels[i],
+                           plant_shape)
+    return _cl.with_run(_digital.hold_sample, system, batch, i, z, u1, u2, k, settings, space)
+
+
+@compile_kernel(cache=CACHE)
+def space_control_sample(batch, i, plan, surf, along, sv, log, info, channels, z, k, settings, out):
+    system = {system}
+    space = _spatial.Space(plan[i], surf[i], batch.traj[i], along[i], sv[i], log[i], info[i], channels[i],
+                           plant_shape)
+    _cl.with_run(_spatial.control_sample, system, batch, i, z, k, settings, out, space)
 '''

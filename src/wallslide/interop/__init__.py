@@ -5,7 +5,9 @@ The submodules need optional dependencies and are not imported here:
 - :mod:`wallslide.interop.control` (extra ``control``): the plant, any controller and the closed
   loop of a scenario as ``control.nlsys`` systems;
 - :mod:`wallslide.interop.gym` (extra ``gym``): ``wallslide/WallSlide-v0``, a Gymnasium environment
-  that steps the plant as digital mode does.
+  that steps the plant as digital mode does (and ``wallslide/WallApproach-v0``, the approach task);
+- :mod:`wallslide.interop.gym3d` (extra ``gym``): ``wallslide/WallSlide3D-v0``, a run in space flown by its
+  four rotor forces.
 
 See ``docs/interop.md``.
 """
@@ -18,7 +20,7 @@ from typing import Any
 __all__: list[str] = []
 
 
-def scenario_of(scenario: Any, bridge: str, flight: bool = False) -> Any:
+def scenario_of(scenario: Any, bridge: str, flight: bool = False, space: bool = False) -> Any:
     """The :class:`~wallslide.Scenario` a bridge is built from: a Scenario as it is, a built-in name
     or a TOML file through :func:`wallslide.load_scenario` (a ``ConfigError``, a ``ValueError``,
     names an unknown scenario or a bad key).
@@ -26,7 +28,8 @@ def scenario_of(scenario: Any, bridge: str, flight: bool = False) -> Any:
     Both bridges model the wall slide, eq. (1), and nothing of a flight: a scenario with a
     ``[flight]`` table (``approach``, ``bump``; docs/flight.md) is refused with a ``ValueError``
     naming the key, rather than its flight being silently dropped. ``flight=True`` (the Gymnasium
-    approach task): the scenario must have one, and one that starts in free flight.
+    approach task): the scenario must have one, and one that starts in free flight. ``space=True`` (the 3D
+    environment): the scenario must have a ``[space]`` table.
     """
     from ..config import load
     from ..scenario import Scenario
@@ -36,6 +39,11 @@ def scenario_of(scenario: Any, bridge: str, flight: bool = False) -> Any:
     elif not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a built-in scenario name, a .toml path or a wallslide.Scenario "
                         f"(e.g. wallslide.load_scenario('sine')), got {type(scenario).__name__}")
+    if space:  # the 3D environment: a run in space, nothing else
+        if getattr(scenario, "space", None) is None:
+            raise ValueError(f"scenario {scenario.name!r}: space: {bridge} flies a run in space, so it needs a "
+                             "[space] table (e.g. the built-in wall-raster, sine-3d or oblique-bump)")
+        return scenario
     if flight:
         if scenario.flight is None or scenario.flight.start != "free":
             raise ValueError(f"scenario {scenario.name!r}: flight: {bridge} starts in free flight, so it needs a "

@@ -689,13 +689,16 @@ class WallApproachEnv(gymnasium.Env):  # type: ignore[misc]
 
 
 def register_envs() -> None:
-    """Register ``wallslide/WallSlide-v0`` and ``wallslide/WallApproach-v0`` with Gymnasium (done on
-    import of this module; idempotent)."""
+    """Register ``wallslide/WallSlide-v0``, ``wallslide/WallApproach-v0`` and ``wallslide/WallSlide3D-v0``
+    (:mod:`.gym3d`) with Gymnasium (done on import of this module; idempotent)."""
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(id=ENV_ID, entry_point="wallslide.interop.gym:WallSlideEnv", kwargs={"scenario": "sine"})
     if APPROACH_ENV_ID not in gymnasium.registry:
         gymnasium.register(id=APPROACH_ENV_ID, entry_point="wallslide.interop.gym:WallApproachEnv",
                            kwargs={"scenario": "approach"})
+    from .gym3d import register_env
+
+    register_env()  # wallslide/WallSlide3D-v0
 
 
 register_envs()
