@@ -155,7 +155,8 @@ def test_bad_input_is_one_line_and_nothing_is_written(runs: dict[str, Path], tmp
     assert code == 2 and err == f"wallslide: error: {page}: exists (give --force to replace it)\n"
     assert page.read_bytes() == before
     code, _, err = run_cli("view", tmp_path, "--out", tmp_path / "x.html")
-    assert code == 2 and "not the output of `wallslide run`" in err and not (tmp_path / "x.html").exists()
+    assert code == 2 and "not a wallslide run output" in err and not (tmp_path / "x.html").exists()
+    assert err.count("\n") == 1  # one line, as compare and animate say it (rundir.read_run_dir)
     code, _, err = run_cli("view", runs["slide"], "--max-frames", "1", "--out", tmp_path / "y.html")
     assert code == 2 and "--max-frames = '1': must be an integer of at least 2" in err
     code, _, err = run_cli("view", runs["slide"], "--out", tmp_path / "no" / "z.html")

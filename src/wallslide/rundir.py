@@ -57,6 +57,9 @@ class RunOutput:
     summary: dict[str, Any]
     path: Path | None = None
     _doc: dict[str, Any] = field(default_factory=dict, repr=False)
+    #: the columns of ``trajectory.csv`` in its order (empty for a run taken from a result); ``data`` may hold
+    #: more: the channels a flight's columns give (:func:`flight_channels`)
+    columns: tuple[str, ...] = ()
 
     @property
     def t(self) -> NDArray[np.float64]:
@@ -179,7 +182,7 @@ def read_run_dir(path: str | Path, what: str = "OUTDIR") -> RunOutput:
     data = {name: np.ascontiguousarray(values[:, k]) for k, name in enumerate(header)}
     if scenario.flight is not None:
         data.update(flight_channels(scenario, data))
-    return RunOutput(scenario, data, summary, folder)
+    return RunOutput(scenario, data, summary, folder, columns=tuple(header))
 
 
 def flight_columns(scenario: Scenario) -> tuple[str, ...]:

@@ -33,7 +33,15 @@ def wall_control(scenario: Any) -> Any:
 CERTIFIED_ATTITUDE_ERROR = 0.1
 
 
-def wall_envelope(scenario: Any, samples: int = 20001) -> Any:
+def path_references(scenario: Any, samples: int = 20001) -> tuple[Any, Any]:
+    """The path's two references, along the surface (a) and up it (b), at ``samples`` times evenly spread over the
+    run (:class:`wallslide.trajectories.Reference` of arrays), once for :func:`wall_envelope` and
+    :func:`stays_in_the_plane`."""
+    t = np.linspace(0.0, scenario.duration, samples)
+    return scenario.space.along.reference(t), scenario.trajectory.reference(t)
+
+
+def wall_envelope(scenario: Any, samples: int = 20001, references: tuple[Any, Any] | None = None) -> Any:
     """The envelope the wall law of a run in space is certified on (:class:`wallslide.spatial.WallEnvelope`): the
     path's largest speed |v_d| (m/s) and tangential acceleration |a_d| (m/s^2) over the run, sampled at ``samples``
     times of [0, duration]; its largest press reference (theta_d, rad, or N_d, N); |f| <= 1 (every controller's
@@ -41,16 +49,16 @@ def wall_envelope(scenario: Any, samples: int = 20001) -> Any:
     from .spatial import WallEnvelope
 
     plan = scenario.space
-    t = np.linspace(0.0, scenario.duration, samples)
-    ra, rb = plan.along.reference(t), scenario.trajectory.reference(t)
-    speed = np.hypot(np.broadcast_to(ra.v_d, t.shape), np.broadcast_to(rb.v_d, t.shape))
-    accel = np.hypot(np.broadcast_to(ra.a_d, t.shape), np.broadcast_to(rb.a_d, t.shape))
+    ra, rb = path_references(scenario, samples) if references is None else references
+    shape = np.shape(rb.y_d)
+    speed = np.hypot(np.broadcast_to(ra.v_d, shape), np.broadcast_to(rb.v_d, shape))
+    accel = np.hypot(np.broadcast_to(ra.a_d, shape), np.broadcast_to(rb.a_d, shape))
     press = scenario.trajectory.theta_d_max() if plan.press == "tilt" else plan.press_force
     return WallEnvelope(psi=CERTIFIED_ATTITUDE_ERROR, a_max=float(np.max(accel)), v_max=float(np.max(speed)),
                         press_max=float(press), f_max=1.0)
 
 
-def stays_in_the_plane(scenario: Any, samples: int = 20001) -> bool:
+def stays_in_the_plane(scenario: Any, samples: int = 20001, references: tuple[Any, Any] | None = None) -> bool:
     """Whether a run in space is the plane's (docs/controller-3d.md, Section 9): its path's surface a wall (normal
     horizontal), the heading b1_d along the normal, the path's coordinate along the wall constant. Then the residual
     Delta is 0, R_d turns about one fixed axis, and the plane's certificate is the one that holds: (G3) is not
@@ -60,7 +68,7 @@ def stays_in_the_plane(scenario: Any, samples: int = 20001) -> bool:
     n = n / np.linalg.norm(n)
     heading = np.asarray(plan.heading, dtype=float)
     heading = heading / np.linalg.norm(heading)
-    ra = plan.along.reference(np.linspace(0.0, scenario.duration, samples))
+    ra, _ = path_references(scenario, samples) if references is None else references
     return bool(abs(n[2]) < 1e-12 and np.linalg.norm(np.cross(heading, n)) < 1e-12
                 and not np.any(np.asarray(ra.v_d)) and not np.any(np.asarray(ra.a_d)))
 
@@ -95,9 +103,10 @@ def space_certificate(scenario: Any) -> SpaceCertificate:
     surface, checked for ``scenario``'s wall law on :func:`wall_envelope`."""
     from .spatial import wall_certificate, wall_certificate_failures
 
-    wc, envelope = wall_control(scenario), wall_envelope(scenario)
+    references = path_references(scenario)
+    wc, envelope = wall_control(scenario), wall_envelope(scenario, references=references)
     mu0 = scenario.space.surfaces[scenario.space.path_surface].mu0
-    in_plane = stays_in_the_plane(scenario)
+    in_plane = stays_in_the_plane(scenario, references=references)
     failures = wall_certificate_failures(wc, envelope, mu0)
     if in_plane:
         failures = [f for f in failures if not f.startswith("cascade:")]

@@ -52,20 +52,6 @@ class ViewData:
     stride: int  #: the decimation's k
 
 
-def _read_csv(path: Path) -> tuple[list[str], list[list[str]]]:
-    lines = path.read_text(encoding="utf-8").splitlines()
-    if not lines:
-        raise ConfigError(f"{path}: empty")
-    header = lines[0].split(",")
-    rows = [line.split(",") for line in lines[1:] if line]
-    return header, rows
-
-
-def _column(header: list[str], rows: list[list[str]], name: str) -> NDArray[np.float64]:
-    i = header.index(name)
-    return np.array([float(r[i]) if r[i] not in ("", "nan") else math.nan for r in rows])
-
-
 def _pitch_quaternion(theta: NDArray[np.float64]) -> NDArray[np.float64]:
     """The plane's tilt theta as the world attitude: a rotation by -theta about y."""
     half = -0.5 * theta
@@ -79,56 +65,39 @@ def _rotate(q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float6
     return v + w * t + np.cross(u, t)
 
 
-def _load_run(run_dir: Path) -> tuple[Any, dict[str, Any], list[str], list[list[str]]]:
-    from . import config
-
-    if not run_dir.is_dir():
-        raise ConfigError(f"{run_dir}: not a directory")
-    missing = [f for f in ("trajectory.csv", "summary.json", "config.toml") if not (run_dir / f).is_file()]
-    if missing:
-        raise ConfigError(f"{run_dir}: not the output of `wallslide run` (no {', '.join(missing)})")
-    try:
-        summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
-    except ValueError as err:
-        raise ConfigError(f"{run_dir / 'summary.json'}: not JSON ({err})") from None
-    scenario = config.load(run_dir / "config.toml")
-    header, rows = _read_csv(run_dir / "trajectory.csv")
-    if "t" not in header or not rows:
-        raise ConfigError(f"{run_dir / 'trajectory.csv'}: no rows, or no column t")
-    return scenario, summary, header, rows
-
-
 def view_data(run_dir: Path, max_frames: int = MAX_FRAMES) -> ViewData:
     """The page's data of the run written in ``run_dir`` (by ``wallslide run``), decimated to ``max_frames``."""
+    from .layout import MODE_NAMES, PHASE_NAMES
+    from .rundir import read_run_dir
+
     if max_frames < 2:
         raise ConfigError(f"--max-frames = {max_frames}: must be at least 2")
-    scenario, summary, header, rows = _load_run(run_dir)
-    col = {name: _column(header, rows, name) for name in header if name not in ("mode", "phase")}
+    run = read_run_dir(run_dir)
+    scenario, summary, header = run.scenario, run.summary, list(run.columns)
+    col = {name: run.data[name] for name in header if name not in ("mode", "phase")}
     r = scenario.plant.vehicle.r
     if scenario.space is not None:
         kind, geometry = "space", _space_geometry(scenario, col)
-    elif "x" in header:
-        kind, geometry = "flight", _flight_geometry(scenario, col, header, rows)
+    elif scenario.flight is not None:
+        kind, geometry = "flight", _flight_geometry(scenario, col)
     else:
         kind, geometry = "slide", _slide_geometry(scenario, col)
     p, q, reference, arrows, surfaces, arm = geometry
-    n = len(rows)
+    n = len(run.t)
     stride = max(1, math.ceil(n / max_frames))
     keep = np.unique(np.r_[np.arange(0, n, stride), n - 1])
     t = col["t"]
     impacts = [{"t": float(tr["t"]), "kind": str(tr["kind"]), "p": p[int(np.argmin(np.abs(t - tr["t"])))].tolist()}
                for tr in summary.get("transitions", []) if str(tr.get("kind", "")).startswith("impact")]
     columns = [h for h in header if h != "t"]
-    values = [[_cell(rows[i][header.index(c)]) for c in columns] for i in keep]
+    names = {"mode": MODE_NAMES, "phase": PHASE_NAMES}  # the codes read_run_dir gives, by their names again
+    values = [[names[c][int(run.data[c][i])] if c in names else _cell(float(run.data[c][i])) for c in columns]
+              for i in keep]
     return ViewData(scenario.name, kind, r, arm, surfaces, t[keep], p[keep], q[keep],
                     None if reference is None else reference[keep], arrows[keep], impacts, columns, values, stride)
 
 
-def _cell(text: str) -> Any:
-    try:
-        v = float(text)
-    except ValueError:
-        return text
+def _cell(v: float) -> float | None:
     return v if math.isfinite(v) else None
 
 
@@ -148,8 +117,7 @@ def _slide_geometry(scenario: Any, col: dict[str, NDArray[np.float64]]) -> tuple
         _arm(scenario)
 
 
-def _flight_geometry(scenario: Any, col: dict[str, NDArray[np.float64]], header: list[str],
-                     rows: list[list[str]]) -> tuple[Any, ...]:
+def _flight_geometry(scenario: Any, col: dict[str, NDArray[np.float64]]) -> tuple[Any, ...]:
     """The plane's flight: the wall x = x_wall; the normal force along +x in contact."""
     x_wall = scenario.flight.x_wall
     x, y = col["x"], col["y"]
