@@ -796,10 +796,10 @@ SPATIAL_KERNELS = '''
 @compile_kernel(cache=CACHE)
 def run_space(batch, start, stop, plan, surf, along, sv, settings, sensors, z_out, m_out, events, stats, sums, log,
               info, channels):
-    for i in range(start, stop):
+    for i in range(start, stop):  # the run's arrays as views that are not reference-counted (the kernel owns them)
         system = {system}
-        space = _spatial.Space(plan[i], surf[i], batch.traj[i], along[i], sv[i], log[i], info[i], channels[i],
-                               plant_shape)
+        space = _spatial.Space(plan[i], _view(surf[i]), _view(batch.traj[i]), _view(along[i]), sv[i], _view(log[i]),
+                               _view(info[i]), _view(channels[i]), plant_shape)
         _cl.with_run(_digital.sample_run, system, batch, i, batch.z0[i], settings, sensors.noise[i], sensors.delay[i],
                      sensors.step[i], z_out[i], m_out[i], events[i], stats[i], sums[i], space)
 
@@ -809,8 +809,8 @@ def run_space_continuous(batch, start, stop, plan, surf, along, sv, t_out, t_fin
                          log, info, channels):
     for i in range(start, stop):
         system = {system}
-        space = _spatial.Space(plan[i], surf[i], batch.traj[i], along[i], sv[i], log[i], info[i], channels[i],
-                               plant_shape)
+        space = _spatial.Space(plan[i], _view(surf[i]), _view(batch.traj[i]), _view(along[i]), sv[i], _view(log[i]),
+                               _view(info[i]), _view(channels[i]), plant_shape)
         _cl.with_run(_continuous.integrate_run, system, batch, i, batch.z0[i], t_out, t_final, settings, z_out[i],
                      events[i], stats[i], space)
 
