@@ -56,3 +56,18 @@ def scenario_of(scenario: Any, bridge: str, flight: bool = False, space: bool = 
         raise ValueError(f"scenario {scenario.name!r}: space: {bridge} models the plane only, not a run in space "
                          "([space]); fly it with `wallslide run`")
     return scenario
+
+
+def reset_arguments(env: Any, seed: int | None, options: dict[str, Any] | None) -> tuple[int | None, Any]:
+    """What a Gymnasium environment's ``reset`` of a scenario starts from: the seed (the given one, or on the first
+    reset without one the scenario's ``initial.seed``) and ``options["initial_state"]`` (None when not given); a
+    ValueError naming any other option. Marks ``env`` as seeded."""
+    if seed is None and not env._seeded:
+        seed = int(env.scenario.initial.seed)
+    env._seeded = True
+    options = dict(options or {})
+    state = options.pop("initial_state", None)
+    if options:
+        raise ValueError(f"options: unknown key(s) {sorted(options)} (known: initial_state)")
+    return seed, state
+

@@ -81,7 +81,7 @@ from ..layout import DIVERGENCE_LIMIT, EV_TILT, EVENT_NAMES, N_EVENTS, N_PLANT, 
 from ..actuators.base import desaturate, wrench
 from ..sensors import read
 from ..trajectories import Reference
-from . import scenario_of
+from . import reset_arguments, scenario_of
 
 __all__ = ["APPROACH_ENV_ID", "APPROACH_OBSERVATIONS", "ApproachWeights", "ENV_ID", "OBSERVATIONS",
            "ControllerPolicy", "RewardWeights", "WallApproachEnv", "WallSlideEnv", "register_envs"]
@@ -245,19 +245,13 @@ class WallSlideEnv(gymnasium.Env):  # type: ignore[misc]
             ``{"initial_state": (y, vy, theta, omega)}`` starts from that state instead of a draw (with
             lagged rotors also their forces: ``(y, vy, theta, omega, f1, f2)``).
         """
-        if seed is None and not self._seeded:
-            seed = int(self.scenario.initial.seed)
+        seed, state = reset_arguments(self, seed, options)
         super().reset(seed=seed)
-        self._seeded = True
         sensors = self.scenario.sensors
         if sensors.enabled:  # the noise of the episode, as digital mode draws it for this seed
             noise_seed = seed if seed is not None else int(self.np_random.integers(0, 2**63 - 1))
             self._noise = sensors.draw(noise_seed, self.n_samples, self.rate)
             self._delay, self._step = sensors.kernel_arrays()
-        options = dict(options or {})
-        state = options.pop("initial_state", None)
-        if options:
-            raise ValueError(f"options: unknown key(s) {sorted(options)} (known: initial_state)")
         if state is None:
             s = self.scenario
             z = s.initial_state_from(self.np_random)
@@ -569,14 +563,8 @@ class WallApproachEnv(gymnasium.Env):  # type: ignore[misc]
         (outside the wall)."""
         from ..flight import draw_flight_state
 
-        if seed is None and not self._seeded:
-            seed = int(self.scenario.initial.seed)
+        seed, state = reset_arguments(self, seed, options)
         super().reset(seed=seed)
-        self._seeded = True
-        options = dict(options or {})
-        state = options.pop("initial_state", None)
-        if options:
-            raise ValueError(f"options: unknown key(s) {sorted(options)} (known: initial_state)")
         z, w = draw_flight_state(self.scenario, self.np_random)
         if state is None:
             self._w = np.array([w[0], w[1], z[0], z[1], z[2], z[3]], dtype=float)

@@ -64,7 +64,7 @@ from .._validate import require_nonnegative
 from ..engine.inputs import solver_settings
 from ..engine.kernels import compile_error, fall_back, kernels_for
 from ..layout import DIVERGENCE_LIMIT, INFO_COUNT, MAX_TRANSITIONS, N_INFO, N_LOG_COLUMNS
-from . import scenario_of
+from . import reset_arguments, scenario_of
 
 __all__ = ["OBSERVATIONS_BODY", "SPACE_ENV_ID", "SpaceControllerPolicy", "SpaceRewardWeights", "WallSlide3DEnv",
            "observation_names"]
@@ -72,6 +72,16 @@ __all__ = ["OBSERVATIONS_BODY", "SPACE_ENV_ID", "SpaceControllerPolicy", "SpaceR
 SPACE_ENV_ID = "wallslide/WallSlide3D-v0"
 #: the body's part of the observation, in order (then ``contact_j`` per surface, then the path's point)
 OBSERVATIONS_BODY = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
+
+
+def _log_columns() -> dict[str, int]:
+    from ..engine.spatial import SPACE_LOG_COLUMNS
+
+    return {c: i for i, c in enumerate(SPACE_LOG_COLUMNS)}
+
+
+#: where each entry of a transition's row of a run in space's log sits
+LOG_COLUMN = _log_columns()
 
 
 def observation_names(n_surfaces: int) -> tuple[str, ...]:
@@ -169,14 +179,8 @@ class WallSlide3DEnv(gymnasium.Env):  # type: ignore[misc]
         ``initial.seed``), or at ``options["initial_state"]`` (13 numbers: the body's states)."""
         from ..space import check_space_start, draw_space_state
 
-        if seed is None and not self._seeded:
-            seed = int(self.scenario.initial.seed)
+        seed, state = reset_arguments(self, seed, options)
         super().reset(seed=seed)
-        self._seeded = True
-        options = dict(options or {})
-        state = options.pop("initial_state", None)
-        if options:
-            raise ValueError(f"options: unknown key(s) {sorted(options)} (known: initial_state)")
         z = draw_space_state(self.scenario, self.np_random)
         if state is not None:
             body = np.asarray(state, dtype=float)
@@ -205,8 +209,9 @@ class WallSlide3DEnv(gymnasium.Env):  # type: ignore[misc]
         terminated = diverged
         truncated = not terminated and self._k >= self.n_samples
         self._done = terminated or truncated
-        obs = self._observation()
-        reward = self._reward(a, impacts)
+        path = self.path_point(t)
+        obs = self._observation(path[0])
+        reward = self._reward(a, impacts, path)
         if diverged:  # the observation stays finite; the episode is over
             obs = np.nan_to_num(obs, nan=0.0, posinf=DIVERGENCE_LIMIT, neginf=-DIVERGENCE_LIMIT)
             reward = float(np.nan_to_num(reward, nan=-DIVERGENCE_LIMIT))
@@ -250,7 +255,6 @@ class WallSlide3DEnv(gymnasium.Env):  # type: ignore[misc]
 
     def _hold(self, thrust: float, moment: tuple[float, float, float]) -> list[dict[str, Any]]:
         """One sample period of the plant with the wrench held; the impacts it logged."""
-        from ..engine.spatial import SPACE_LOG_COLUMNS
         from ..layout import TRANSITION_NAMES
 
         sv = self._sv
@@ -259,7 +263,7 @@ class WallSlide3DEnv(gymnasium.Env):  # type: ignore[misc]
         self._info[0, INFO_COUNT] = 0.0  # this step's transitions only
         self._call("space_hold_sample", self._z, float(thrust), tuple(float(m) for m in moment), self._k,
                    self._settings)
-        col = {c: i for i, c in enumerate(SPACE_LOG_COLUMNS)}
+        col = LOG_COLUMN
         impacts = []
         for row in self._log[0, :min(int(self._info[0, INFO_COUNT]), MAX_TRANSITIONS)]:
             kind = TRANSITION_NAMES.get(int(row[col["kind"]]), "")
@@ -289,15 +293,19 @@ class WallSlide3DEnv(gymnasium.Env):  # type: ignore[misc]
 
         return int(self._sv["kind"][0]) == PHASE_SLIDE
 
-    def _observation(self) -> NDArray[np.float64]:
+    def _observation(self, p_d: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         touched = self._contacts()
         contact = [1.0 if j in touched else 0.0 for j in range(self.n_surfaces)]
-        return np.concatenate([self._z[:13], contact, self.path_point(self._k * self.dt)[0]])
+        if p_d is None:
+            p_d = self.path_point(self._k * self.dt)[0]
+        return np.concatenate([self._z[:13], contact, p_d])
 
-    def _reward(self, a: NDArray[np.float64], impacts: list[dict[str, Any]]) -> float:
+    def _reward(self, a: NDArray[np.float64], impacts: list[dict[str, Any]],
+                path: tuple[NDArray[np.float64], NDArray[np.float64]]) -> float:
+        """The step's reward (module docstring), ``path`` the path's point and velocity after it."""
         w = self.reward_weights
         p, v, om = self._z[0:3], self._z[3:6], self._z[10:13]
-        p_d, v_d = self.path_point(self._k * self.dt)
+        p_d, v_d = path
         cost = (w.path * float((p - p_d) @ (p - p_d)) + w.velocity * float((v - v_d) @ (v - v_d))
                 + w.angular_rate * float(om @ om) + w.action * float(a @ a))
         on = self.scenario.space.path_surface in self._contacts()
